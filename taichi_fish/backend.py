@@ -1,0 +1,48 @@
+"""The one place Taichi is initialised.
+
+Every entry point (``Simulation``, the CLI, benchmarks, tests) calls :func:`init` before the
+first kernel launch. Taichi is started once per process with f64 as the default float type and
+the offline cache on, so kernels compiled in one run load from disk in the next.
+"""
+
+from __future__ import annotations
+
+import taichi as ti
+
+#: Arch names accepted in ``[run] arch``; each maps to a ``ti.<name>`` constant.
+ARCHS = ("cpu", "cuda", "vulkan", "metal", "opengl", "gpu", "x64", "arm64", "amdgpu")
+
+_current_arch: str | None = None
+
+
+def init(arch: str = "cpu") -> str:
+    """Initialise Taichi once with ``arch`` (f64 default, offline cache on).
+
+    Calling again with the same arch is a no-op; asking for a different arch after Taichi has
+    started raises, because Taichi cannot switch backends without dropping every field.
+    Returns the arch name in use.
+    """
+    global _current_arch
+    if arch not in ARCHS:
+        raise ValueError(f"[run] arch = {arch!r} is not a Taichi arch; allowed: {', '.join(ARCHS)}")
+    if _current_arch is not None:
+        if arch != _current_arch:
+            raise RuntimeError(
+                f"Taichi already runs on arch {_current_arch!r} in this process; "
+                f"cannot switch to {arch!r} (start a new process)"
+            )
+        return _current_arch
+    ti.init(
+        arch=getattr(ti, arch),
+        default_fp=ti.f64,
+        default_ip=ti.i32,
+        offline_cache=True,
+        log_level=ti.WARN,
+    )
+    _current_arch = arch
+    return arch
+
+
+def current_arch() -> str | None:
+    """The arch Taichi was started with, or ``None`` before :func:`init`."""
+    return _current_arch

@@ -1,0 +1,148 @@
+"""Basis potentials of the body motion and the added-mass matrix (MODEL.md sections 3-4).
+
+Each basis potential has the form (circle plane, per unit velocity)
+
+    w_j(zeta) = a_j / zeta + b_j / (zeta + zeta_c) + d_j log((zeta + zeta_c) / zeta)
+
+so it is stored as a :class:`Laurent` triple (a, b, d). Its Laurent coefficients are
+c_n = a delta_{n1} + b q^{n-1} - d q^n / n with q = -zeta_c, which gives the added mass
+M_jk = rho pi sum_n n Re(c_n^j conj c_n^k) r_c^{-2n} in closed form (geometric and log series).
+The FFT recipe of section 3 is kept in :func:`fft_coefficients` as the independent cross-check.
+
+Order of motions everywhere: (Omega, U, V, Psi) = indices 0..3.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .shape import Shape
+
+MOTIONS = ("Omega", "U", "V", "Psi")
+
+
+@dataclass(frozen=True)
+class Laurent:
+    """w(zeta) = a/zeta + b/(zeta+zeta_c) + d log((zeta+zeta_c)/zeta), plus optional constant."""
+
+    a: complex
+    b: complex
+    d: complex
+    zeta_c: complex
+    const: complex = 0.0
+
+    def __call__(self, zeta):
+        s = zeta + self.zeta_c
+        return self.a / zeta + self.b / s + self.d * np.log(s / zeta) + self.const
+
+    def derivative(self, zeta):
+        s = zeta + self.zeta_c
+        return -self.a / zeta**2 - self.b / s**2 + self.d * (1.0 / s - 1.0 / zeta)
+
+    def coefficients(self, n_max: int) -> np.ndarray:
+        """Laurent coefficients c_1..c_{n_max} of the zeta^{-n} series (constant excluded)."""
+        n = np.arange(1, n_max + 1)
+        q = -self.zeta_c
+        c = self.b * q ** (n - 1) - self.d * q**n / n
+        c[0] += self.a
+        return c
+
+    def __add__(self, other: Laurent) -> Laurent:
+        return Laurent(
+            self.a + other.a, self.b + other.b, self.d + other.d, self.zeta_c,
+            self.const + other.const,
+        )
+
+    def scaled(self, k: float) -> Laurent:
+        return Laurent(k * self.a, k * self.b, k * self.d, self.zeta_c, k * self.const)
+
+
+def basis(shape: Shape) -> tuple[Laurent, Laurent, Laurent, Laurent]:
+    """Closed-form (w_Omega, w_U, w_V, w_s) of MODEL.md section 3; w_Omega carries its constant."""
+    r2 = shape.r_c**2
+    al, zc, mu = shape.alpha, shape.zeta_c, shape.mu
+    a2 = al * al
+    w_U = Laurent(-r2, a2, 0.0, zc)
+    w_V = Laurent(-1j * r2, -1j * a2, 0.0, zc)
+    const_omega = -0.5j * (r2 + abs(zc) ** 2 + a2 * a2 / (r2 - abs(zc) ** 2))
+    w_O = Laurent(
+        -1j * r2 * (zc + a2 / zc),
+        1j * a2 * (mu * zc + a2 / (mu * zc)),
+        0.0,
+        zc,
+        const_omega,
+    )
+    dzc, dal = shape.dzeta_c, shape.dalpha
+    A1 = -r2 * (dzc + 2 * al * dal / zc - a2 * dzc / zc**2)
+    A2 = r2 * dzc * (a2 / zc**2 - mu**2) + np.conj(dzc) * (a2 - mu**2 * zc**2) - 2 * al * dal * mu * zc
+    A3 = r2 * (2 * al * dal / zc**2 - 2 * a2 * dzc / zc**3)
+    w_s = Laurent(A1, A2, A3, zc)
+    return w_O, w_U, w_V, w_s
+
+
+def added_mass(shape: Shape, fluid_density: float = 1.0) -> np.ndarray:
+    """4x4 added-mass matrix over (Omega, U, V, Psi) in closed form (MODEL.md section 4).
+
+    With c_n = a delta_{n1} + b q^{n-1} - d q^n/n and x = |zeta_c|^2/r_c^2, the series
+    sum_n n c_n^j conj(c_n^k) r_c^{-2n} sums to the expression below term by term.
+    """
+    ws = basis(shape)
+    r2 = shape.r_c**2
+    q = -shape.zeta_c
+    x = abs(q) ** 2 / r2
+    a = np.array([w.a for w in ws])
+    b = np.array([w.b for w in ws])
+    d = np.array([w.d for w in ws])
+    ac, bc, dc = np.conj(a), np.conj(b), np.conj(d)
+    o = np.outer
+    S = (
+        o(a, ac) + o(a, bc) + o(b, ac)
+        - np.conj(q) * o(a, dc) - q * o(d, ac)
+        + o(b, bc) / (1 - x) ** 2
+        - (np.conj(q) * o(b, dc) + q * o(d, bc)) / (1 - x)
+    ) / r2 - np.log1p(-x) * o(d, dc)
+    return fluid_density * np.pi * S.real
+
+
+# --- the FFT recipe (MODEL.md section 3), the independent cross-check ----------------------
+def boundary_stream_functions(shape: Shape, n: int = 512) -> tuple[np.ndarray, np.ndarray]:
+    """psi_j on the circle zeta = r_c e^{i theta} for (Omega, U, V, s); returns (theta, psi[4, n]).
+
+    psi_U = y, psi_V = -x, psi_Omega = -|z|^2/2, and psi_s integrated spectrally from
+    dpsi_s/dtheta = -Im(dF/dzeta_y conj(dz/dtheta)) (zero mean since the area is constant).
+    """
+    theta = 2 * np.pi * np.arange(n) / n
+    zeta = shape.r_c * np.exp(1j * theta)
+    z = shape.F(zeta)
+    dz = 1j * zeta * shape.dF(zeta)
+    dpsi_s = -np.imag(shape.dF_dzeta_y(zeta) * np.conj(dz))
+    k = np.fft.fftfreq(n, 1.0 / n)
+    hat = np.fft.fft(dpsi_s)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        hat = np.where(k != 0, hat / (1j * k), 0.0)
+    psi_s = np.fft.ifft(hat).real
+    psi = np.array([-0.5 * np.abs(z) ** 2, z.imag, -z.real, psi_s])
+    return theta, psi
+
+
+def fft_coefficients(shape: Shape, n: int = 512, n_max: int | None = None) -> np.ndarray:
+    """c_n (n = 1..n_max) of each decaying w_j with Im w_j = psi_j on the circle, by FFT.
+
+    c_n = 2i r_c^n psi_hat_{-n}; returns an array [4, n_max] in the order (Omega, U, V, s).
+    """
+    n_max = n // 2 - 1 if n_max is None else n_max
+    _, psi = boundary_stream_functions(shape, n)
+    hat = np.fft.fft(psi, axis=1) / n
+    m = np.arange(1, n_max + 1)
+    return 2j * shape.r_c**m * hat[:, n - m]
+
+
+def added_mass_from_coefficients(
+    coeffs: np.ndarray, r_c: float, fluid_density: float = 1.0
+) -> np.ndarray:
+    """M_jk = rho pi sum_n n Re(c_n^j conj c_n^k) r_c^{-2n} from explicit coefficients."""
+    n = np.arange(1, coeffs.shape[1] + 1)
+    wgt = n * r_c ** (-2.0 * n)
+    return fluid_density * np.pi * np.real((coeffs * wgt) @ np.conj(coeffs).T)

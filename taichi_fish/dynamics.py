@@ -1,0 +1,135 @@
+"""The right-hand side of the swimmer (MODEL.md sections 4-5, paper eqs. 17-20, 23, 26).
+
+Frames: ``Z`` are world-frame vortex positions (the stored state), ``z`` body-frame, ``zeta``
+circle-plane. One evaluation: Taichi maps Z -> zeta and writes the impulse contributions; the
+host sums them and solves the 3x3 balance for (Omega, U, V); Taichi then evaluates every vortex
+velocity (N targets x 2N sources: vortices and images) and returns dZ/dt.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .arrays import as_vec2, from_vec2
+from .momentum import MomentumSystem
+from .shape import Shape
+
+#: A Cauchy-sum backend: (targets, sources, weights) complex arrays -> sum_j w_j/(t_i - s_j).
+CauchySum = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass
+class Evaluation:
+    """Everything one right-hand-side evaluation knows (body-frame components)."""
+
+    system: MomentumSystem
+    Psi: float
+    q: np.ndarray  # (Omega, U, V)
+    A_v: float
+    P_v: complex
+    zeta: np.ndarray  # circle-plane vortex positions
+    dZ: np.ndarray  # world-frame vortex velocities
+    residual: float
+
+    @property
+    def Omega(self) -> float:
+        return float(self.q[0])
+
+    @property
+    def U(self) -> float:
+        return float(self.q[1])
+
+    @property
+    def V(self) -> float:
+        return float(self.q[2])
+
+
+class Dynamics:
+    """Evaluates (Omega, U, V) and dZ_k/dt for a given state (the kernels do the vortex work).
+
+    ``cauchy_sum`` replaces the fused direct kernel with another summation (e.g. a treecode)
+    for large N; ``None`` keeps the direct N x 2N kernel.
+    """
+
+    def __init__(
+        self,
+        r_c: float = 1.0,
+        mu: float = 0.74,
+        fluid_density: float = 1.0,
+        body_density: float = 1.0,
+        cauchy_sum: CauchySum | None = None,
+    ):
+        from .kernels import wake  # imported late: Taichi must be initialised first
+
+        self._wake = wake
+        self.r_c = r_c
+        self.mu = mu
+        self.rho = fluid_density
+        self.rho_b = body_density
+        self.cauchy_sum = cauchy_sum
+
+    def system(self, zeta_y: float) -> MomentumSystem:
+        """Shape-only quantities at camber zeta_y (computed once per evaluation)."""
+        return MomentumSystem(Shape(zeta_y, self.r_c, self.mu), self.rho, self.rho_b)
+
+    def geometry(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
+                 gamma: np.ndarray):
+        """Kernel 1: zeta_k, Cauchy sources/weights and the vortex impulse (A_v, P_v)."""
+        n = Z.shape[0]
+        sh = system.shape
+        wO = system.w_Omega
+        geo = np.array([
+            z0.real, z0.imag, np.cos(theta), np.sin(theta), sh.zeta_c.real, sh.zeta_c.imag,
+            sh.alpha, sh.r_c, self.rho, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag,
+            wO.const.imag,
+        ])
+        zeta = np.empty((n, 2))
+        sources = np.empty((2 * n, 2))
+        weights = np.empty((2 * n, 2))
+        impulse = np.empty((n, 3))
+        if n:
+            self._wake.wake_geometry(as_vec2(Z), gamma, geo, zeta, sources, weights, impulse)
+        tot = impulse.sum(axis=0)
+        return zeta, sources, weights, float(tot[0]), complex(tot[1], tot[2])
+
+    def velocity_params(self, system: MomentumSystem, q: np.ndarray, Psi: float,
+                        theta: float) -> np.ndarray:
+        body = system.body_potential(q[0], q[1], q[2], Psi)
+        sh = system.shape
+        return np.array([
+            body.a.real, body.a.imag, body.b.real, body.b.imag, body.d.real, body.d.imag,
+            sh.zeta_c.real, sh.zeta_c.imag, sh.alpha, np.cos(theta), np.sin(theta),
+        ])
+
+    def evaluate(self, theta: float, z0: complex, zeta_y: float, Psi: float, Z: np.ndarray,
+                 gamma: np.ndarray) -> Evaluation:
+        """Body velocities and world-frame vortex velocities at one instant."""
+        system = self.system(zeta_y)
+        zeta, sources, weights, A_v, P_v = self.geometry(system, theta, z0, Z, gamma)
+        q = system.solve(Psi, A_v, P_v)
+        n = Z.shape[0]
+        dZ = np.empty((n, 2))
+        if n:
+            vel = self.velocity_params(system, q, Psi, theta)
+            if self.cauchy_sum is None:
+                self._wake.wake_velocity_direct(zeta, sources, weights, vel, dZ)
+            else:
+                s = self.cauchy_sum(from_vec2(zeta), from_vec2(sources), from_vec2(weights))
+                self._wake.wake_velocity(zeta, weights, as_vec2(s), vel, dZ)
+        return Evaluation(
+            system, Psi, q, A_v, P_v, from_vec2(zeta), from_vec2(dZ),
+            system.residual(q, Psi, A_v, P_v),
+        )
+
+    def edge_vortex_sum(self, zeta_te: complex, sources: np.ndarray, weights: np.ndarray) -> complex:
+        """Vortex part of w'(zeta_te): sum_j w_j/(zeta_te - s_j) over vortices and images."""
+        if sources.shape[0] == 0:
+            return 0j
+        from .kernels import cauchy
+
+        out = np.empty((1, 2))
+        cauchy.cauchy_sum_direct(as_vec2(np.array([zeta_te])), sources, weights, out)
+        return complex(out[0, 0], out[0, 1])

@@ -1,0 +1,148 @@
+"""Foil shape and the Joukowski map (MODEL.md section 2, paper eqs. 3, 12-13).
+
+Everything that depends only on the shape depends on the camber zeta_y alone; :class:`Shape`
+computes it once per evaluation. Coordinates: ``zeta`` is the circle plane, ``z`` the body frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+
+def check_foil(r_c: float, mu: float) -> None:
+    """Raise ValueError unless 0 < mu < 1 and r_c > 0 (MODEL.md section 2, valid input)."""
+    if not (np.isfinite(r_c) and r_c > 0):
+        raise ValueError(f"foil.r_c must be > 0, got {r_c!r}")
+    if not (np.isfinite(mu) and 0.0 < mu < 1.0):
+        raise ValueError(f"foil.mu must be in (0, 1), got {mu!r}")
+
+
+def nose_x(r_c: float, mu: float) -> float:
+    """Body-frame x of the nose, the leading edge of the uncambered foil (MODEL.md section 2)."""
+    return 2.0 * r_c * (1.0 + mu * mu) / (1.0 + mu)
+
+
+@dataclass(frozen=True)
+class Shape:
+    """The foil at camber ``zeta_y``: map parameters, their zeta_y-rates, body moments.
+
+    ``zeta_c = zeta_x + i zeta_y`` and real ``alpha`` with ``|zeta_c - alpha| = r_c``;
+    ``z = F(zeta) = zeta + zeta_c + alpha**2 / (zeta + zeta_c)`` (MODEL.md eq. for F, with alpha^2).
+    """
+
+    zeta_y: float
+    r_c: float = 1.0
+    mu: float = 0.74
+    c: float = field(init=False)
+    zeta_x: float = field(init=False)
+    alpha: float = field(init=False)
+    zeta_c: complex = field(init=False)
+    dzeta_c: complex = field(init=False)
+    dalpha: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        check_foil(self.r_c, self.mu)
+        zy = float(self.zeta_y)
+        if not (np.isfinite(zy) and abs(zy) < self.r_c):
+            raise ValueError(f"zeta_y must satisfy |zeta_y| < r_c = {self.r_c}, got {zy!r}")
+        mu, r_c = self.mu, self.r_c
+        k_x = (1.0 - mu) / (1.0 + mu)
+        k_a = 2.0 * mu / (1.0 + mu)
+        c = np.sqrt(r_c * r_c - zy * zy)
+        dc = -zy / c  # c'(zeta_y)
+        s = object.__setattr__
+        s(self, "c", float(c))
+        s(self, "zeta_x", float(k_x * c))
+        s(self, "alpha", float(-k_a * c))
+        s(self, "zeta_c", complex(k_x * c, zy))
+        s(self, "dzeta_c", complex(k_x * dc, 1.0))
+        s(self, "dalpha", float(-k_a * dc))
+
+    # --- the map -------------------------------------------------------------------------
+    def F(self, zeta):
+        """z = F(zeta), circle plane -> body frame."""
+        return zeta + self.zeta_c + self.alpha**2 / (zeta + self.zeta_c)
+
+    def dF(self, zeta):
+        """F'(zeta) = 1 - alpha^2/(zeta+zeta_c)^2."""
+        return 1.0 - self.alpha**2 / (zeta + self.zeta_c) ** 2
+
+    def d2F(self, zeta):
+        """F''(zeta) = 2 alpha^2/(zeta+zeta_c)^3."""
+        return 2.0 * self.alpha**2 / (zeta + self.zeta_c) ** 3
+
+    def dF_dzeta_y(self, zeta):
+        """dF/dzeta_y at fixed zeta: the shape-change velocity of the point F(zeta)."""
+        s = zeta + self.zeta_c
+        return self.dF(zeta) * self.dzeta_c + 2.0 * self.alpha / s * self.dalpha
+
+    def F_inv(self, z):
+        """zeta = F^{-1}(z) outside the circle: the root of s^2 - z s + alpha^2 = 0, s = zeta+zeta_c,
+        with |zeta| > r_c (the two roots multiply to alpha^2; exactly one lies outside)."""
+        z = np.asarray(z, dtype=np.complex128)
+        disc = np.sqrt(z * z - 4.0 * self.alpha**2)
+        s1 = 0.5 * (z + disc)
+        s2 = 0.5 * (z - disc)
+        zeta1 = s1 - self.zeta_c
+        zeta2 = s2 - self.zeta_c
+        return np.where(np.abs(zeta1) >= np.abs(zeta2), zeta1, zeta2)
+
+    @property
+    def zeta_te(self) -> complex:
+        """Trailing edge in the circle plane, alpha - zeta_c (F'(zeta_te) = 0)."""
+        return self.alpha - self.zeta_c
+
+    @property
+    def z_te(self) -> float:
+        """Trailing edge in the body frame, F(zeta_te) = 2 alpha."""
+        return 2.0 * self.alpha
+
+    @property
+    def x_nose(self) -> float:
+        return nose_x(self.r_c, self.mu)
+
+    def boundary(self, n: int = 256) -> np.ndarray:
+        """Body-frame foil outline F(r_c e^{i theta}), n points, counter-clockwise."""
+        theta = 2.0 * np.pi * np.arange(n) / n
+        return self.F(self.r_c * np.exp(1j * theta))
+
+    # --- body moments (closed forms of MODEL.md section 2; I_cm by quadrature) -----------
+    @property
+    def area(self) -> float:
+        """A = pi r_c^2 (1 - mu^2), the same for every zeta_y."""
+        return float(np.pi * self.r_c**2 * (1.0 - self.mu**2))
+
+    @property
+    def z_cm(self) -> complex:
+        """Centroid, (zeta_c + mu^3 conj zeta_c) / (1 - mu^2)."""
+        return (self.zeta_c + self.mu**3 * np.conj(self.zeta_c)) / (1.0 - self.mu**2)
+
+    @property
+    def dz_cm(self) -> complex:
+        """d z_cm / d zeta_y."""
+        return (self.dzeta_c + self.mu**3 * np.conj(self.dzeta_c)) / (1.0 - self.mu**2)
+
+    @cached_property
+    def polar_moment(self) -> float:
+        """Integral of |z|^2 over the foil, by Green's theorem on the outline:
+        int |z|^2 dA = (1/3) closed-integral (x^3 dy - y^3 dx).
+
+        The outline is an analytic periodic function of theta (F's poles sit inside the circle),
+        so the trapezoidal rule converges geometrically, at rate |zeta_c|/r_c per point.
+        """
+        ratio = max(abs(self.zeta_c) / self.r_c, 1e-3)
+        n = int(np.clip(np.ceil(60.0 / -np.log(ratio)), 64, 8192))
+        theta = 2.0 * np.pi * np.arange(n) / n
+        zeta = self.r_c * np.exp(1j * theta)
+        z = self.F(zeta)
+        dz = 1j * zeta * self.dF(zeta)  # dz/dtheta
+        x, y = z.real, z.imag
+        integrand = (x**3 * dz.imag - y**3 * dz.real) / 3.0
+        return float(integrand.mean() * 2.0 * np.pi)
+
+    def I_cm(self, body_density: float = 1.0) -> float:
+        """Moment of inertia about the centroid, rho_b * int |z - z_cm|^2 dA."""
+        return body_density * (self.polar_moment - self.area * abs(self.z_cm) ** 2)

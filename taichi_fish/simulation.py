@@ -1,0 +1,188 @@
+"""Time stepping: classic RK4 with fixed dt, shedding events, vortex removal (MODEL.md 5-6).
+
+State (world frame): heading theta, body-frame origin z0, camber zeta_y, controller states,
+vortex positions Z_k with fixed strengths gamma_k. After the step that ends at each multiple of
+the shedding interval a vortex is added (:func:`shed_vortex`); vortices that reach the body are
+removed with their images and counted.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .dynamics import Dynamics, Evaluation
+from .gaits import Gait, Pose
+from .shedding import shed_vortex
+
+#: A vortex closer than this to the circle (|zeta| - r_c) has reached the body (MODEL.md 5).
+TOUCH_DISTANCE = 1e-5
+
+BASE_COLUMNS = ("t", "x", "y", "theta", "zeta_y", "U", "V", "Omega", "n_vortices")
+
+
+@dataclass
+class SimState:
+    """The complete state of a run: enough to continue it bit for bit."""
+
+    step: int = 0
+    theta: float = 0.0
+    z0: complex = 0j
+    zeta_y: float = 0.0
+    ctrl: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    Z: np.ndarray = field(default_factory=lambda: np.zeros(0, np.complex128))
+    gamma: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    t_shed: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    n_shed: int = 0
+    n_removed: int = 0
+
+    def copy(self) -> SimState:
+        return SimState(self.step, self.theta, self.z0, self.zeta_y, self.ctrl.copy(),
+                        self.Z.copy(), self.gamma.copy(), self.t_shed.copy(), self.n_shed,
+                        self.n_removed)
+
+
+class Simulation:
+    """A swimmer run. ``step()`` advances one dt; ``run(t_end)`` advances to ``t_end``.
+
+    Parameters are the physical model (``dynamics``), the shape input (``gait``), the time step
+    ``dt`` and the shedding interval ``shed_interval`` (a whole multiple of dt; ``None`` turns
+    shedding off), ``placement`` (lambda of zeta_n = lambda (alpha - zeta_c)), and
+    ``record_every`` (steps between trajectory rows).
+    """
+
+    def __init__(self, dynamics: Dynamics, gait: Gait, dt: float = 0.001,
+                 shed_interval: float | None = 0.005, placement: float = 1.5,
+                 record_every: int = 1, state: SimState | None = None):
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"integrator.dt must be > 0, got {dt!r}")
+        self.dyn = dynamics
+        self.gait = gait
+        self.dt = float(dt)
+        self.placement = float(placement)
+        self.record_every = max(1, int(record_every))
+        self.shed_every = shed_steps(shed_interval, dt) if shed_interval else 0
+        if state is None:
+            state = SimState()
+            zeta_y0, ctrl0 = gait.initial(Pose(0.0, 0.0, 0j, 0.0))
+            state.zeta_y = float(zeta_y0)
+            state.ctrl = np.asarray(ctrl0, dtype=np.float64)
+        self.state = state
+        self.rows: list[list[float]] = []
+        self.extra_columns: list[str] | None = None
+        self.max_residual = 0.0
+        self.max_edge_velocity = 0.0
+
+    @property
+    def t(self) -> float:
+        return self.state.step * self.dt
+
+    # --- one right-hand side -------------------------------------------------------------
+    def _rhs(self, t: float, theta: float, z0: complex, zeta_y: float, ctrl: np.ndarray,
+             Z: np.ndarray):
+        pose = Pose(t, theta, z0, zeta_y)
+        Psi, dctrl = self.gait.rates(pose, ctrl)
+        ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma)
+        dz0 = np.exp(1j * theta) * complex(ev.U, ev.V)
+        return (ev.Omega, dz0, Psi, np.asarray(dctrl, dtype=np.float64), ev.dZ), ev, pose
+
+    def step(self) -> None:
+        """One RK4 step, then shedding (at multiples of the interval) and vortex removal."""
+        s = self.state
+        dt = self.dt
+        t = self.t
+        self.gait.begin_step(s.step)
+        y = (s.theta, s.z0, s.zeta_y, s.ctrl, s.Z)
+        k1, ev, pose = self._rhs(t, *y)
+        if s.step % self.record_every == 0:
+            self._record(pose, ev)
+
+        def shifted(k, h):
+            return tuple(yi + h * ki for yi, ki in zip(y, k, strict=True))
+
+        k2, _, _ = self._rhs(t + 0.5 * dt, *shifted(k1, 0.5 * dt))
+        k3, _, _ = self._rhs(t + 0.5 * dt, *shifted(k2, 0.5 * dt))
+        k4, _, _ = self._rhs(t + dt, *shifted(k3, dt))
+        new = tuple(
+            yi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+            for yi, a, b, c, d in zip(y, k1, k2, k3, k4, strict=True)
+        )
+        s.theta, s.z0, s.zeta_y, s.ctrl, s.Z = float(new[0]), complex(new[1]), float(new[2]), \
+            new[3], new[4]
+        s.step += 1
+        self._remove_touching()
+        if self.shed_every and s.step % self.shed_every == 0:
+            self._shed()
+
+    def _shed(self) -> None:
+        s = self.state
+        pose = Pose(self.t, s.theta, s.z0, s.zeta_y)
+        Psi, _ = self.gait.rates(pose, s.ctrl)
+        new = shed_vortex(self.dyn, s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma, self.placement)
+        s.Z = np.append(s.Z, new.Z)
+        s.gamma = np.append(s.gamma, new.gamma)
+        s.t_shed = np.append(s.t_shed, self.t)
+        s.n_shed += 1
+        self.max_edge_velocity = max(self.max_edge_velocity, abs(new.edge_velocity))
+
+    def _remove_touching(self) -> None:
+        s = self.state
+        if s.Z.size == 0:
+            return
+        shape = self.dyn.system(s.zeta_y).shape
+        zeta = shape.F_inv(np.exp(-1j * s.theta) * (s.Z - s.z0))
+        keep = np.abs(zeta) - shape.r_c >= TOUCH_DISTANCE
+        if not keep.all():
+            s.n_removed += int((~keep).sum())
+            s.Z, s.gamma, s.t_shed = s.Z[keep], s.gamma[keep], s.t_shed[keep]
+
+    def _record(self, pose: Pose, ev: Evaluation) -> None:
+        s = self.state
+        extra = self.gait.outputs(pose, s.ctrl)
+        if self.extra_columns is None:
+            self.extra_columns = list(extra)
+        self.max_residual = max(self.max_residual, ev.residual)
+        self.rows.append(
+            [pose.t, pose.z0.real, pose.z0.imag, pose.theta, pose.zeta_y, ev.U, ev.V, ev.Omega,
+             float(s.Z.size), ev.residual] + [extra[k] for k in self.extra_columns]
+        )
+
+    def record_now(self) -> None:
+        """Record the current state (used at the end of a run)."""
+        s = self.state
+        pose = Pose(self.t, s.theta, s.z0, s.zeta_y)
+        Psi, _ = self.gait.rates(pose, s.ctrl)
+        ev = self.dyn.evaluate(s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma)
+        self._record(pose, ev)
+
+    def run(self, t_end: float, callback: Callable[[Simulation], None] | None = None) -> None:
+        """Advance to ``t_end`` (rounded to whole steps) and record the final state."""
+        n_end = int(round(t_end / self.dt))
+        while self.state.step < n_end:
+            self.step()
+            if callback is not None:
+                callback(self)
+        if not self.rows or self.rows[-1][0] != self.t:
+            self.record_now()
+
+    def trajectory(self) -> dict[str, np.ndarray]:
+        """Recorded rows as named columns (BASE_COLUMNS, 'residual', then the gait's extras)."""
+        names = list(BASE_COLUMNS) + ["residual"] + list(self.extra_columns or [])
+        data = np.array(self.rows, dtype=np.float64).reshape(-1, len(names))
+        return {name: data[:, i] for i, name in enumerate(names)}
+
+
+def shed_steps(interval: float, dt: float) -> int:
+    """Number of steps between sheds; the interval must be a whole multiple of dt."""
+    if not (np.isfinite(interval) and interval > 0):
+        raise ValueError(f"shedding.interval must be > 0, got {interval!r}")
+    ratio = interval / dt
+    n = int(round(ratio))
+    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise ValueError(
+            f"shedding.interval = {interval} must be a whole multiple of integrator.dt = {dt} "
+            f"(ratio {ratio:.6g})"
+        )
+    return n
