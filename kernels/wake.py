@@ -4,6 +4,9 @@ MODEL.md sections 4-5. One launch of :func:`wake_geometry` then one of
 :func:`wake_velocity_direct` (or a fast Cauchy sum followed by :func:`wake_velocity`) per
 right-hand-side evaluation; the host solves the 3x3 momentum balance between the two.
 
+``serial`` (compile-time) runs the loop on the calling thread: Taichi's parallel-for costs about
+0.1 ms per launch on CPU, more than the whole loop at small N.
+
 Parameter arrays (float64, filled by ``taichi_fish.dynamics``):
 
 ``geo`` = [z0.re, z0.im, cos(theta), sin(theta), zeta_c.re, zeta_c.im, alpha, r_c, rho,
@@ -36,7 +39,8 @@ def inverse_map(z: vec2, zeta_c: vec2, alpha: ti.f64) -> vec2:
 
 @ti.kernel
 def wake_geometry(
-    Z: V2, gamma: F1, geo: F1, zeta: V2, sources: V2, weights: V2, impulse: F2
+    Z: V2, gamma: F1, geo: F1, zeta: V2, sources: V2, weights: V2, impulse: F2,
+    serial: ti.template(),
 ):
     """World positions Z_k -> circle-plane zeta_k; Cauchy sources (vortices then images) with
     weights i*gamma and -i*gamma; per-vortex impulse contributions (A_k, Px_k, Py_k).
@@ -55,6 +59,7 @@ def wake_geometry(
     bO = vec2(geo[11], geo[12])
     cO = geo[13]
     two_pi = 2.0 * ti.math.pi
+    ti.loop_config(serialize=serial)
     for k in range(n):
         z = cmul(rot_inv, Z[k] - z0)  # body frame
         zk = inverse_map(z, zeta_c, alpha)
@@ -120,8 +125,10 @@ def world_velocity(zk: vec2, g: ti.f64, s: vec2, vel: ti.template()) -> vec2:
 
 
 @ti.kernel
-def wake_velocity_direct(zeta: V2, sources: V2, weights: V2, vel: F1, dZ: V2):
+def wake_velocity_direct(zeta: V2, sources: V2, weights: V2, vel: F1, dZ: V2,
+                         serial: ti.template()):
     """World-frame vortex velocities with the Cauchy sum done directly (N x 2N)."""
+    ti.loop_config(serialize=serial)
     for k in range(zeta.shape[0]):
         zk = zeta[k]
         s = direct_sum(zk, sources, weights)
@@ -129,7 +136,8 @@ def wake_velocity_direct(zeta: V2, sources: V2, weights: V2, vel: F1, dZ: V2):
 
 
 @ti.kernel
-def wake_velocity(zeta: V2, weights: V2, cauchy: V2, vel: F1, dZ: V2):
+def wake_velocity(zeta: V2, weights: V2, cauchy: V2, vel: F1, dZ: V2, serial: ti.template()):
     """World-frame vortex velocities from a precomputed Cauchy sum (fast summation path)."""
+    ti.loop_config(serialize=serial)
     for k in range(zeta.shape[0]):
         dZ[k] = world_velocity(zeta[k], weights[k][1], cauchy[k], vel)

@@ -17,6 +17,10 @@ from .arrays import as_vec2, from_vec2
 from .momentum import MomentumSystem
 from .shape import Shape
 
+#: Below these sizes a kernel loop runs serially: a parallel launch costs ~0.1 ms on CPU.
+SERIAL_BELOW_GEOMETRY = 20000
+SERIAL_BELOW_PAIRS = 200_000
+
 #: A Cauchy-sum backend: (targets, sources, weights) complex arrays -> sum_j w_j/(t_i - s_j).
 CauchySum = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
@@ -91,7 +95,8 @@ class Dynamics:
         weights = np.empty((2 * n, 2))
         impulse = np.empty((n, 3))
         if n:
-            self._wake.wake_geometry(as_vec2(Z), gamma, geo, zeta, sources, weights, impulse)
+            self._wake.wake_geometry(as_vec2(Z), gamma, geo, zeta, sources, weights, impulse,
+                                         n < SERIAL_BELOW_GEOMETRY)
         tot = impulse.sum(axis=0)
         return zeta, sources, weights, float(tot[0]), complex(tot[1], tot[2])
 
@@ -114,11 +119,13 @@ class Dynamics:
         dZ = np.empty((n, 2))
         if n:
             vel = self.velocity_params(system, q, Psi, theta)
+            serial = 2 * n * n < SERIAL_BELOW_PAIRS
             if self.cauchy_sum is None:
-                self._wake.wake_velocity_direct(zeta, sources, weights, vel, dZ)
+                self._wake.wake_velocity_direct(zeta, sources, weights, vel, dZ, serial)
             else:
                 s = self.cauchy_sum(from_vec2(zeta), from_vec2(sources), from_vec2(weights))
-                self._wake.wake_velocity(zeta, weights, as_vec2(s), vel, dZ)
+                self._wake.wake_velocity(zeta, weights, as_vec2(s), vel, dZ,
+                                         n < SERIAL_BELOW_GEOMETRY)
         return Evaluation(
             system, Psi, q, A_v, P_v, from_vec2(zeta), from_vec2(dZ),
             system.residual(q, Psi, A_v, P_v),

@@ -1,0 +1,250 @@
+"""Run configuration: schema, defaults, validation, TOML in and out.
+
+Every key has a type, a default, a range and a line of documentation in :data:`SCHEMA`; the
+CLI's ``config --defaults`` prints it. Validation happens before any work: unknown keys, wrong
+types and out-of-range values raise :class:`ConfigError` naming ``section.key`` and the allowed
+range. The resolved config (every default filled in) is written next to a run's results.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+try:  # Python 3.11+
+    import tomllib
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as tomllib  # type: ignore[no-redef]
+
+
+class ConfigError(ValueError):
+    """A config value is missing, unknown, of the wrong type or out of range."""
+
+
+@dataclass(frozen=True)
+class Key:
+    default: Any
+    kind: type | tuple  # float, int, str, bool, or ("list", float, n)
+    doc: str
+    check: Callable[[Any], bool] | None = None
+    allowed: str = ""  # the range, in words, for error messages
+    choices: tuple[str, ...] = ()
+
+
+def _positive(x) -> bool:
+    return x > 0
+
+
+def _nonneg(x) -> bool:
+    return x >= 0
+
+
+GAIT_KINDS = ("forward", "turning", "source_seeking", "path_following")
+FIELD_KINDS = ("quadratic", "path", "gaussian", "grid")
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "foil": {
+        "r_c": Key(1.0, float, "circle radius r_c (length unit)", _positive, "> 0"),
+        "mu": Key(0.74, float, "Joukowski thickness parameter mu", lambda x: 0 < x < 1, "in (0, 1)"),
+        "fluid_density": Key(1.0, float, "fluid density rho", _positive, "> 0"),
+        "body_density": Key(1.0, float, "body density rho_b (rho_b = rho: neutrally buoyant)",
+                            _positive, "> 0"),
+    },
+    "shedding": {
+        "enabled": Key(True, bool, "shed vortices from the trailing edge (false: potential flow only)"),
+        "interval": Key(0.005, float, "time between sheds Delta t_s (a whole multiple of dt)",
+                        _positive, "> 0"),
+        "placement": Key(1.5, float, "lambda: new vortex at lambda (alpha - zeta_c) in the circle plane",
+                         lambda x: x > 1, "> 1"),
+    },
+    "integrator": {
+        "dt": Key(0.001, float, "RK4 time step", _positive, "> 0"),
+    },
+    "gait": {
+        "kind": Key("forward", str, "shape input: " + " | ".join(GAIT_KINDS), choices=GAIT_KINDS),
+        "a": Key(0.1, float, "flapping amplitude a of zeta_y = a sin(omega t) + beta", _nonneg,
+                 ">= 0"),
+        "omega": Key(15.0, float, "flapping frequency omega (rad per time unit)", _positive, "> 0"),
+        "beta": Key(0.0, float, "camber offset beta (turning gait; 0 for forward)"),
+    },
+    "controller": {
+        "c": Key(0.3, float, "ES gain c (c > 0 climbs J)"),
+        "h": Key(10.0, float, "washout corner h of H(s) = (s/(s+h))^2", _positive, "> 0"),
+        "beta_max": Key(0.3, float, "saturation |beta| <= beta_max (a + beta_max < r_c)", _positive,
+                        "> 0"),
+        "beta_rate_max": Key(1.0, float, "saturation |d beta/dt| <= beta_rate_max", _positive, "> 0"),
+        "noise_std": Key(0.0, float, "std of Gaussian noise on the measured J", _nonneg, ">= 0"),
+        "seed": Key(0, int, "seed of the measurement noise", _nonneg, ">= 0"),
+    },
+    "field": {
+        "kind": Key("quadratic", str, "signal field: " + " | ".join(FIELD_KINDS), choices=FIELD_KINDS),
+        "q_r": Key(10.2, float, "quadratic field J = -q_r |p - target|^2", _positive, "> 0"),
+        "target": Key([10.0, 10.0], ("list", float, 2), "source position [x, y]"),
+        "sigma": Key(5.0, float, "Gaussian plume width", _positive, "> 0"),
+        "peak": Key(1.0, float, "Gaussian plume peak", _positive, "> 0"),
+        "file": Key("", str, "grid field: .npy file with J[iy, ix] (relative to the config file)"),
+        "extent": Key([0.0, 1.0, 0.0, 1.0], ("list", float, 4),
+                      "grid field extent [xmin, xmax, ymin, ymax]"),
+    },
+    "solver": {
+        "summation": Key("direct", str, "vortex sums: auto | direct | fast",
+                         choices=("auto", "direct", "fast")),
+        "tolerance": Key(1e-10, float, "relative accuracy of fast summation",
+                         lambda x: 0 < x < 1, "in (0, 1)"),
+    },
+    "run": {
+        "t_end": Key(2.0, float, "simulated time to run", _positive, "> 0"),
+        "arch": Key("cpu", str, "Taichi arch: cpu | cuda | vulkan | metal | ...",
+                    choices=("cpu", "cuda", "vulkan", "metal", "opengl", "gpu", "x64", "arm64",
+                             "amdgpu")),
+    },
+    "output": {
+        "every": Key(0.0, float, "seconds between trajectory rows (0: every step)", _nonneg, ">= 0"),
+        "frames": Key(6, int, "foils drawn along the path in trajectory.png", _nonneg, ">= 0"),
+    },
+}
+
+
+def defaults() -> dict[str, dict[str, Any]]:
+    """Every section with every key at its default."""
+    return {s: {k: copy.deepcopy(key.default) for k, key in keys.items()} for s, keys in SCHEMA.items()}
+
+
+def _coerce(section: str, name: str, key: Key, value: Any) -> Any:
+    where = f"{section}.{name}"
+    kind = key.kind
+    if isinstance(kind, tuple):  # ("list", float, n)
+        _, item, n = kind
+        if not isinstance(value, (list, tuple)) or len(value) != n:
+            raise ConfigError(f"{where} must be a list of {n} numbers, got {value!r}")
+        return [_coerce(section, f"{name}[{i}]", Key(0.0, item, ""), v) for i, v in enumerate(value)]
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where} must be a number, got {type(value).__name__} {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{where} must be finite, got {value!r}")
+    elif kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where} must be an integer, got {type(value).__name__} {value!r}")
+    elif kind is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} must be true or false, got {value!r}")
+    elif kind is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} must be a string, got {type(value).__name__} {value!r}")
+    if key.choices and value not in key.choices:
+        raise ConfigError(f"{where} = {value!r} is not allowed; choose one of: "
+                          + ", ".join(key.choices))
+    if key.check is not None and not key.check(value):
+        raise ConfigError(f"{where} must be {key.allowed}, got {value!r}")
+    return value
+
+
+def resolve(user: Mapping[str, Any] | None = None, base_dir: str | os.PathLike | None = None
+            ) -> dict[str, dict[str, Any]]:
+    """Fill defaults into ``user`` and validate everything; returns a new nested dict.
+
+    ``base_dir`` is where relative paths (``field.file``) are resolved from.
+    """
+    cfg = defaults()
+    user = dict(user or {})
+    for section, values in user.items():
+        if section not in SCHEMA:
+            raise ConfigError(f"unknown section [{section}]; allowed: " + ", ".join(SCHEMA))
+        if not isinstance(values, Mapping):
+            raise ConfigError(f"[{section}] must be a table of keys, got {values!r}")
+        for name, value in values.items():
+            if name not in SCHEMA[section]:
+                raise ConfigError(f"unknown key {section}.{name}; allowed in [{section}]: "
+                                  + ", ".join(SCHEMA[section]))
+            cfg[section][name] = _coerce(section, name, SCHEMA[section][name], value)
+    _check_cross(cfg)
+    if cfg["field"]["file"] and base_dir is not None and not os.path.isabs(cfg["field"]["file"]):
+        cfg["field"]["file"] = str(Path(base_dir) / cfg["field"]["file"])
+    return cfg
+
+
+def _check_cross(cfg: dict[str, dict[str, Any]]) -> None:
+    """Rules that tie keys together (MODEL.md section 2: |zeta_y| < r_c at all times)."""
+    r_c = cfg["foil"]["r_c"]
+    g = cfg["gait"]
+    if g["kind"] == "forward" and g["beta"] != 0.0:
+        raise ConfigError(f"gait.beta must be 0 for kind = 'forward' (use kind = 'turning'), "
+                          f"got {g['beta']}")
+    if g["kind"] in ("forward", "turning"):
+        reach = g["a"] + abs(g["beta"])
+        if not reach < r_c:
+            raise ConfigError(f"gait.a + |gait.beta| must be < foil.r_c = {r_c} so |zeta_y| < r_c, "
+                              f"got {reach}")
+    else:
+        reach = g["a"] + cfg["controller"]["beta_max"]
+        if not reach < r_c:
+            raise ConfigError(f"gait.a + controller.beta_max must be < foil.r_c = {r_c} so "
+                              f"|zeta_y| < r_c, got {reach}")
+    dt = cfg["integrator"]["dt"]
+    if cfg["shedding"]["enabled"]:
+        from .simulation import shed_steps
+
+        try:
+            shed_steps(cfg["shedding"]["interval"], dt)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+    if dt > cfg["run"]["t_end"]:
+        raise ConfigError(f"integrator.dt = {dt} must not exceed run.t_end = {cfg['run']['t_end']}")
+    if g["kind"] in ("source_seeking", "path_following") and cfg["field"]["kind"] == "grid":
+        if not cfg["field"]["file"]:
+            raise ConfigError("field.file must name a .npy file for field.kind = 'grid'")
+        ext = cfg["field"]["extent"]
+        if not (ext[0] < ext[1] and ext[2] < ext[3]):
+            raise ConfigError(f"field.extent must be [xmin, xmax, ymin, ymax] with xmin < xmax and "
+                              f"ymin < ymax, got {ext}")
+
+
+def load(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
+    """Read and resolve a TOML config file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file not found: {path}")
+    try:
+        with open(path, "rb") as f:
+            user = tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path} is not valid TOML: {exc}") from None
+    return resolve(user, base_dir=path.parent)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v) if math.isfinite(v) else ("inf" if v > 0 else "-inf" if v < 0 else "nan")
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def dumps(cfg: Mapping[str, Mapping[str, Any]], with_docs: bool = False) -> str:
+    """The config as TOML text (round-trips through :func:`resolve`)."""
+    lines: list[str] = []
+    for section, values in cfg.items():
+        lines.append(f"[{section}]")
+        for name, value in values.items():
+            line = f"{name} = {_toml_value(value)}"
+            if with_docs and section in SCHEMA and name in SCHEMA[section]:
+                key = SCHEMA[section][name]
+                rng = f" [{key.allowed}]" if key.allowed else ""
+                line = f"{line:<32} # {key.doc}{rng}"
+            lines.append(line)
+        lines.append("")
+    return "\n".join(lines)

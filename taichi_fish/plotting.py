@@ -1,0 +1,62 @@
+"""Figures of a run (matplotlib, Agg backend: works without a display)."""
+
+from __future__ import annotations
+
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .shape import Shape  # noqa: E402
+
+
+def foil_outline(x: float, y: float, theta: float, zeta_y: float, r_c: float, mu: float,
+                 n: int = 200) -> np.ndarray:
+    """World-frame outline z0 + e^{i theta} F(r_c e^{i phi}) of the foil at one instant."""
+    return complex(x, y) + np.exp(1j * theta) * Shape(zeta_y, r_c, mu).boundary(n)
+
+
+def draw_foil(ax, outline: np.ndarray, **kw) -> None:
+    kw.setdefault("facecolor", "0.35")
+    kw.setdefault("edgecolor", "k")
+    kw.setdefault("lw", 0.6)
+    ax.fill(outline.real, outline.imag, **kw)
+
+
+def plot_trajectory(result, path: str | os.PathLike, field=None) -> None:
+    """Body path with the foil drawn at a few instants and the final wake (x: gamma < 0,
+    counter-clockwise; o: gamma > 0, clockwise; Gamma = -2 pi gamma)."""
+    tr = result.trajectory
+    cfg = result.config
+    r_c, mu = cfg["foil"]["r_c"], cfg["foil"]["mu"]
+    fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
+    if field is not None:
+        from .seeking import draw_field  # only for seeking runs
+
+        draw_field(ax, field, tr, result.wake_Z)
+    Z, g = result.wake_Z, result.wake_gamma
+    if Z.size:
+        ccw = g < 0
+        ax.scatter(Z.real[ccw], Z.imag[ccw], marker="x", s=6, lw=0.5, c="tab:blue",
+                   label="vortex, counter-clockwise")
+        ax.scatter(Z.real[~ccw], Z.imag[~ccw], marker="o", s=6, facecolors="none", lw=0.5,
+                   edgecolors="tab:red", label="vortex, clockwise")
+    ax.plot(tr["x"], tr["y"], "k-", lw=1.0, label="body-frame origin")
+    n_frames = int(cfg["output"].get("frames", 6))
+    if n_frames and len(tr["t"]):
+        for i in np.linspace(0, len(tr["t"]) - 1, n_frames).round().astype(int):
+            draw_foil(ax, foil_outline(tr["x"][i], tr["y"][i], tr["theta"][i], tr["zeta_y"][i],
+                                       r_c, mu))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    g_cfg = cfg["gait"]
+    ax.set_title(f"{g_cfg['kind']} gait, a = {g_cfg['a']}, omega = {g_cfg['omega']}"
+                 f" - t = {tr['t'][-1]:.3g}, N = {Z.size}")
+    ax.legend(loc="best", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, format="png")
+    plt.close(fig)

@@ -1,0 +1,87 @@
+"""The outcome of a run and how it is saved (open formats: CSV, NPZ, TOML, JSON, PNG)."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import config as config_mod
+from .io import atomic_path, write_text
+from .simulation import BASE_COLUMNS
+
+
+@dataclass
+class Result:
+    """Time series (``trajectory``), final wake and diagnostics of a run.
+
+    ``trajectory`` maps column names to arrays: t, x, y, theta, zeta_y, U, V, Omega,
+    n_vortices, residual (momentum balance), and the gait's extra columns.
+    Wake: world positions ``wake_Z`` (complex), strengths ``wake_gamma`` and shedding times
+    ``wake_t_shed`` of the vortices alive at the end.
+    """
+
+    trajectory: dict[str, np.ndarray]
+    wake_Z: np.ndarray
+    wake_gamma: np.ndarray
+    wake_t_shed: np.ndarray
+    config: dict[str, dict[str, Any]]
+    n_shed: int = 0
+    n_removed: int = 0
+    max_residual: float = 0.0
+    max_edge_velocity: float = 0.0
+    wall_time: float = 0.0
+    extra_columns: list[str] = field(default_factory=list)
+    status: str = "complete"
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        traj = self.__dict__.get("trajectory", {})
+        if name in traj:
+            return traj[name]
+        raise AttributeError(name)
+
+    @property
+    def residual(self) -> np.ndarray:
+        return self.trajectory["residual"]
+
+    def summary(self) -> dict[str, Any]:
+        t = self.trajectory
+        return {
+            "status": self.status,
+            "t_end": float(t["t"][-1]) if len(t["t"]) else 0.0,
+            "final_pose": {"x": float(t["x"][-1]), "y": float(t["y"][-1]),
+                           "theta": float(t["theta"][-1])} if len(t["t"]) else None,
+            "n_shed": self.n_shed,
+            "n_removed": self.n_removed,
+            "n_vortices": int(self.wake_Z.size),
+            "max_momentum_residual": self.max_residual,
+            "max_edge_velocity_after_shed": self.max_edge_velocity,
+            "wall_time_s": self.wall_time,
+        }
+
+    def save(self, out_dir: str | os.PathLike, plot: bool = True) -> Path:
+        """Write trajectory.csv, wake.npz, config.toml, summary.json (and trajectory.png)."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        cols = list(BASE_COLUMNS) + list(self.extra_columns)
+        data = np.column_stack([self.trajectory[c] for c in cols]) if cols else np.zeros((0, 0))
+        with atomic_path(out / "trajectory.csv") as tmp:
+            np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+        with atomic_path(out / "diagnostics.csv") as tmp:
+            np.savetxt(tmp, np.column_stack([self.trajectory["t"], self.trajectory["residual"]]),
+                       delimiter=",", header="t,momentum_residual", comments="", fmt="%.10g")
+        with atomic_path(out / "wake.npz") as tmp, open(tmp, "wb") as f:
+            np.savez_compressed(f, x=self.wake_Z.real, y=self.wake_Z.imag, gamma=self.wake_gamma,
+                                t_shed=self.wake_t_shed)
+        write_text(out / "config.toml", config_mod.dumps(self.config))
+        write_text(out / "summary.json", json.dumps(self.summary(), indent=2) + "\n")
+        if plot:
+            from .plotting import plot_trajectory
+
+            with atomic_path(out / "trajectory.png") as tmp:
+                plot_trajectory(self, tmp)
+        return out
