@@ -364,7 +364,7 @@ FIELD_KINDS: dict[str, tuple[tuple[str, ...], dict[str, Any]]] = {
 }
 
 
-def make_field(params: Mapping[str, Any]) -> Field:
+def make_field(params: Mapping[str, Any], strict: bool = True) -> Field:
     """Build a field from a dict such as ``{"kind": "quadratic", "q_r": 10.2, "target": [10, 10]}``.
 
     Kinds and keys (MODEL.md section 8):
@@ -375,7 +375,9 @@ def make_field(params: Mapping[str, Any]) -> Field:
     - ``grid``: ``file`` (2-D .npy), ``extent`` ([xmin, xmax, ymin, ymax]), optional ``target``
 
     Raises ValueError naming the key (``field.<key>``) for a bad, missing or unknown key, and
-    listing the allowed kinds for an unknown ``kind``.
+    listing the allowed kinds for an unknown ``kind``. With ``strict=False`` (a flat config
+    table that carries every kind's keys) keys belonging to *another* kind are ignored; keys
+    no kind knows are still rejected.
     """
     if not isinstance(params, Mapping):
         raise ValueError(f"field must be a table/dict with a 'kind' key, got {params!r}")
@@ -387,16 +389,16 @@ def make_field(params: Mapping[str, Any]) -> Field:
         raise ValueError(f"field.kind must be one of {allowed}, got {kind!r}")
     required, optional = FIELD_KINDS[kind]
     known = set(required) | set(optional)
+    any_kind = {k for req, opt in FIELD_KINDS.values() for k in (*req, *opt)}
     for key in params:
-        if key != "kind" and key not in known:
-            keys = ", ".join(sorted(known)) or "none"
-            raise ValueError(
-                f"field.{key} is not a parameter of field kind {kind!r} (allowed: {keys})"
-            )
+        if key == "kind" or key in known or (not strict and key in any_kind):
+            continue
+        keys = ", ".join(sorted(known)) or "none"
+        raise ValueError(f"field.{key} is not a parameter of field kind {kind!r} (allowed: {keys})")
     for key in required:
         if key not in params:
             raise ValueError(f"field.{key} is required for field kind {kind!r}")
-    p = {**optional, **{k: v for k, v in params.items() if k != "kind"}}
+    p = {**optional, **{k: v for k, v in params.items() if k in known}}
     if kind == "quadratic":
         return QuadraticField(p["q_r"], p["target"])
     if kind == "path":

@@ -26,6 +26,30 @@ def draw_foil(ax, outline: np.ndarray, **kw) -> None:
     ax.fill(outline.real, outline.imag, **kw)
 
 
+def draw_field(ax, field, x: np.ndarray, y: np.ndarray, n: int = 300) -> None:
+    """The signal field J under a path (darker is higher), with its target or path curve."""
+    pad = 3.0
+    xs = [np.nanmin(x), np.nanmax(x)]
+    ys = [np.nanmin(y), np.nanmax(y)]
+    if field.target is not None:
+        xs += [field.target.real]
+        ys += [field.target.imag]
+    x0, x1 = min(xs) - pad, max(xs) + pad
+    y0, y1 = min(ys) - pad, max(ys) + pad
+    X, Y = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n))
+    J = np.asarray(field(X, Y), dtype=float)
+    ax.imshow(J, extent=(x0, x1, y0, y1), origin="lower", cmap="Greys", alpha=0.6,
+              interpolation="bilinear")
+    if field.target is not None:
+        ax.plot(field.target.real, field.target.imag, "r*", ms=12, label="target")
+    curve = getattr(field, "path_curve", None)
+    if curve is not None:
+        yy = np.linspace(y0, y1, 400)
+        ax.plot(curve(yy), yy, "g--", lw=1.0, label="path")
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+
+
 def plot_trajectory(result, path: str | os.PathLike, field=None) -> None:
     """Body path with the foil drawn at a few instants and the final wake (x: gamma < 0,
     counter-clockwise; o: gamma > 0, clockwise; Gamma = -2 pi gamma)."""
@@ -34,9 +58,7 @@ def plot_trajectory(result, path: str | os.PathLike, field=None) -> None:
     r_c, mu = cfg["foil"]["r_c"], cfg["foil"]["mu"]
     fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
     if field is not None:
-        from .seeking import draw_field  # only for seeking runs
-
-        draw_field(ax, field, tr, result.wake_Z)
+        draw_field(ax, field, tr["x"], tr["y"])
     Z, g = result.wake_Z, result.wake_gamma
     if Z.size:
         ccw = g < 0

@@ -82,6 +82,11 @@ class Result:
         if plot:
             from .plotting import plot_trajectory
 
+            field = None
+            if self.config["gait"]["kind"] in ("source_seeking", "path_following"):
+                from .seeking import field_from_config
+
+                field = field_from_config(self.config)
             with atomic_path(out / "trajectory.png") as tmp:
-                plot_trajectory(self, tmp)
+                plot_trajectory(self, tmp, field)
         return out

@@ -93,6 +93,7 @@ class Simulation:
         s = self.state
         dt = self.dt
         t = self.t
+        self._remove_touching()  # before the step: a vortex on the body has no finite velocity
         self.gait.begin_step(s.step)
         y = (s.theta, s.z0, s.zeta_y, s.ctrl, s.Z)
         k1, ev, pose = self._rhs(t, *y)
@@ -111,6 +112,9 @@ class Simulation:
         )
         s.theta, s.z0, s.zeta_y, s.ctrl, s.Z = float(new[0]), complex(new[1]), float(new[2]), \
             new[3], new[4]
+        project = getattr(self.gait, "project", None)
+        if project is not None:  # e.g. the ES saturation clip of beta
+            s.zeta_y, s.ctrl = project(s.zeta_y, s.ctrl)
         s.step += 1
         self._remove_touching()
         if self.shed_every and s.step % self.shed_every == 0:

@@ -1,0 +1,85 @@
+"""Source seeking and path following: the ES controller driving the swimmer (MODEL.md section 8).
+
+The gait measures J at the sensor (the nose, f_s = z0 + e^{i theta} x_nose) and hands the
+controller only that number; the controller returns Psi. Paper eqs. 31-36.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .controller import ExtremumSeeking, NoisySensor
+from .fields import Field, as_field, make_field
+from .gaits import Pose
+from .shape import nose_x
+
+
+class SeekingGait:
+    """Psi from extremum seeking on J measured at the nose; controller state (x1, x2, beta)."""
+
+    n_states = 3
+
+    def __init__(self, controller: ExtremumSeeking, field: Field, x_nose: float,
+                 noise_std: float = 0.0, seed: int = 0):
+        self.controller = controller
+        self.field = as_field(field)
+        self.sensor = NoisySensor(self.field, noise_std, seed) if noise_std > 0 else self.field
+        self.x_nose = float(x_nose)
+
+    def sensor_position(self, pose: Pose) -> complex:
+        return pose.z0 + np.exp(1j * pose.theta) * self.x_nose
+
+    def measure(self, pose: Pose) -> float:
+        fs = self.sensor_position(pose)
+        J = float(self.sensor(fs.real, fs.imag))
+        if not np.isfinite(J):
+            raise FloatingPointError(f"field J is {J} at the sensor ({fs.real:.4g}, {fs.imag:.4g}),"
+                                     f" t = {pose.t}")
+        return J
+
+    def initial(self, pose: Pose) -> tuple[float, np.ndarray]:
+        ctrl = self.controller.initial_state(self.measure(pose))
+        return self.controller.zeta_y(pose.t, ctrl), ctrl
+
+    def rates(self, pose: Pose, ctrl: np.ndarray) -> tuple[float, np.ndarray]:
+        dctrl, psi = self.controller.rates(pose.t, ctrl, self.measure(pose))
+        return psi, dctrl
+
+    def begin_step(self, step: int) -> None:
+        if isinstance(self.sensor, NoisySensor):
+            self.sensor.begin_step(step)
+
+    def project(self, zeta_y: float, ctrl: np.ndarray) -> tuple[float, np.ndarray]:
+        """Clip beta back into [-beta_max, beta_max] after a step (shifting zeta_y with it)."""
+        new = self.controller.project(ctrl)
+        return zeta_y + (new[2] - ctrl[2]), new
+
+    def outputs(self, pose: Pose, ctrl: np.ndarray) -> dict[str, float]:
+        fs = self.sensor_position(pose)
+        J = self.measure(pose)
+        d = self.field.distance(fs.real, fs.imag) if self.field.target is not None else np.nan
+        return {"J": J, "xi": self.controller.xi(ctrl, J), "beta": self.controller.beta(ctrl),
+                "sensor_x": fs.real, "sensor_y": fs.imag, "distance": float(d)}
+
+
+def field_from_config(cfg: Mapping[str, Any]) -> Field:
+    f = dict(cfg["field"])
+    if cfg["gait"]["kind"] == "path_following":
+        f["kind"] = "path"
+    try:
+        return make_field(f, strict=False)
+    except ValueError as exc:
+        from .config import ConfigError
+
+        raise ConfigError(str(exc)) from None
+
+
+def make_seeking_gait(cfg: Mapping[str, Any], field: Field | None = None) -> SeekingGait:
+    g, c = cfg["gait"], cfg["controller"]
+    controller = ExtremumSeeking(a=g["a"], omega=g["omega"], c=c["c"], h=c["h"],
+                                 beta_max=c["beta_max"], beta_rate_max=c["beta_rate_max"])
+    return SeekingGait(controller, field if field is not None else field_from_config(cfg),
+                       nose_x(cfg["foil"]["r_c"], cfg["foil"]["mu"]), c["noise_std"], c["seed"])

@@ -1,0 +1,123 @@
+"""Whole-run invariants of MODEL.md section 9: locomotion, holonomy, convergence, removal."""
+
+import numpy as np
+import pytest
+
+import taichi_fish
+from taichi_fish.gaits import CallableGait
+from taichi_fish.runner import build
+
+
+def test_forward_gait_swims_toward_nose_and_stays_near_axis():
+    res = taichi_fish.run({"run": {"t_end": 1.5}, "output": {"every": 0.01}})
+    x, y, th = res.trajectory["x"], res.trajectory["y"], res.trajectory["theta"]
+    assert x[-1] > 0.3  # toward +x, the nose
+    assert np.all(np.diff(x[::20]) > 0)  # steadily forward, sampled over the flapping period
+    assert np.abs(y).max() < 0.25 and np.abs(th).max() < 0.1
+    assert res.n_shed == 300 and res.wake_Z.size + res.n_removed == 300
+    assert res.max_residual < 1e-12
+
+
+def test_turning_gait_turns_clockwise():
+    res = taichi_fish.run({"run": {"t_end": 2.5}, "gait": {"kind": "turning", "beta": 0.1}})
+    assert res.trajectory["theta"][-1] < -0.1  # beta > 0: the heading drifts clockwise
+    fwd = taichi_fish.run({"run": {"t_end": 2.5}})
+    assert abs(fwd.trajectory["theta"][-1]) < 0.05
+
+
+def test_mirror_gait_gives_mirror_path():
+    """The reflection y -> -y maps zeta_y -> -zeta_y: the gait -a sin(wt) - beta is the mirror
+    image of a sin(wt) + beta and must give the mirrored path (a check of every sign).
+
+    Kept short: rounding-level asymmetries grow fast in the tight orbits of new vortices
+    around the starting vortex (chaotic point-vortex dynamics): about 1e-9 by t = 0.3."""
+    cfg = {"run": {"t_end": 0.25}, "output": {"every": 0.01}}
+    res = taichi_fish.run({**cfg, "gait": {"kind": "turning", "a": 0.1, "beta": 0.1}})
+    th = res.trajectory["theta"]
+    mirror_gait = CallableGait(lambda t, pose: -0.1 * 15 * np.cos(15 * t), zeta_y0=-0.1)
+    mirror = taichi_fish.run(cfg, gait=mirror_gait)
+    assert np.abs(th).max() > 0.01
+    assert mirror.trajectory["theta"] == pytest.approx(-th, abs=1e-8)
+    assert mirror.trajectory["y"] == pytest.approx(-res.trajectory["y"], abs=1e-8)
+    assert mirror.trajectory["x"] == pytest.approx(res.trajectory["x"], abs=1e-8)
+    assert mirror.wake_gamma == pytest.approx(-res.wake_gamma, abs=1e-8)
+
+
+@pytest.mark.parametrize("beta", [0.0, 0.15])
+def test_no_shedding_cycle_returns_to_pose(beta):
+    """One shape variable encloses no area: without vortices a whole cycle gives no net motion."""
+    omega = 15.0
+    period = 2 * np.pi / omega
+    cfg = {"shedding": {"enabled": False}, "integrator": {"dt": period / 400},
+           "gait": {"kind": "turning" if beta else "forward", "a": 0.3, "omega": omega,
+                    "beta": beta}, "run": {"t_end": period}}
+    res = taichi_fish.run(cfg)
+    tr = res.trajectory
+    excursion = max(np.abs(tr["x"]).max(), np.abs(tr["y"]).max(), np.abs(tr["theta"]).max())
+    assert excursion > 0.01  # the body does move during the cycle
+    for k in ("x", "y", "theta"):
+        assert abs(tr[k][-1] - tr[k][0]) < 1e-9, k
+    assert tr["zeta_y"][-1] == pytest.approx(beta, abs=1e-10)
+
+
+def _final_states(cfg, dts, T, setup=None):
+    finals = []
+    for dt in dts:
+        sim = build({**cfg, "integrator": {"dt": dt}, "run": {"t_end": T}})
+        if setup is not None:
+            setup(sim)
+        sim.run(T)
+        s = sim.state
+        finals.append(np.array([s.z0.real, s.z0.imag, s.theta, *s.Z.real, *s.Z.imag]))
+    return [np.abs(finals[i] - finals[i + 1]).max() for i in range(len(dts) - 1)]
+
+
+def test_rk4_fourth_order_with_a_wake():
+    """Body and a given wake of well-separated vortices (no shedding): the whole state
+    converges at fourth order, successive differences shrink ~16x per halving of dt."""
+
+    def setup(sim):
+        shape = sim.dyn.system(0.0).shape
+        zeta = np.array([1.6 * np.exp(2.9j), 2.2 * np.exp(-2.5j), 3.0 * np.exp(2.2j)])
+        sim.state.Z = shape.F(zeta)
+        sim.state.gamma = np.array([0.2, -0.15, 0.1])
+
+    d = _final_states({"shedding": {"enabled": False}, "gait": {"a": 0.2}},
+                      (0.002, 0.001, 0.0005), 0.2, setup)
+    assert d[1] > 0
+    assert 12 < d[0] / d[1] < 20
+
+
+def test_rk4_pose_converges_with_shedding():
+    """With shedding the pose still converges at (at least) fourth order over a short run.
+
+    Vortex positions are left out: weak new vortices orbit the strong starting vortex with a
+    period of a few dt, which dt = 1e-3 does not resolve (see README, 'Known limits')."""
+    finals = []
+    for dt in (0.001, 0.0005, 0.00025):
+        sim = build({"integrator": {"dt": dt}, "run": {"t_end": 0.02}, "gait": {"a": 0.2}})
+        sim.run(0.02)
+        finals.append(np.array([sim.state.z0.real, sim.state.z0.imag, sim.state.theta]))
+    d1 = np.abs(finals[0] - finals[1]).max()
+    d2 = np.abs(finals[1] - finals[2]).max()
+    assert 0 < d2 < d1 / 12
+
+
+def test_callable_gait_and_removal_counting():
+    """A user Psi(t, pose); vortices that reach the body are removed and counted."""
+    gait = CallableGait(lambda t, pose: 0.3 * 15 * np.cos(15 * t), zeta_y0=0.0)
+    sim = build({"run": {"t_end": 0.05}}, gait=gait)
+    sim.run(0.05)
+    assert sim.state.n_shed == 10
+    # push one vortex onto the body: it must be removed at the next step
+    s = sim.state
+    shape = sim.dyn.system(s.zeta_y).shape
+    s.Z[0] = s.z0 + np.exp(1j * s.theta) * shape.F(shape.r_c * (1 + 1e-7) * 1j)
+    sim.step()
+    assert s.n_removed == 1 and s.Z.size == 9
+    assert np.isfinite(s.Z).all() and np.abs(s.z0) < 1.0  # removed before it acted on the body
+
+
+def test_shedding_interval_must_be_multiple_of_dt():
+    with pytest.raises(ValueError, match="whole multiple"):
+        build({"integrator": {"dt": 0.003}})
