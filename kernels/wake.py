@@ -3,6 +3,7 @@
 MODEL.md sections 4-5. One launch of :func:`wake_geometry` then one of
 :func:`wake_velocity_direct` (or a fast Cauchy sum followed by :func:`wake_velocity`) per
 right-hand-side evaluation; the host solves the 3x3 momentum balance between the two.
+Few, packed arguments: Taichi's Python-side cost is ~20 us per ndarray argument per launch.
 
 ``serial`` (compile-time) runs the loop on the calling thread: Taichi's parallel-for costs about
 0.1 ms per launch on CPU, more than the whole loop at small N.
@@ -37,18 +38,20 @@ def inverse_map(z: vec2, zeta_c: vec2, alpha: ti.f64) -> vec2:
     return out
 
 
+#: Columns of the packed per-vortex ``wake`` array written by :func:`wake_geometry`.
+ZETA_RE, ZETA_IM, IMAGE_RE, IMAGE_IM, GAMMA, IMP_A, IMP_PX, IMP_PY = range(8)
+WAKE_COLUMNS = 8
+
+
 @ti.kernel
-def wake_geometry(
-    Z: V2, gamma: F1, geo: F1, zeta: V2, sources: V2, weights: V2, impulse: F2,
-    serial: ti.template(),
-):
-    """World positions Z_k -> circle-plane zeta_k; Cauchy sources (vortices then images) with
-    weights i*gamma and -i*gamma; per-vortex impulse contributions (A_k, Px_k, Py_k).
+def wake_geometry(Z: V2, gamma: F1, geo: F1, wake: F2, serial: ti.template()):
+    """World positions Z_k -> one packed row per vortex: circle-plane zeta_k, its image
+    r_c^2/conj(zeta_k), gamma_k and the impulse contributions (A_k, Px_k, Py_k).
 
     Contributions are written per vortex and summed on the host, so the sum is deterministic
-    (bit-identical reruns), unlike a parallel atomic reduction.
+    (bit-identical reruns), unlike a parallel atomic reduction. One row holds a vortex and its
+    image so the pair sum reads each source once.
     """
-    n = Z.shape[0]
     z0 = vec2(geo[0], geo[1])
     rot_inv = vec2(geo[2], -geo[3])  # e^{-i theta}
     zeta_c = vec2(geo[4], geo[5])
@@ -60,41 +63,47 @@ def wake_geometry(
     cO = geo[13]
     two_pi = 2.0 * ti.math.pi
     ti.loop_config(serialize=serial)
-    for k in range(n):
+    for k in range(Z.shape[0]):
         z = cmul(rot_inv, Z[k] - z0)  # body frame
         zk = inverse_map(z, zeta_c, alpha)
         img = r2 * zk / cabs2(zk)  # r_c^2 / conj(zeta_k)
         g = gamma[k]
-        zeta[k] = zk
-        sources[k] = zk
-        sources[n + k] = img
-        weights[k] = vec2(0.0, g)
-        weights[n + k] = vec2(0.0, -g)
-        # P_k = 2 pi i rho gamma (zeta - image)
-        dp = zk - img
-        impulse[k, 1] = -two_pi * rho * g * dp[1]
-        impulse[k, 2] = two_pi * rho * g * dp[0]
+        wake[k, 0] = zk[0]
+        wake[k, 1] = zk[1]
+        wake[k, 2] = img[0]
+        wake[k, 3] = img[1]
+        wake[k, 4] = g
         # A_k = rho gamma (2 pi Im w_Omega(zeta) + pi |z|^2)
         wO = cdiv(aO, zk) + cdiv(bO, zk + zeta_c)
-        impulse[k, 0] = rho * g * (two_pi * (wO[1] + cO) + ti.math.pi * cabs2(z))
+        wake[k, 5] = rho * g * (two_pi * (wO[1] + cO) + ti.math.pi * cabs2(z))
+        # P_k = 2 pi i rho gamma (zeta - image)
+        dp = zk - img
+        wake[k, 6] = -two_pi * rho * g * dp[1]
+        wake[k, 7] = two_pi * rho * g * dp[0]
 
 
 @ti.func
-def direct_sum(t: vec2, sources: ti.template(), weights: ti.template()) -> vec2:
-    """sum_j w_j / (t - s_j), exact coincidences skipped (the vortex's own singular term)."""
+def pair_sum(t: vec2, wake: ti.template()) -> vec2:
+    """sum_j i gamma_j [1/(t - zeta_j) - 1/(t - image_j)]: the vortex part of w'(t).
+
+    A vortex exactly at t (the target's own singular term) is skipped; images never coincide
+    with a point outside the circle. i gamma/d = gamma (dy + i dx)/|d|^2.
+    """
     acc_re = 0.0
     acc_im = 0.0
-    for j in range(sources.shape[0]):
-        dx = t[0] - sources[j][0]
-        dy = t[1] - sources[j][1]
-        r2 = dx * dx + dy * dy
-        inv = 0.0
-        if r2 > 0.0:
-            inv = 1.0 / r2
-        wr = weights[j][0]
-        wi = weights[j][1]
-        acc_re += (wr * dx + wi * dy) * inv
-        acc_im += (wi * dx - wr * dy) * inv
+    for j in range(wake.shape[0]):
+        g = wake[j, 4]
+        dx1 = t[0] - wake[j, 0]
+        dy1 = t[1] - wake[j, 1]
+        dx2 = t[0] - wake[j, 2]
+        dy2 = t[1] - wake[j, 3]
+        r1 = dx1 * dx1 + dy1 * dy1
+        inv1 = 0.0
+        if r1 > 0.0:
+            inv1 = 1.0 / r1
+        inv2 = 1.0 / (dx2 * dx2 + dy2 * dy2)
+        acc_re += g * (dy1 * inv1 - dy2 * inv2)
+        acc_im += g * (dx1 * inv1 - dx2 * inv2)
     return vec2(acc_re, acc_im)
 
 
@@ -125,19 +134,25 @@ def world_velocity(zk: vec2, g: ti.f64, s: vec2, vel: ti.template()) -> vec2:
 
 
 @ti.kernel
-def wake_velocity_direct(zeta: V2, sources: V2, weights: V2, vel: F1, dZ: V2,
-                         serial: ti.template()):
-    """World-frame vortex velocities with the Cauchy sum done directly (N x 2N)."""
+def wake_velocity_direct(wake: F2, vel: F1, dZ: V2, serial: ti.template()):
+    """World-frame vortex velocities with the pair sum done directly (N targets x 2N sources)."""
     ti.loop_config(serialize=serial)
-    for k in range(zeta.shape[0]):
-        zk = zeta[k]
-        s = direct_sum(zk, sources, weights)
-        dZ[k] = world_velocity(zk, weights[k][1], s, vel)
+    for k in range(wake.shape[0]):
+        zk = vec2(wake[k, 0], wake[k, 1])
+        dZ[k] = world_velocity(zk, wake[k, 4], pair_sum(zk, wake), vel)
 
 
 @ti.kernel
-def wake_velocity(zeta: V2, weights: V2, cauchy: V2, vel: F1, dZ: V2, serial: ti.template()):
-    """World-frame vortex velocities from a precomputed Cauchy sum (fast summation path)."""
+def wake_velocity(wake: F2, pair: V2, vel: F1, dZ: V2, serial: ti.template()):
+    """World-frame vortex velocities from a precomputed pair sum (the fast-summation path)."""
     ti.loop_config(serialize=serial)
-    for k in range(zeta.shape[0]):
-        dZ[k] = world_velocity(zeta[k], weights[k][1], cauchy[k], vel)
+    for k in range(wake.shape[0]):
+        dZ[k] = world_velocity(vec2(wake[k, 0], wake[k, 1]), wake[k, 4], pair[k], vel)
+
+
+@ti.kernel
+def edge_sum(wake: F2, t: vec2, out: V2):
+    """The vortex part of w'(t) at one point (the trailing edge, for the Kutta condition)."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        out[0] = pair_sum(t, wake)

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import taichi as ti
 
 from .arrays import as_vec2, from_vec2
 from .momentum import MomentumSystem
@@ -69,6 +70,7 @@ class Dynamics:
         from .kernels import wake  # imported late: Taichi must be initialised first
 
         self._wake = wake
+        self._vec2 = ti.math.vec2
         self.r_c = r_c
         self.mu = mu
         self.rho = fluid_density
@@ -80,8 +82,9 @@ class Dynamics:
         return MomentumSystem(Shape(zeta_y, self.r_c, self.mu), self.rho, self.rho_b)
 
     def geometry(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
-                 gamma: np.ndarray):
-        """Kernel 1: zeta_k, Cauchy sources/weights and the vortex impulse (A_v, P_v)."""
+                 gamma: np.ndarray) -> tuple[np.ndarray, float, complex]:
+        """Kernel 1: the packed wake rows (zeta_k, image_k, gamma_k, impulse contributions;
+        columns in ``kernels.wake``) and the vortex impulse (A_v, P_v)."""
         n = Z.shape[0]
         sh = system.shape
         wO = system.w_Omega
@@ -90,15 +93,12 @@ class Dynamics:
             sh.alpha, sh.r_c, self.rho, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag,
             wO.const.imag,
         ])
-        zeta = np.empty((n, 2))
-        sources = np.empty((2 * n, 2))
-        weights = np.empty((2 * n, 2))
-        impulse = np.empty((n, 3))
-        if n:
-            self._wake.wake_geometry(as_vec2(Z), gamma, geo, zeta, sources, weights, impulse,
-                                         n < SERIAL_BELOW_GEOMETRY)
-        tot = impulse.sum(axis=0)
-        return zeta, sources, weights, float(tot[0]), complex(tot[1], tot[2])
+        wake = np.empty((n, self._wake.WAKE_COLUMNS))
+        if n == 0:
+            return wake, 0.0, 0j
+        self._wake.wake_geometry(as_vec2(Z), gamma, geo, wake, n < SERIAL_BELOW_GEOMETRY)
+        tot = wake[:, self._wake.IMP_A:].sum(axis=0)
+        return wake, float(tot[0]), complex(tot[1], tot[2])
 
     def velocity_params(self, system: MomentumSystem, q: np.ndarray, Psi: float,
                         theta: float) -> np.ndarray:
@@ -113,30 +113,35 @@ class Dynamics:
                  gamma: np.ndarray) -> Evaluation:
         """Body velocities and world-frame vortex velocities at one instant."""
         system = self.system(zeta_y)
-        zeta, sources, weights, A_v, P_v = self.geometry(system, theta, z0, Z, gamma)
+        wake, A_v, P_v = self.geometry(system, theta, z0, Z, gamma)
         q = system.solve(Psi, A_v, P_v)
         n = Z.shape[0]
         dZ = np.empty((n, 2))
         if n:
             vel = self.velocity_params(system, q, Psi, theta)
-            serial = 2 * n * n < SERIAL_BELOW_PAIRS
             if self.cauchy_sum is None:
-                self._wake.wake_velocity_direct(zeta, sources, weights, vel, dZ, serial)
+                self._wake.wake_velocity_direct(wake, vel, dZ, 2 * n * n < SERIAL_BELOW_PAIRS)
             else:
-                s = self.cauchy_sum(from_vec2(zeta), from_vec2(sources), from_vec2(weights))
-                self._wake.wake_velocity(zeta, weights, as_vec2(s), vel, dZ,
-                                         n < SERIAL_BELOW_GEOMETRY)
-        return Evaluation(
-            system, Psi, q, A_v, P_v, from_vec2(zeta), from_vec2(dZ),
-            system.residual(q, Psi, A_v, P_v),
-        )
+                zeta, sources, weights = cauchy_sources(wake)
+                pair = self.cauchy_sum(zeta, sources, weights)
+                self._wake.wake_velocity(wake, as_vec2(pair), vel, dZ, n < SERIAL_BELOW_GEOMETRY)
+        zeta = wake[:, 0] + 1j * wake[:, 1]
+        return Evaluation(system, Psi, q, A_v, P_v, zeta, from_vec2(dZ),
+                          system.residual(q, Psi, A_v, P_v))
 
-    def edge_vortex_sum(self, zeta_te: complex, sources: np.ndarray, weights: np.ndarray) -> complex:
-        """Vortex part of w'(zeta_te): sum_j w_j/(zeta_te - s_j) over vortices and images."""
-        if sources.shape[0] == 0:
+    def edge_vortex_sum(self, zeta_te: complex, wake: np.ndarray) -> complex:
+        """Vortex part of w'(zeta_te): sum_j i gamma_j [1/(zeta_te - zeta_j) - 1/(zeta_te - image_j)]."""
+        if wake.shape[0] == 0:
             return 0j
-        from .kernels import cauchy
-
         out = np.empty((1, 2))
-        cauchy.cauchy_sum_direct(as_vec2(np.array([zeta_te])), sources, weights, out)
+        self._wake.edge_sum(wake, self._vec2(zeta_te.real, zeta_te.imag), out)
         return complex(out[0, 0], out[0, 1])
+
+
+def cauchy_sources(wake: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Targets, sources and weights of the generic Cauchy sum from packed wake rows:
+    sources = vortices then images, weights = i gamma then -i gamma."""
+    zeta = wake[:, 0] + 1j * wake[:, 1]
+    image = wake[:, 2] + 1j * wake[:, 3]
+    g = 1j * wake[:, 4]
+    return zeta, np.concatenate([zeta, image]), np.concatenate([g, -g])

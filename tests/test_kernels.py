@@ -56,12 +56,12 @@ def test_parallel_and_serial_loops_agree(rng):
     dyn = Dynamics()
     system = dyn.system(0.2)
     _, Z, gamma = world_wake(rng, system.shape, 0.1, 0j, 400)
-    zeta, sources, weights, _, _ = dyn.geometry(system, 0.1, 0j, Z, gamma)
+    packed, _, _ = dyn.geometry(system, 0.1, 0j, Z, gamma)
     vel = dyn.velocity_params(system, np.array([0.1, 0.2, 0.3]), 0.4, 0.1)
     outs = []
     for serial in (True, False):
         out = np.empty((400, 2))
-        wake.wake_velocity_direct(zeta, sources, weights, vel, out, serial)
+        wake.wake_velocity_direct(packed, vel, out, serial)
         outs.append(out)
     assert np.abs(outs[0] - outs[1]).max() < 1e-13
 
@@ -108,6 +108,23 @@ def test_cauchy_kernel_matches_numpy(rng):
     d[np.arange(50), np.arange(50)] = np.inf  # coincident: skipped
     ref = (w[None, :] / d).sum(1)
     assert np.abs(from_vec2(out) - ref).max() < 1e-12 * np.abs(ref).max()
+
+
+def test_fast_path_matches_fused_kernel(rng):
+    """The pluggable Cauchy-sum path (used by fast summation) equals the fused direct kernel."""
+    from taichi_fish.kernels import cauchy
+
+    def direct(t, s, w):
+        out = np.empty((t.size, 2))
+        cauchy.cauchy_sum_direct(as_vec2(t), as_vec2(s), as_vec2(w), out)
+        return from_vec2(out)
+
+    fused, plugged = Dynamics(), Dynamics(cauchy_sum=direct)
+    system = fused.system(0.3)
+    _, Z, gamma = world_wake(rng, system.shape, -0.4, 1j, 120)
+    a = fused.evaluate(-0.4, 1j, 0.3, 0.2, Z, gamma)
+    b = plugged.evaluate(-0.4, 1j, 0.3, 0.2, Z, gamma)
+    assert np.abs(a.dZ - b.dZ).max() < 1e-12 * np.abs(a.dZ).max()
 
 
 def test_momentum_system_shared_by_kernel_and_reference():

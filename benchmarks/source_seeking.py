@@ -1,0 +1,72 @@
+"""Benchmark: the paper's Fig. 4 source-seeking scenario, end to end.
+
+Prints minimum and final nose-to-target distance, the first time within 2 units, the vortex
+count and the wall time. ``--json`` merges the numbers into benchmarks/results.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__)
+    p.add_argument("--scenario", default=str(ROOT / "scenarios" / "source_seeking.toml"))
+    p.add_argument("--t-end", type=float, default=None, help="override run.t_end (default 20)")
+    p.add_argument("--json", nargs="?", const=str(ROOT / "benchmarks" / "results.json"),
+                   default=None, help="merge results into this JSON file")
+    p.add_argument("--summation", choices=("direct", "fast", "auto"), default=None)
+    args = p.parse_args(argv)
+
+    from taichi_fish import config
+    from taichi_fish.progress import ProgressBar
+    from taichi_fish.runner import build, result_of
+
+    cfg = config.load(args.scenario)
+    if args.t_end is not None:
+        cfg["run"]["t_end"] = args.t_end
+    if args.summation is not None:
+        cfg["solver"]["summation"] = args.summation
+    cfg = config.resolve(cfg)
+    sim = build(cfg)
+    bar = ProgressBar(cfg["run"]["t_end"])
+    start = time.perf_counter()
+    sim.run(cfg["run"]["t_end"], lambda s: bar.update(s.t, s.state.Z.size, s.state.step))
+    wall = time.perf_counter() - start
+    bar.close()
+    res = result_of(sim, wall)
+    t, d = res.trajectory["t"], res.trajectory["distance"]
+    within = np.nonzero(d < 2.0)[0]
+    row = {
+        "scenario": Path(args.scenario).name,
+        "t_end": float(t[-1]),
+        "min_distance": float(np.nanmin(d)),
+        "t_min_distance": float(t[np.nanargmin(d)]),
+        "final_distance": float(d[-1]),
+        "first_within_2": float(t[within[0]]) if within.size else None,
+        "n_vortices": int(res.wake_Z.size),
+        "n_removed": res.n_removed,
+        "wall_s": wall,
+        "steps_per_s": sim.state.step / wall,
+        "summation": cfg["solver"]["summation"],
+    }
+    w = max(len(k) for k in row)
+    for k, v in row.items():
+        print(f"{k:<{w}}  {v:.4g}" if isinstance(v, float) else f"{k:<{w}}  {v}")
+    if args.json:
+        from _results import merge
+
+        merge("source_seeking", row, args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

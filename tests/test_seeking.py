@@ -1,0 +1,69 @@
+"""Extremum seeking on the full swimmer (MODEL.md section 8, paper eqs. 31-36)."""
+
+import numpy as np
+import pytest
+
+import taichi_fish
+from taichi_fish.fields import CallableField, QuadraticField
+from taichi_fish.runner import build
+from taichi_fish.seeking import make_seeking_gait
+from taichi_fish.shape import nose_x
+
+SEEK = {"gait": {"kind": "source_seeking", "a": 0.3, "omega": 20.0},
+        "controller": {"c": 0.3, "h": 10.0, "beta_max": 0.1, "beta_rate_max": 0.5},
+        "field": {"kind": "quadratic", "q_r": 10.2, "target": [10.0, 10.0]},
+        "output": {"every": 0.01}}
+
+
+def test_full_model_seeking_beats_open_loop():
+    """Within 1 s the ES fish turns toward the target: it ends nearer than with c = 0."""
+    es = taichi_fish.run({**SEEK, "run": {"t_end": 1.0}})
+    open_loop = taichi_fish.run({**SEEK, "run": {"t_end": 1.0},
+                                 "controller": {**SEEK["controller"], "c": 0.0}})
+    d_es, d_ol = es.trajectory["distance"], open_loop.trajectory["distance"]
+    assert d_es[0] == pytest.approx(d_ol[0]) and d_es[0] > 12.9
+    assert d_es[-1] < d_ol[-1] - 0.5
+    assert d_es[-1] < d_es[0] - 2.0
+    beta = es.trajectory["beta"]
+    assert np.abs(beta).max() <= 0.1 + 1e-12  # saturation holds on the full model
+    assert beta[-1] < 0  # target on the left: beta < 0 turns counter-clockwise
+    assert es.extra_columns == ["J", "xi", "beta", "sensor_x", "sensor_y", "distance"]
+
+
+def test_controller_sees_only_J_at_the_nose():
+    calls = []
+    target = QuadraticField(10.2, [10.0, 10.0])
+
+    def record(x, y):
+        calls.append(complex(float(x), float(y)))
+        return target(x, y)
+
+    cfg = taichi_fish.runner.resolve_config({**SEEK, "run": {"t_end": 0.01}})
+    gait = make_seeking_gait(cfg, field=CallableField(record))
+    sim = build(cfg, gait=gait)
+    poses = []
+    orig = gait.rates
+
+    def spy(pose, ctrl):
+        poses.append(pose)
+        return orig(pose, ctrl)
+
+    gait.rates = spy
+    sim.run(0.01)
+    x_n = nose_x(1.0, 0.74)
+    sensors = [p.z0 + np.exp(1j * p.theta) * x_n for p in poses]
+    assert len(sensors) >= 40
+    for s in sensors:  # every stage's measurement was at that stage's nose
+        assert min(abs(c - s) for c in calls) < 1e-14
+    assert not any(isinstance(v, (QuadraticField, CallableField))
+                   for v in vars(gait.controller).values())
+
+
+def test_noise_is_reproducible_per_seed():
+    cfg = {**SEEK, "run": {"t_end": 0.02}, "controller": {**SEEK["controller"],
+                                                          "noise_std": 5.0, "seed": 3}}
+    a = taichi_fish.run(cfg)
+    b = taichi_fish.run(cfg)
+    c = taichi_fish.run({**cfg, "controller": {**cfg["controller"], "seed": 4}})
+    assert np.array_equal(a.trajectory["J"], b.trajectory["J"])
+    assert not np.array_equal(a.trajectory["J"], c.trajectory["J"])
