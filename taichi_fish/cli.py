@@ -29,8 +29,7 @@ def _check_out_dir(out: Path, force: bool) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from .progress import ProgressBar
-    from .runner import build, result_of
+    from .runner import build, execute
 
     cfg = config_mod.load(args.config)
     if args.t_end is not None:
@@ -40,29 +39,31 @@ def cmd_run(args: argparse.Namespace) -> int:
     cfg = config_mod.resolve(cfg)  # re-validate after overrides
     out = Path(args.out)
     _check_out_dir(out, args.force)
-    sim = build(cfg)
-    t_end = cfg["run"]["t_end"]
-    bar = None if args.quiet else ProgressBar(t_end)
-
-    def progress(s) -> None:
-        if bar is not None:
-            bar.update(s.t, s.state.Z.size, s.state.step)
-
+    sim = build(cfg)  # every input (field files too) is checked before the directory is made
     start = time.perf_counter()
-    status = "complete"
-    try:
-        sim.run(t_end, progress)
-    except KeyboardInterrupt:
-        status = "interrupted"
-        sim.record_now()
-    if bar is not None:
-        bar.update(sim.t, sim.state.Z.size, sim.state.step, force=True)
-        bar.close()
-    result = result_of(sim, time.perf_counter() - start, status)
-    result.save(out, plot=not args.no_plot)
-    print(f"{status}: t = {sim.t:.4g}, {result.wake_Z.size} vortices "
-          f"({result.n_removed} removed), wall {result.wall_time:.1f} s -> {out}/")
-    return 0 if status == "complete" else 130
+    code = execute(sim, out, progress=not args.quiet, plot=not args.no_plot)
+    if code == 0:
+        print(f"complete: t = {sim.t:.4g}, {sim.state.Z.size} vortices "
+              f"({sim.state.n_removed} removed), wall {time.perf_counter() - start:.1f} s -> {out}/")
+    return code
+
+
+def cmd_resume(args: argparse.Namespace) -> int:
+    from .runner import execute, resume
+
+    out = Path(args.dir)
+    if not (out / "config.toml").is_file():
+        raise ConfigError(f"{out} is not a run directory (no config.toml)")
+    sim = resume(out, args.t_end)
+    if sim.state.step >= int(round(sim.config["run"]["t_end"] / sim.dt)):
+        print(f"{out}: already at t = {sim.t:.6g} = run.t_end; pass --t-end to go further")
+        return 0
+    start = time.perf_counter()
+    code = execute(sim, out, progress=not args.quiet, plot=not args.no_plot, resumed=True)
+    if code == 0:
+        print(f"complete: t = {sim.t:.4g}, {sim.state.Z.size} vortices, "
+              f"wall {time.perf_counter() - start:.1f} s -> {out}/")
+    return code
 
 
 def cmd_config(args: argparse.Namespace) -> int:
@@ -88,7 +89,10 @@ def make_parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "run", help="run a scenario (TOML config) and write its results",
         description="Run CONFIG and write DIR/trajectory.csv, wake.npz, config.toml (resolved), "
-                    "summary.json, diagnostics.csv and trajectory.png.",
+                    "summary.json, diagnostics.csv, meta.json, trajectory.png, checkpoint.npz "
+                    "and snapshots/. Ctrl-C stops after the current step with valid outputs "
+                    "and a checkpoint (taichi-fish resume DIR continues). Exit codes: 0 done, "
+                    "2 bad input, 3 numerical fault, 130/143 interrupted.",
         epilog=_config_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     r.add_argument("config", help="scenario TOML file (see scenarios/)")
@@ -100,6 +104,17 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--no-plot", action="store_true", help="skip trajectory.png")
     r.set_defaults(func=cmd_run)
 
+    rs = sub.add_parser(
+        "resume", help="continue a run from its last checkpoint",
+        description="Continue the run in DIR from DIR/checkpoint.npz (same results as an "
+                    "uninterrupted run) and rewrite its outputs.",
+    )
+    rs.add_argument("dir", help="run directory (holds config.toml and checkpoint.npz)")
+    rs.add_argument("--t-end", type=float, default=None, help="run further than run.t_end")
+    rs.add_argument("--quiet", action="store_true", help="no progress bar")
+    rs.add_argument("--no-plot", action="store_true", help="skip trajectory.png")
+    rs.set_defaults(func=cmd_resume)
+
     c = sub.add_parser(
         "config", help="print the default config or check a config file",
         epilog=_config_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -107,6 +122,10 @@ def make_parser() -> argparse.ArgumentParser:
     c.add_argument("--defaults", action="store_true", help="print every key with its default")
     c.add_argument("--check", metavar="FILE", help="validate FILE and print it resolved")
     c.set_defaults(func=cmd_config)
+
+    from .render import add_render_commands
+
+    add_render_commands(sub)
     return p
 
 

@@ -107,6 +107,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "output": {
         "every": Key(0.0, float, "seconds between trajectory rows (0: every step)", _nonneg, ">= 0"),
         "frames": Key(6, int, "foils drawn along the path in trajectory.png", _nonneg, ">= 0"),
+        "snapshot_every": Key(0.5, float, "seconds between flow snapshots for render/animate (0: off)",
+                              _nonneg, ">= 0"),
+        "checkpoint_every": Key(1.0, float, "seconds between checkpoints for resume (0: only at the end)",
+                                _nonneg, ">= 0"),
     },
 }
 

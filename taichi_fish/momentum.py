@@ -70,9 +70,14 @@ class MomentumSystem:
         return np.linalg.solve(self.I, rhs)
 
     def residual(self, q: np.ndarray, Psi: float, A_v: float, P_v: complex) -> float:
-        """Max-norm of the balance I q + b Psi + p (zero up to rounding after :meth:`solve`)."""
-        r = self.I @ q + self.b * Psi + np.array([A_v, P_v.real, P_v.imag])
-        return float(np.abs(r).max())
+        """Relative max-norm of the balance I q + b Psi + p: |sum| / (1 + max |term|);
+        zero up to rounding after :meth:`solve`."""
+        p = np.array([A_v, P_v.real, P_v.imag])
+        terms = (self.I @ q, self.b * Psi, p)
+        r = terms[0] + terms[1] + terms[2]
+        scale = 1.0 + max(float(np.abs(t).max()) for t in terms)
+        out = float(np.abs(r).max()) / scale
+        return out if np.isfinite(out) else float("inf")
 
 
 def vortex_impulse(system: MomentumSystem, zeta: np.ndarray, gamma: np.ndarray):

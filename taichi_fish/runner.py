@@ -81,6 +81,126 @@ def result_of(sim: Simulation, wall_time: float = 0.0, status: str = "complete")
     )
 
 
+EXIT_OK, EXIT_FAULT, EXIT_SIGINT, EXIT_SIGTERM = 0, 3, 130, 143
+
+
+def _meta(sim: Simulation, status: str, message: str = "") -> dict[str, Any]:
+    import platform
+
+    import numpy as np
+    import taichi as ti
+
+    from . import __version__
+    from .config import dumps
+
+    cfg = sim.config
+    return {
+        "package": "taichi-fish", "version": __version__, "status": status, "message": message,
+        "t": sim.t, "step": sim.state.step, "seed": cfg["controller"]["seed"],
+        "arch": cfg["run"]["arch"], "taichi": ".".join(map(str, ti.__version__)),
+        "numpy": np.__version__, "python": platform.python_version(),
+        "platform": platform.platform(), "config_toml": dumps(cfg), "config": cfg,
+    }
+
+
+def execute(sim: Simulation, out: str | os.PathLike, *, progress: bool = True, plot: bool = True,
+            resumed: bool = False) -> int:
+    """Run ``sim`` to ``run.t_end`` writing everything a run directory holds; returns an exit code.
+
+    Snapshots and checkpoints are written as the run goes; SIGINT/SIGTERM end it after the
+    current step with a final checkpoint and valid outputs up to that time; a numerical fault
+    stops it with the last good state checkpointed. Nothing is half-written (atomic files).
+    """
+    import json
+    import signal
+    from pathlib import Path
+
+    from . import checkpoint
+    from .config import dumps
+    from .io import write_text
+    from .progress import ProgressBar
+    from .simulation import SimulationFault
+    from .snapshots import SnapshotRecorder
+
+    cfg = sim.config
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text(out / "config.toml", dumps(cfg))
+    write_text(out / "meta.json", json.dumps(_meta(sim, "running"), indent=2) + "\n")
+    snaps = SnapshotRecorder.from_seconds(out, cfg["output"]["snapshot_every"], sim.dt,
+                                          clear_existing=not resumed)
+    if not resumed:
+        snaps(sim)
+    every = cfg["output"]["checkpoint_every"]
+    ckpt_steps = max(1, int(round(every / sim.dt))) if every > 0 else 0
+    t_end = cfg["run"]["t_end"]
+    bar = ProgressBar(t_end) if progress else None
+    received: list[int] = []
+
+    def on_signal(signum, frame) -> None:
+        received.append(signum)
+        sim.stop_requested = True
+
+    def after_step(s: Simulation) -> None:
+        snaps(s)
+        if ckpt_steps and s.state.step % ckpt_steps == 0:
+            checkpoint.save(out / checkpoint.NAME, s)
+        if bar is not None:
+            bar.update(s.t, s.state.Z.size, s.state.step)
+
+    old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    start = time.perf_counter()
+    status, message, code = "complete", "", EXIT_OK
+    try:
+        sim.run(t_end, after_step)
+    except SimulationFault as fault:
+        status, code = "failed", EXIT_FAULT
+        message = f"{fault}; the last good state (t = {sim.t:.6g}) is checkpointed"
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+    if received:
+        status = "interrupted"
+        code = EXIT_SIGINT if received[0] == signal.SIGINT else EXIT_SIGTERM
+        message = f"stopped by signal {signal.Signals(received[0]).name} at t = {sim.t:.6g}"
+    elif status == "complete" and sim.state.step < int(round(t_end / sim.dt)):
+        status, code = "interrupted", EXIT_SIGINT
+        message = f"stopped on request at t = {sim.t:.6g}"
+    if status != "complete" and (not sim.rows or sim.rows[-1][0] != sim.t):
+        sim.record_now()
+    if bar is not None:
+        bar.update(sim.t, sim.state.Z.size, sim.state.step, force=True)
+        bar.close()
+    checkpoint.save(out / checkpoint.NAME, sim)
+    snaps.finish(sim)
+    result = result_of(sim, time.perf_counter() - start, status)
+    result.save(out, plot=plot)
+    write_text(out / "meta.json", json.dumps(_meta(sim, status, message), indent=2) + "\n")
+    if status != "complete":
+        import sys
+
+        print(f"taichi-fish: {message}", file=sys.stderr)
+        print(f"taichi-fish: outputs up to t = {sim.t:.6g} are in {out}/; continue with:\n"
+              f"    taichi-fish resume {out}", file=sys.stderr)
+    return code
+
+
+def resume(out: str | os.PathLike, t_end: float | None = None) -> Simulation:
+    """Rebuild the simulation of run directory ``out`` at its last checkpoint."""
+    from pathlib import Path
+
+    from . import checkpoint
+
+    out = Path(out)
+    cfg = config_mod.load(out / "config.toml")
+    if t_end is not None:
+        cfg["run"]["t_end"] = t_end
+        cfg = config_mod.resolve(cfg)
+    sim = build(cfg)
+    checkpoint.restore(sim, checkpoint.load(out / checkpoint.NAME))
+    return sim
+
+
 def run(config: ConfigLike | None = None, *, gait: Gait | None = None,
         callback: Callable[[Simulation], None] | None = None) -> Result:
     """Run a whole config and return its :class:`Result` (nothing is written)."""

@@ -22,6 +22,18 @@ TOUCH_DISTANCE = 1e-5
 
 BASE_COLUMNS = ("t", "x", "y", "theta", "zeta_y", "U", "V", "Omega", "n_vortices")
 
+#: A relative momentum-balance residual above this stops the run (it is ~1e-15 when healthy).
+RESIDUAL_TOLERANCE = 1e-8
+
+
+class SimulationFault(RuntimeError):
+    """A NaN/Inf, an invalid shape or a broken momentum balance; the state is the last good one."""
+
+    def __init__(self, quantity: str, t: float, detail: str = ""):
+        self.quantity = quantity
+        self.t = t
+        super().__init__(f"{quantity} became invalid at t = {t:.6g}" + (f": {detail}" if detail else ""))
+
 
 @dataclass
 class SimState:
@@ -74,6 +86,7 @@ class Simulation:
         self.extra_columns: list[str] | None = None
         self.max_residual = 0.0
         self.max_edge_velocity = 0.0
+        self.stop_requested = False  # set (e.g. by a signal handler) to end run() after a step
 
     @property
     def t(self) -> float:
@@ -89,7 +102,38 @@ class Simulation:
         return (ev.Omega, dz0, Psi, np.asarray(dctrl, dtype=np.float64), ev.dZ), ev, pose
 
     def step(self) -> None:
-        """One RK4 step, then shedding (at multiples of the interval) and vortex removal."""
+        """One RK4 step, then shedding (at multiples of the interval) and vortex removal.
+
+        Raises :class:`SimulationFault` with the state left at its value before the step when
+        anything becomes non-finite, the shape leaves |zeta_y| < r_c, or the momentum balance
+        fails (relative residual above RESIDUAL_TOLERANCE).
+        """
+        good = self.state.copy()
+        n_rows = len(self.rows)
+        try:
+            self._step()
+        except SimulationFault:
+            self._restore(good, n_rows)
+            raise
+        except (ValueError, FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError) as exc:
+            self._restore(good, n_rows)
+            raise SimulationFault(_quantity_of(exc), good.step * self.dt, str(exc)) from exc
+        s = self.state
+        if not (np.isfinite(s.theta) and np.isfinite(s.z0) and np.isfinite(s.zeta_y)
+                and np.isfinite(s.ctrl).all()):
+            self._restore(good, n_rows)
+            raise SimulationFault("body pose or camber (theta, z0, zeta_y)", good.step * self.dt,
+                                  "non-finite value")
+        if not (np.isfinite(s.Z).all() and np.isfinite(s.gamma).all()):
+            self._restore(good, n_rows)
+            raise SimulationFault("vortex positions/strengths (Z, gamma)", good.step * self.dt,
+                                  "non-finite value")
+
+    def _restore(self, good: SimState, n_rows: int) -> None:
+        self.state = good
+        del self.rows[n_rows:]
+
+    def _step(self) -> None:
         s = self.state
         dt = self.dt
         t = self.t
@@ -97,6 +141,8 @@ class Simulation:
         self.gait.begin_step(s.step)
         y = (s.theta, s.z0, s.zeta_y, s.ctrl, s.Z)
         k1, ev, pose = self._rhs(t, *y)
+        if not ev.residual <= RESIDUAL_TOLERANCE:
+            raise SimulationFault("momentum-balance residual", t, f"{ev.residual:.3g}")
         if s.step % self.record_every == 0:
             self._record(pose, ev)
 
@@ -164,7 +210,7 @@ class Simulation:
     def run(self, t_end: float, callback: Callable[[Simulation], None] | None = None) -> None:
         """Advance to ``t_end`` (rounded to whole steps) and record the final state."""
         n_end = int(round(t_end / self.dt))
-        while self.state.step < n_end:
+        while self.state.step < n_end and not self.stop_requested:
             self.step()
             if callback is not None:
                 callback(self)
@@ -176,6 +222,15 @@ class Simulation:
         names = list(BASE_COLUMNS) + ["residual"] + list(self.extra_columns or [])
         data = np.array(self.rows, dtype=np.float64).reshape(-1, len(names))
         return {name: data[:, i] for i, name in enumerate(names)}
+
+
+def _quantity_of(exc: BaseException) -> str:
+    text = str(exc)
+    if "zeta_y" in text:
+        return "camber zeta_y"
+    if "Psi" in text or "field J" in text:
+        return "shape input Psi / signal J"
+    return type(exc).__name__
 
 
 def shed_steps(interval: float, dt: float) -> int:

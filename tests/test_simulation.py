@@ -19,10 +19,13 @@ def test_forward_gait_swims_toward_nose_and_stays_near_axis():
 
 
 def test_turning_gait_turns_clockwise():
-    res = taichi_fish.run({"run": {"t_end": 2.5}, "gait": {"kind": "turning", "beta": 0.1}})
-    assert res.trajectory["theta"][-1] < -0.1  # beta > 0: the heading drifts clockwise
-    fwd = taichi_fish.run({"run": {"t_end": 2.5}})
-    assert abs(fwd.trajectory["theta"][-1]) < 0.05
+    """beta > 0: the heading drifts clockwise (paper Fig. 2), ~ -0.3 rad by t = 3.5.
+
+    The mean over the last half second is used: the wake is chaotic (rounding-level changes
+    reach ~0.05 rad by t = 2.5), the drift is not."""
+    res = taichi_fish.run({"run": {"t_end": 3.5}, "gait": {"kind": "turning", "beta": 0.1}})
+    t, th = res.trajectory["t"], res.trajectory["theta"]
+    assert th[t > 3.0].mean() < -0.12
 
 
 def test_mirror_gait_gives_mirror_path():
