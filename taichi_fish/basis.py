@@ -85,24 +85,23 @@ def basis(shape: Shape) -> tuple[Laurent, Laurent, Laurent, Laurent]:
 def added_mass(shape: Shape, fluid_density: float = 1.0) -> np.ndarray:
     """4x4 added-mass matrix over (Omega, U, V, Psi) in closed form (MODEL.md section 4).
 
-    With c_n = a delta_{n1} + b q^{n-1} - d q^n/n and x = |zeta_c|^2/r_c^2, the series
-    sum_n n c_n^j conj(c_n^k) r_c^{-2n} sums to the expression below term by term.
+    With c_n = a delta_{n1} + b q^{n-1} - d q^n/n and x = |zeta_c|^2/r_c^2 the series
+    S_jk = sum_n n c_n^j conj(c_n^k) r_c^{-2n} sums term by term to S = C G C^H, where the rows
+    of C are (a_j, b_j, d_j) and G is the 3x3 Gram matrix of the three coefficient sequences:
+    sum n x^{n-1} = 1/(1-x)^2, sum x^{n-1} = 1/(1-x), sum x^n/n = -log(1-x).
     """
     ws = basis(shape)
     r2 = shape.r_c**2
     q = -shape.zeta_c
+    qc = np.conj(q)
     x = abs(q) ** 2 / r2
-    a = np.array([w.a for w in ws])
-    b = np.array([w.b for w in ws])
-    d = np.array([w.d for w in ws])
-    ac, bc, dc = np.conj(a), np.conj(b), np.conj(d)
-    o = np.outer
-    S = (
-        o(a, ac) + o(a, bc) + o(b, ac)
-        - np.conj(q) * o(a, dc) - q * o(d, ac)
-        + o(b, bc) / (1 - x) ** 2
-        - (np.conj(q) * o(b, dc) + q * o(d, bc)) / (1 - x)
-    ) / r2 - np.log1p(-x) * o(d, dc)
+    C = np.array([[w.a, w.b, w.d] for w in ws])
+    G = np.array([
+        [1.0, 1.0, -qc],
+        [1.0, 1.0 / (1 - x) ** 2, -qc / (1 - x)],
+        [-q, -q / (1 - x), -r2 * np.log1p(-x)],
+    ]) / r2
+    S = C @ G @ C.conj().T
     return fluid_density * np.pi * S.real
 
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from .dynamics import Dynamics, Evaluation
 from .gaits import Gait, Pose
+from .shape import Shape
 from .shedding import shed_vortex
 
 #: A vortex closer than this to the circle (|zeta| - r_c) has reached the body (MODEL.md 5).
@@ -181,7 +182,7 @@ class Simulation:
         s = self.state
         if s.Z.size == 0:
             return
-        shape = self.dyn.system(s.zeta_y).shape
+        shape = Shape(s.zeta_y, self.dyn.r_c, self.dyn.mu)
         zeta = shape.F_inv(np.exp(-1j * s.theta) * (s.Z - s.z0))
         keep = np.abs(zeta) - shape.r_c >= TOUCH_DISTANCE
         if not keep.all():
