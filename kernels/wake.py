@@ -12,7 +12,8 @@ Parameter arrays (float64, filled by ``taichi_fish.dynamics``):
 
 ``geo`` = [z0.re, z0.im, cos(theta), sin(theta), zeta_c.re, zeta_c.im, alpha, r_c, rho,
            aO.re, aO.im, bO.re, bO.im, constO.im]      (a, b, const of w_Omega)
-``vel`` = [A.re, A.im, B.re, B.im, D.re, D.im, zeta_c.re, zeta_c.im, alpha, cos(theta), sin(theta)]
+``vel`` = [A.re, A.im, B.re, B.im, D.re, D.im, zeta_c.re, zeta_c.im, alpha, cos(theta), sin(theta),
+           delta^2]                                   (delta: Krasny blob radius, 0 = point vortices)
           (the body potential U w_U + V w_V + Omega w_Omega + Psi w_s as one Laurent triple)
 """
 
@@ -83,11 +84,12 @@ def wake_geometry(Z: V2, gamma: F1, geo: F1, wake: F2, serial: ti.template()):
 
 
 @ti.func
-def pair_sum(t: vec2, wake: ti.template()) -> vec2:
+def pair_sum(t: vec2, wake: ti.template(), delta2: ti.f64) -> vec2:
     """sum_j i gamma_j [1/(t - zeta_j) - 1/(t - image_j)]: the vortex part of w'(t).
 
     A vortex exactly at t (the target's own singular term) is skipped; images never coincide
-    with a point outside the circle. i gamma/d = gamma (dy + i dx)/|d|^2.
+    with a point outside the circle. i gamma/d = gamma (dy + i dx)/|d|^2, and with a Krasny
+    blob of radius delta (delta2 = delta^2 > 0) every |d|^2 becomes |d|^2 + delta^2.
     """
     acc_re = 0.0
     acc_im = 0.0
@@ -100,8 +102,8 @@ def pair_sum(t: vec2, wake: ti.template()) -> vec2:
         r1 = dx1 * dx1 + dy1 * dy1
         inv1 = 0.0
         if r1 > 0.0:
-            inv1 = 1.0 / r1
-        inv2 = 1.0 / (dx2 * dx2 + dy2 * dy2)
+            inv1 = 1.0 / (r1 + delta2)
+        inv2 = 1.0 / (dx2 * dx2 + dy2 * dy2 + delta2)
         acc_re += g * (dy1 * inv1 - dy2 * inv2)
         acc_im += g * (dx1 * inv1 - dx2 * inv2)
     return vec2(acc_re, acc_im)
@@ -139,7 +141,7 @@ def wake_velocity_direct(wake: F2, vel: F1, dZ: V2, serial: ti.template()):
     ti.loop_config(serialize=serial)
     for k in range(wake.shape[0]):
         zk = vec2(wake[k, 0], wake[k, 1])
-        dZ[k] = world_velocity(zk, wake[k, 4], pair_sum(zk, wake), vel)
+        dZ[k] = world_velocity(zk, wake[k, 4], pair_sum(zk, wake, vel[11]), vel)
 
 
 @ti.kernel
@@ -155,4 +157,4 @@ def edge_sum(wake: F2, t: vec2, out: V2):
     """The vortex part of w'(t) at one point (the trailing edge, for the Kutta condition)."""
     ti.loop_config(serialize=True)
     for _ in range(1):
-        out[0] = pair_sum(t, wake)
+        out[0] = pair_sum(t, wake, 0.0)  # the edge sees the exact (unregularised) flow

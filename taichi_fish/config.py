@@ -98,6 +98,15 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "tolerance": Key(1e-10, float, "relative accuracy of fast summation",
                          lambda x: 0 < x < 1, "in (0, 1)"),
     },
+    "wake": {
+        "blob": Key(0.0, float, "Krasny blob radius delta (circle plane); 0: point vortices",
+                    _nonneg, ">= 0"),
+        "merge": Key(False, bool, "merge close same-sign vortices of the far wake"),
+        "merge_distance": Key(20.0, float, "only vortices farther than this from the body merge "
+                              "(units of r_c)", _positive, "> 0"),
+        "merge_tolerance": Key(1e-8, float, "bound on the velocity error a merge may cause at the "
+                               "body", _positive, "> 0"),
+    },
     "run": {
         "t_end": Key(2.0, float, "simulated time to run", _positive, "> 0"),
         "arch": Key("cpu", str, "Taichi arch: cpu | cuda | vulkan | metal | ...",
@@ -200,6 +209,9 @@ def _check_cross(cfg: dict[str, dict[str, Any]]) -> None:
             shed_steps(cfg["shedding"]["interval"], dt)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
+    if cfg["wake"]["blob"] > 0 and cfg["solver"]["summation"] != "direct":
+        raise ConfigError("wake.blob > 0 needs solver.summation = 'direct' (the fast summation "
+                          "sums point vortices)")
     if dt > cfg["run"]["t_end"]:
         raise ConfigError(f"integrator.dt = {dt} must not exceed run.t_end = {cfg['run']['t_end']}")
     if g["kind"] in ("source_seeking", "path_following") and cfg["field"]["kind"] == "grid":

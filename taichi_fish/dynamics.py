@@ -56,7 +56,8 @@ class Dynamics:
     """Evaluates (Omega, U, V) and dZ_k/dt for a given state (the kernels do the vortex work).
 
     ``cauchy_sum`` replaces the fused direct kernel with another summation (e.g. a treecode)
-    for large N; ``None`` keeps the direct N x 2N kernel.
+    for large N; ``None`` keeps the direct N x 2N kernel. ``blob`` > 0 regularises the
+    vortex-vortex and vortex-image kernels (Krasny): 1/|d|^2 -> 1/(|d|^2 + blob^2).
     """
 
     def __init__(
@@ -66,6 +67,7 @@ class Dynamics:
         fluid_density: float = 1.0,
         body_density: float = 1.0,
         cauchy_sum: CauchySum | None = None,
+        blob: float = 0.0,
     ):
         from .kernels import wake  # imported late: Taichi must be initialised first
 
@@ -76,6 +78,9 @@ class Dynamics:
         self.rho = fluid_density
         self.rho_b = body_density
         self.cauchy_sum = cauchy_sum
+        if blob < 0 or (blob > 0 and cauchy_sum is not None):
+            raise ValueError("wake.blob must be >= 0 and needs solver.summation = 'direct'")
+        self.blob = float(blob)  # Krasny blob radius delta in the circle plane (0: point vortices)
 
     def system(self, zeta_y: float) -> MomentumSystem:
         """Shape-only quantities at camber zeta_y (computed once per evaluation)."""
@@ -107,6 +112,7 @@ class Dynamics:
         return np.array([
             body.a.real, body.a.imag, body.b.real, body.b.imag, body.d.real, body.d.imag,
             sh.zeta_c.real, sh.zeta_c.imag, sh.alpha, np.cos(theta), np.sin(theta),
+            self.blob**2,
         ])
 
     def evaluate(self, theta: float, z0: complex, zeta_y: float, Psi: float, Z: np.ndarray,

@@ -43,7 +43,8 @@ def make_dynamics(cfg: Mapping[str, Any]) -> Dynamics:
         from .summation import make_cauchy_sum
 
         cauchy_sum = make_cauchy_sum(cfg["solver"]["summation"], cfg["solver"]["tolerance"])
-    return Dynamics(f["r_c"], f["mu"], f["fluid_density"], f["body_density"], cauchy_sum)
+    return Dynamics(f["r_c"], f["mu"], f["fluid_density"], f["body_density"], cauchy_sum,
+                    blob=cfg["wake"]["blob"])
 
 
 def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulation:
@@ -58,6 +59,8 @@ def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulat
         shed_interval=cfg["shedding"]["interval"] if cfg["shedding"]["enabled"] else None,
         placement=cfg["shedding"]["placement"],
         record_every=max(1, int(round(every / dt))) if every > 0 else 1,
+        merge=(cfg["wake"]["merge_distance"], cfg["wake"]["merge_tolerance"])
+        if cfg["wake"]["merge"] else None,
     )
     sim.config = cfg
     return sim

@@ -68,7 +68,8 @@ class Simulation:
 
     def __init__(self, dynamics: Dynamics, gait: Gait, dt: float = 0.001,
                  shed_interval: float | None = 0.005, placement: float = 1.5,
-                 record_every: int = 1, state: SimState | None = None):
+                 record_every: int = 1, state: SimState | None = None,
+                 merge: tuple[float, float] | None = None):
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"integrator.dt must be > 0, got {dt!r}")
         self.dyn = dynamics
@@ -88,6 +89,8 @@ class Simulation:
         self.max_residual = 0.0
         self.max_edge_velocity = 0.0
         self.stop_requested = False  # set (e.g. by a signal handler) to end run() after a step
+        self.merge = merge  # (distance, tolerance) of far-wake merging, or None (off)
+        self.n_merged = 0
 
     @property
     def t(self) -> float:
@@ -177,6 +180,25 @@ class Simulation:
         s.t_shed = np.append(s.t_shed, self.t)
         s.n_shed += 1
         self.max_edge_velocity = max(self.max_edge_velocity, abs(new.edge_velocity))
+        if self.merge is not None:
+            self._merge_far_wake()
+
+    def _merge_far_wake(self) -> None:
+        from .wake_management import merge_far_wake
+
+        s = self.state
+        shape = Shape(s.zeta_y, self.dyn.r_c, self.dyn.mu)
+        rot = np.exp(1j * s.theta)
+        zeta = shape.F_inv(np.conj(rot) * (s.Z - s.z0))
+        zeta_new, gamma_new, keep, rep = merge_far_wake(zeta, s.gamma, shape.r_c, *self.merge)
+        if rep.n_after < rep.n_before:
+            Z = s.Z[keep]
+            moved = zeta_new != zeta[keep]  # only merged vortices move; the rest keep Z exactly
+            Z[moved] = s.z0 + rot * shape.F(zeta_new[moved])
+            s.Z = Z
+            s.gamma = gamma_new
+            s.t_shed = s.t_shed[keep]
+            self.n_merged += rep.n_before - rep.n_after
 
     def _remove_touching(self) -> None:
         s = self.state
