@@ -39,14 +39,16 @@ def inverse_map(z: vec2, zeta_c: vec2, alpha: ti.f64) -> vec2:
     return out
 
 
-#: Columns of the packed per-vortex ``wake`` array written by :func:`wake_geometry`.
+#: Rows of the packed ``wake`` array (shape (8, N)) written by :func:`wake_geometry`. One
+#: contiguous row per quantity: the pair loop then streams five contiguous arrays, which LLVM
+#: vectorises (about 3x faster than one row per vortex).
 ZETA_RE, ZETA_IM, IMAGE_RE, IMAGE_IM, GAMMA, IMP_A, IMP_PX, IMP_PY = range(8)
-WAKE_COLUMNS = 8
+WAKE_ROWS = 8
 
 
 @ti.kernel
 def wake_geometry(Z: V2, gamma: F1, geo: F1, wake: F2, serial: ti.template()):
-    """World positions Z_k -> one packed row per vortex: circle-plane zeta_k, its image
+    """World positions Z_k -> packed columns, one per vortex: circle-plane zeta_k, its image
     r_c^2/conj(zeta_k), gamma_k and the impulse contributions (A_k, Px_k, Py_k).
 
     Contributions are written per vortex and summed on the host, so the sum is deterministic
@@ -69,43 +71,45 @@ def wake_geometry(Z: V2, gamma: F1, geo: F1, wake: F2, serial: ti.template()):
         zk = inverse_map(z, zeta_c, alpha)
         img = r2 * zk / cabs2(zk)  # r_c^2 / conj(zeta_k)
         g = gamma[k]
-        wake[k, 0] = zk[0]
-        wake[k, 1] = zk[1]
-        wake[k, 2] = img[0]
-        wake[k, 3] = img[1]
-        wake[k, 4] = g
+        wake[0, k] = zk[0]
+        wake[1, k] = zk[1]
+        wake[2, k] = img[0]
+        wake[3, k] = img[1]
+        wake[4, k] = g
         # A_k = rho gamma (2 pi Im w_Omega(zeta) + pi |z|^2)
         wO = cdiv(aO, zk) + cdiv(bO, zk + zeta_c)
-        wake[k, 5] = rho * g * (two_pi * (wO[1] + cO) + ti.math.pi * cabs2(z))
+        wake[5, k] = rho * g * (two_pi * (wO[1] + cO) + ti.math.pi * cabs2(z))
         # P_k = 2 pi i rho gamma (zeta - image)
         dp = zk - img
-        wake[k, 6] = -two_pi * rho * g * dp[1]
-        wake[k, 7] = two_pi * rho * g * dp[0]
+        wake[6, k] = -two_pi * rho * g * dp[1]
+        wake[7, k] = two_pi * rho * g * dp[0]
 
 
 @ti.func
 def pair_sum(t: vec2, wake: ti.template(), delta2: ti.f64) -> vec2:
     """sum_j i gamma_j [1/(t - zeta_j) - 1/(t - image_j)]: the vortex part of w'(t).
 
-    A vortex exactly at t (the target's own singular term) is skipped; images never coincide
+    A vortex exactly at t (the target's own singular term) contributes zero; images never coincide
     with a point outside the circle. i gamma/d = gamma (dy + i dx)/|d|^2, and with a Krasny
     blob of radius delta (delta2 = delta^2 > 0) every |d|^2 becomes |d|^2 + delta^2.
     """
     acc_re = 0.0
     acc_im = 0.0
-    for j in range(wake.shape[0]):
-        g = wake[j, 4]
-        dx1 = t[0] - wake[j, 0]
-        dy1 = t[1] - wake[j, 1]
-        dx2 = t[0] - wake[j, 2]
-        dy2 = t[1] - wake[j, 3]
-        r1 = dx1 * dx1 + dy1 * dy1
-        inv1 = 0.0
-        if r1 > 0.0:
-            inv1 = 1.0 / (r1 + delta2)
-        inv2 = 1.0 / (dx2 * dx2 + dy2 * dy2 + delta2)
-        acc_re += g * (dy1 * inv1 - dy2 * inv2)
-        acc_im += g * (dx1 * inv1 - dx2 * inv2)
+    for j in range(wake.shape[1]):
+        g = wake[4, j]
+        dx1 = t[0] - wake[0, j]
+        dy1 = t[1] - wake[1, j]
+        dx2 = t[0] - wake[2, j]
+        dy2 = t[1] - wake[3, j]
+        # The target's own term has dx1 = dy1 = 0: the 1e-200 makes it 0 * finite = 0 without a
+        # branch (a branch stops LLVM vectorising the loop); it is far below any real |d|^2.
+        r1 = dx1 * dx1 + dy1 * dy1 + delta2 + 1e-200
+        r2 = dx2 * dx2 + dy2 * dy2 + delta2
+        # One division for both terms: 1/r1 = r2 q, 1/r2 = r1 q with q = 1/(r1 r2). Division
+        # throughput is the limit of this loop; r1 r2 stays far inside the f64 range.
+        q = g / (r1 * r2)
+        acc_re += q * (dy1 * r2 - dy2 * r1)
+        acc_im += q * (dx1 * r2 - dx2 * r1)
     return vec2(acc_re, acc_im)
 
 
@@ -139,17 +143,17 @@ def world_velocity(zk: vec2, g: ti.f64, s: vec2, vel: ti.template()) -> vec2:
 def wake_velocity_direct(wake: F2, vel: F1, dZ: V2, serial: ti.template()):
     """World-frame vortex velocities with the pair sum done directly (N targets x 2N sources)."""
     ti.loop_config(serialize=serial)
-    for k in range(wake.shape[0]):
-        zk = vec2(wake[k, 0], wake[k, 1])
-        dZ[k] = world_velocity(zk, wake[k, 4], pair_sum(zk, wake, vel[11]), vel)
+    for k in range(wake.shape[1]):
+        zk = vec2(wake[0, k], wake[1, k])
+        dZ[k] = world_velocity(zk, wake[4, k], pair_sum(zk, wake, vel[11]), vel)
 
 
 @ti.kernel
 def wake_velocity(wake: F2, pair: V2, vel: F1, dZ: V2, serial: ti.template()):
     """World-frame vortex velocities from a precomputed pair sum (the fast-summation path)."""
     ti.loop_config(serialize=serial)
-    for k in range(wake.shape[0]):
-        dZ[k] = world_velocity(vec2(wake[k, 0], wake[k, 1]), wake[k, 4], pair[k], vel)
+    for k in range(wake.shape[1]):
+        dZ[k] = world_velocity(vec2(wake[0, k], wake[1, k]), wake[4, k], pair[k], vel)
 
 
 @ti.kernel

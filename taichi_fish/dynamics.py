@@ -88,8 +88,8 @@ class Dynamics:
 
     def geometry(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
                  gamma: np.ndarray) -> tuple[np.ndarray, float, complex]:
-        """Kernel 1: the packed wake rows (zeta_k, image_k, gamma_k, impulse contributions;
-        columns in ``kernels.wake``) and the vortex impulse (A_v, P_v)."""
+        """Kernel 1: the packed wake (rows zeta_k, image_k, gamma_k, impulse contributions, as
+        named in ``kernels.wake``; one column per vortex) and the vortex impulse (A_v, P_v)."""
         n = Z.shape[0]
         sh = system.shape
         wO = system.w_Omega
@@ -98,11 +98,11 @@ class Dynamics:
             sh.alpha, sh.r_c, self.rho, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag,
             wO.const.imag,
         ])
-        wake = np.empty((n, self._wake.WAKE_COLUMNS))
+        wake = np.empty((self._wake.WAKE_ROWS, n))
         if n == 0:
             return wake, 0.0, 0j
         self._wake.wake_geometry(as_vec2(Z), gamma, geo, wake, n < SERIAL_BELOW_GEOMETRY)
-        tot = wake[:, self._wake.IMP_A:].sum(axis=0)
+        tot = wake[self._wake.IMP_A:].sum(axis=1)
         return wake, float(tot[0]), complex(tot[1], tot[2])
 
     def velocity_params(self, system: MomentumSystem, q: np.ndarray, Psi: float,
@@ -131,13 +131,13 @@ class Dynamics:
                 zeta, sources, weights = cauchy_sources(wake)
                 pair = self.cauchy_sum(zeta, sources, weights)
                 self._wake.wake_velocity(wake, as_vec2(pair), vel, dZ, n < SERIAL_BELOW_GEOMETRY)
-        zeta = wake[:, 0] + 1j * wake[:, 1]
+        zeta = wake[0] + 1j * wake[1]
         return Evaluation(system, Psi, q, A_v, P_v, zeta, from_vec2(dZ),
                           system.residual(q, Psi, A_v, P_v))
 
     def edge_vortex_sum(self, zeta_te: complex, wake: np.ndarray) -> complex:
         """Vortex part of w'(zeta_te): sum_j i gamma_j [1/(zeta_te - zeta_j) - 1/(zeta_te - image_j)]."""
-        if wake.shape[0] == 0:
+        if wake.shape[1] == 0:
             return 0j
         out = np.empty((1, 2))
         self._wake.edge_sum(wake, self._vec2(zeta_te.real, zeta_te.imag), out)
@@ -145,9 +145,9 @@ class Dynamics:
 
 
 def cauchy_sources(wake: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Targets, sources and weights of the generic Cauchy sum from packed wake rows:
+    """Targets, sources and weights of the generic Cauchy sum from the packed wake:
     sources = vortices then images, weights = i gamma then -i gamma."""
-    zeta = wake[:, 0] + 1j * wake[:, 1]
-    image = wake[:, 2] + 1j * wake[:, 3]
-    g = 1j * wake[:, 4]
+    zeta = wake[0] + 1j * wake[1]
+    image = wake[2] + 1j * wake[3]
+    g = 1j * wake[4]
     return zeta, np.concatenate([zeta, image]), np.concatenate([g, -g])
