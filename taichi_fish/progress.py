@@ -9,7 +9,9 @@ from typing import TextIO
 
 class ProgressBar:
     def __init__(self, t_end: float, stream: TextIO | None = None, min_interval: float = 0.2,
-                 width: int = 30):
+                 width: int = 30, label: str = "t", unit: str = "steps/s"):
+        self.label = label
+        self.unit = unit
         self.t_end = t_end
         self.stream = stream or sys.stderr
         self.min_interval = min_interval
@@ -30,8 +32,9 @@ class ProgressBar:
         fill = int(round(frac * self.width))
         rate = (steps - self.steps0) / max(now - self.start, 1e-9)
         bar = "#" * fill + "-" * (self.width - fill)
-        line = (f"[{bar}] t = {t:.3f}/{self.t_end:g}  N = {n_vortices}  "
-                f"{rate:.0f} steps/s  {now - self.start:.0f} s")
+        shown = f"{t:.3f}" if self.label == "t" else f"{t:g}"
+        line = (f"[{bar}] {self.label} = {shown}/{self.t_end:g}  N = {n_vortices}  "
+                f"{rate:.0f} {self.unit}  {now - self.start:.0f} s")
         self.stream.write(("\r" + line) if self.tty else (line + "\n"))
         self.stream.flush()
 

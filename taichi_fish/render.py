@@ -550,7 +550,7 @@ def animate_run(run_dir: str | os.PathLike, out: str | os.PathLike,
     if progress:
         from .progress import ProgressBar
 
-        bar = ProgressBar(len(files))
+        bar = ProgressBar(len(files), label="frame", unit="frames/s")
     fig = plt.figure(figsize=((lay.width + 1e-3) / opts.dpi, (lay.height + 1e-3) / opts.dpi),
                      dpi=opts.dpi, layout="constrained")
     try:
