@@ -76,9 +76,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "controller": {
         "c": Key(0.3, float, "ES gain c (c > 0 climbs J)"),
         "h": Key(10.0, float, "washout corner h of H(s) = (s/(s+h))^2", _positive, "> 0"),
-        "beta_max": Key(0.1, float, "saturation |beta| <= beta_max (a + beta_max < r_c)", _positive,
+        "beta_max": Key(0.25, float, "saturation |beta| <= beta_max (a + beta_max < r_c)", _positive,
                         "> 0"),
         "beta_rate_max": Key(0.5, float, "saturation |d beta/dt| <= beta_rate_max", _positive, "> 0"),
+        "beta_leak": Key(0.0, float, "extension, not in the paper: d beta/dt -= beta_leak * beta "
+                         "(0: the paper's law)", _nonneg, ">= 0"),
         "noise_std": Key(0.0, float, "std of Gaussian noise on the measured J", _nonneg, ">= 0"),
         "seed": Key(0, int, "seed of the measurement noise", _nonneg, ">= 0"),
     },

@@ -149,6 +149,11 @@ class ExtremumSeeking:
       see :func:`check_amplitude`.
     - ``beta_rate_max``: bound on ``|beta_dot|`` (> 0).
     - ``beta0``: initial beta, ``|beta0| <= beta_max`` (0: start on the forward gait).
+    - ``beta_leak``: lambda >= 0, an extension not in the paper (0 = the paper's law): the
+      saturated rate becomes ``sat(c xi sin(omega t)) - lambda beta``, so beta follows the
+      demodulated gradient with time constant 1/lambda instead of integrating it. That removes
+      one integrator from the steering loop (beta -> turn rate -> heading), which otherwise has
+      no damping. Applied after the rate saturation, which c xi usually saturates.
 
     State vector (float64, length :attr:`n_states` = 3): ``(x1, x2, beta)``.
     """
@@ -160,6 +165,7 @@ class ExtremumSeeking:
     beta_max: float = 0.4
     beta_rate_max: float = 1.0
     beta0: float = 0.0
+    beta_leak: float = 0.0
     n_states: ClassVar[int] = 3
 
     def __post_init__(self) -> None:
@@ -173,6 +179,9 @@ class ExtremumSeeking:
         _check_positive("controller.h", self.h)
         _check_positive("controller.beta_max", self.beta_max)
         _check_positive("controller.beta_rate_max", self.beta_rate_max)
+        leak = _check_finite("controller.beta_leak", self.beta_leak)
+        if leak < 0:
+            raise ValueError(f"controller.beta_leak must be >= 0, got {self.beta_leak!r}")
         b0 = _check_finite("controller.beta0", self.beta0)
         if abs(b0) > self.beta_max:
             raise ValueError(
@@ -215,14 +224,14 @@ class ExtremumSeeking:
         return self.a * math.sin(self.omega * t) + float(state[2])
 
     def beta_dot(self, t: float, state: np.ndarray, J: float) -> float:
-        """Saturated ``beta_dot``: ``c xi sin(omega t)`` clipped to ``+-beta_rate_max``, and zero
-        if it points outward while ``|beta| >= beta_max``."""
+        """Saturated ``beta_dot``: ``c xi sin(omega t)`` clipped to ``+-beta_rate_max`` (minus
+        ``beta_leak * beta``), and zero if it points outward while ``|beta| >= beta_max``."""
         xi = self.xi(state, _check_J(J))
         return self._saturate(float(state[2]), self.c * xi * math.sin(self.omega * t))
 
     def _saturate(self, beta: float, rate: float) -> float:
         r = self.beta_rate_max
-        rate = min(max(rate, -r), r)
+        rate = min(max(rate, -r), r) - self.beta_leak * beta  # leak: 0 in the paper's law
         if (beta >= self.beta_max and rate > 0.0) or (beta <= -self.beta_max and rate < 0.0):
             return 0.0
         return rate

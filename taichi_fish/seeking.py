@@ -80,6 +80,7 @@ def field_from_config(cfg: Mapping[str, Any]) -> Field:
 def make_seeking_gait(cfg: Mapping[str, Any], field: Field | None = None) -> SeekingGait:
     g, c = cfg["gait"], cfg["controller"]
     controller = ExtremumSeeking(a=g["a"], omega=g["omega"], c=c["c"], h=c["h"],
-                                 beta_max=c["beta_max"], beta_rate_max=c["beta_rate_max"])
+                                 beta_max=c["beta_max"], beta_rate_max=c["beta_rate_max"],
+                                 beta_leak=c["beta_leak"])
     return SeekingGait(controller, field if field is not None else field_from_config(cfg),
                        nose_x(cfg["foil"]["r_c"], cfg["foil"]["mu"]), c["noise_std"], c["seed"])

@@ -67,3 +67,25 @@ def test_noise_is_reproducible_per_seed():
     c = taichi_fish.run({**cfg, "controller": {**cfg["controller"], "seed": 4}})
     assert np.array_equal(a.trajectory["J"], b.trajectory["J"])
     assert not np.array_equal(a.trajectory["J"], c.trajectory["J"])
+
+
+def test_beta_leak_extension_decays_beta():
+    """beta_leak (not in the paper; 0 by default) makes beta relax at rate lambda."""
+    from taichi_fish.controller import ExtremumSeeking
+
+    es = ExtremumSeeking(a=0.3, omega=20, c=0.0, h=10, beta_max=0.3, beta_rate_max=1.0,
+                         beta0=0.2, beta_leak=3.0)
+    state = es.initial_state(5.0)
+    dt, t = 1e-3, 0.0
+    for _ in range(1000):  # RK4 on beta alone (c = 0: no gradient term)
+        k1, _ = es.rates(t, state, 5.0)
+        k2, _ = es.rates(t + dt / 2, state + dt / 2 * k1, 5.0)
+        k3, _ = es.rates(t + dt / 2, state + dt / 2 * k2, 5.0)
+        k4, _ = es.rates(t + dt, state + dt * k3, 5.0)
+        state = state + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        t += dt
+    assert es.beta(state) == pytest.approx(0.2 * np.exp(-3.0), rel=1e-9)
+    with pytest.raises(ValueError, match="controller.beta_leak must be >= 0"):
+        ExtremumSeeking(beta_leak=-1.0)
+    paper = ExtremumSeeking(beta0=0.2, c=0.0)
+    assert paper.rates(0.1, paper.initial_state(1.0), 1.0)[0][2] == 0.0
