@@ -72,29 +72,3 @@ def cauchy_sum_direct(targets: V2, sources: V2, weights: V2, out: V2):
         if i0 + 3 < n_t:
             out[i0 + 3] = vec2(a3r, a3i)
 
-
-@ti.kernel
-def log_sum_direct(targets: V2, sources: V2, weights: V2, out: V2):
-    """out[i] = sum_j weights[j] * log(targets[i] - sources[j]) (principal branch).
-
-    The real part of w*log needs only log|d|, which is branch-free; the stream function uses
-    Im(i*gamma*log d) = gamma*log|d|, so callers wanting psi read it without branch cuts.
-    Coincident points are skipped.
-    """
-    n_s = sources.shape[0]
-    for i in range(targets.shape[0]):
-        t = targets[i]
-        acc_re = 0.0
-        acc_im = 0.0
-        for j in range(n_s):
-            dx = t[0] - sources[j][0]
-            dy = t[1] - sources[j][1]
-            r2 = dx * dx + dy * dy
-            if r2 > 0.0:
-                lr = 0.5 * ti.log(r2)
-                la = ti.atan2(dy, dx)
-                wr = weights[j][0]
-                wi = weights[j][1]
-                acc_re += wr * lr - wi * la
-                acc_im += wr * la + wi * lr
-        out[i] = vec2(acc_re, acc_im)

@@ -62,8 +62,9 @@ class Simulation:
 
     Parameters are the physical model (``dynamics``), the shape input (``gait``), the time step
     ``dt`` and the shedding interval ``shed_interval`` (a whole multiple of dt; ``None`` turns
-    shedding off), ``placement`` (lambda of zeta_n = lambda (alpha - zeta_c)), and
-    ``record_every`` (steps between trajectory rows).
+    shedding off), ``placement`` (lambda of zeta_n = lambda (alpha - zeta_c)),
+    ``record_every`` (steps between trajectory rows) and ``merge`` ((distance, tolerance) of
+    far-wake merging after each shed, see :mod:`taichi_fish.wake_management`; None: off).
     """
 
     def __init__(self, dynamics: Dynamics, gait: Gait, dt: float = 0.001,
