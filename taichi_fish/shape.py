@@ -127,21 +127,27 @@ class Shape:
 
     @cached_property
     def polar_moment(self) -> float:
-        """Integral of |z|^2 over the foil, by Green's theorem on the outline:
-        int |z|^2 dA = (1/3) closed-integral (x^3 dy - y^3 dx).
+        """Integral of |z|^2 over the foil from the Laurent coefficients of the outline.
 
-        The outline is an analytic periodic function of theta (F's poles sit inside the circle),
-        so the trapezoidal rule converges geometrically, at rate |zeta_c|/r_c per point.
+        On zeta = r_c e^{i theta}, z = sum_k beta_k e^{ik theta} with beta_1 = r_c,
+        beta_0 = zeta_c, beta_{-m} = alpha^2 (-zeta_c)^{m-1} r_c^{-m}. Green's theorem,
+        int |z|^2 dA = (1/4i) closed-int z conj(z)^2 dz, keeps only the zero frequency:
+        (pi/2) sum_s [sum_{k1+k2=s} k2 beta_k1 beta_k2] [sum_{j+l=s} conj(beta_j beta_l)].
+        The tail decays as (|zeta_c|/r_c)^m; it is cut below 1e-18.
         """
-        ratio = max(abs(self.zeta_c) / self.r_c, 1e-3)
-        n = int(np.clip(np.ceil(60.0 / -np.log(ratio)), 64, 8192))
-        theta = 2.0 * np.pi * np.arange(n) / n
-        zeta = self.r_c * np.exp(1j * theta)
-        z = self.F(zeta)
-        dz = 1j * zeta * self.dF(zeta)  # dz/dtheta
-        x, y = z.real, z.imag
-        integrand = (x**3 * dz.imag - y**3 * dz.real) / 3.0
-        return float(integrand.mean() * 2.0 * np.pi)
+        r = self.r_c
+        q = -self.zeta_c
+        ratio = max(abs(q) / r, 1e-3)
+        m_max = int(np.clip(np.ceil(-41.0 / np.log(ratio)), 8, 4000))
+        m = np.arange(1, m_max + 1)
+        beta = np.empty(m_max + 2, dtype=np.complex128)
+        beta[0] = r
+        beta[1] = self.zeta_c
+        beta[2:] = self.alpha**2 * q ** (m - 1) * r ** (-m.astype(np.float64))
+        k = 1 - np.arange(m_max + 2)
+        c1 = np.convolve(beta, k * beta)
+        c2 = np.convolve(np.conj(beta), np.conj(beta))
+        return float(np.real(np.dot(c1, c2)) * np.pi / 2)
 
     def I_cm(self, body_density: float = 1.0) -> float:
         """Moment of inertia about the centroid, rho_b * int |z - z_cm|^2 dA."""
