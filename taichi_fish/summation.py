@@ -451,14 +451,7 @@ def cauchy_sum(
     :func:`calibrate_crossover`; ``crossover`` overrides the measurement). Pass the same array
     as ``targets`` and ``sources`` for the self-excluded sum (one tree is built then).
     """
-    t, s, w, same = _prepare(targets, sources, weights, method, tol)
-    _ensure_backend()
-    if method == "auto":
-        method = "fast" if _use_fast(t.shape[0], s.shape[0], tol, crossover) else "direct"
-    if method == "direct":
-        return _direct(t, s, w, log=False)
-    same = same or (t.shape == s.shape and np.array_equal(t, s))
-    return _fast(t, s, w, same, float(tol), log=False)
+    return _dispatch(targets, sources, weights, method, tol, crossover, log=False)
 
 
 def log_abs_sum(
@@ -474,16 +467,24 @@ def log_abs_sum(
     Same methods as :func:`cauchy_sum`; the fast error is <= tol * sum_j |w_j| per target. Complex
     weights with both parts non-zero cost two fast passes (one per part).
     """
+    return _dispatch(targets, sources, weights, method, tol, crossover, log=True)
+
+
+def _dispatch(targets, sources, weights, method: str, tol: float, crossover: int | None,
+              log: bool) -> np.ndarray:
+    """Shared body of :func:`cauchy_sum` and :func:`log_abs_sum`.
+
+    For the log sum the Cauchy crossover is used as is: the log kernels cost about the same per
+    term (the direct one pays a log per pair, the fast one up to two real-weight passes).
+    """
     t, s, w, same = _prepare(targets, sources, weights, method, tol)
     _ensure_backend()
     if method == "auto":
-        # The Cauchy crossover is used as is: the log kernels cost about the same per term
-        # (the direct one pays a log per pair, the fast one up to two real-weight passes).
         method = "fast" if _use_fast(t.shape[0], s.shape[0], tol, crossover) else "direct"
     if method == "direct":
-        return _direct(t, s, w, log=True)
+        return _direct(t, s, w, log=log)
     same = same or (t.shape == s.shape and np.array_equal(t, s))
-    return _fast(t, s, w, same, float(tol), log=True)
+    return _fast(t, s, w, same, float(tol), log=log)
 
 
 def make_cauchy_sum(
