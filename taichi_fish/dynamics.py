@@ -37,7 +37,11 @@ class Evaluation:
     P_v: complex
     zeta: np.ndarray  # circle-plane vortex positions
     dZ: np.ndarray  # world-frame vortex velocities
-    residual: float
+
+    @property
+    def residual(self) -> float:
+        """Relative momentum-balance residual (computed on demand: only recorded stages ask)."""
+        return self.system.residual(self.q, self.Psi, self.A_v, self.P_v)
 
     @property
     def Omega(self) -> float:
@@ -132,8 +136,7 @@ class Dynamics:
                 pair = self.cauchy_sum(zeta, sources, weights)
                 self._wake.wake_velocity(wake, as_vec2(pair), vel, dZ, n < SERIAL_BELOW_GEOMETRY)
         zeta = wake[0] + 1j * wake[1]
-        return Evaluation(system, Psi, q, A_v, P_v, zeta, from_vec2(dZ),
-                          system.residual(q, Psi, A_v, P_v))
+        return Evaluation(system, Psi, q, A_v, P_v, zeta, from_vec2(dZ))
 
     def edge_vortex_sum(self, zeta_te: complex, wake: np.ndarray) -> complex:
         """Vortex part of w'(zeta_te): sum_j i gamma_j [1/(zeta_te - zeta_j) - 1/(zeta_te - image_j)]."""

@@ -59,9 +59,13 @@ class MomentumSystem:
 
     def body_potential(self, Omega: float, U: float, V: float, Psi: float) -> Laurent:
         """The non-vortex part of w as one Laurent triple: U w_U + V w_V + Omega w_Omega + Psi w_s."""
-        return (
-            self.w_U.scaled(U) + self.w_V.scaled(V) + self.w_Omega.scaled(Omega)
-            + self.w_s.scaled(Psi)
+        wO, wU, wV, ws = self.w_Omega, self.w_U, self.w_V, self.w_s
+        return Laurent(
+            Omega * wO.a + U * wU.a + V * wV.a + Psi * ws.a,
+            Omega * wO.b + U * wU.b + V * wV.b + Psi * ws.b,
+            Omega * wO.d + U * wU.d + V * wV.d + Psi * ws.d,
+            wU.zeta_c,
+            Omega * wO.const + U * wU.const + V * wV.const + Psi * ws.const,
         )
 
     def solve(self, Psi: float, A_v: float, P_v: complex) -> np.ndarray:
