@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import taichi as ti
@@ -38,7 +39,7 @@ class Evaluation:
     zeta: np.ndarray  # circle-plane vortex positions
     dZ: np.ndarray  # world-frame vortex velocities
 
-    @property
+    @cached_property
     def residual(self) -> float:
         """Relative momentum-balance residual (computed on demand: only recorded stages ask)."""
         return self.system.residual(self.q, self.Psi, self.A_v, self.P_v)
