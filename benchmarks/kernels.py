@@ -48,20 +48,6 @@ def synthetic_wake(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     return z, w
 
 
-def best_time(fn, reps: int, budget_s: float) -> float:
-    """Fastest of up to ``reps`` timed calls after one warm-up, stopping once over budget."""
-    fn()
-    best = math.inf
-    t_end = time.perf_counter() + budget_s
-    for _ in range(max(reps, 1)):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-        if time.perf_counter() > t_end:
-            break
-    return best
-
-
 def numpy_cauchy(t: np.ndarray, s: np.ndarray, w: np.ndarray, chunk: int = 256) -> np.ndarray:
     """Chunked numpy broadcast reference (exact coincidences skipped)."""
     out = np.empty(t.shape[0], dtype=np.complex128)
@@ -128,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     direct_rows = []
     for n in (1000, 3000, 10000, 30000):
         z, w = synthetic_wake(n)
-        sec = best_time(lambda z=z, w=w: summation.cauchy_sum(z, z, w, "direct"), 5, 2.0)
+        sec = summation.best_time(lambda z=z, w=w: summation.cauchy_sum(z, z, w, "direct"), 2.0, 5)
         rate = n * n / sec
         direct_rows.append({"n": n, "seconds": sec, "pairs_per_s": rate})
         print(f"{fmt_n(n):>8} {sec:10.4g} {rate:10.3g}")
@@ -141,10 +127,10 @@ def main(argv: list[str] | None = None) -> int:
     np_rows = []
     for n in (1000, 3000) if quick else (1000, 3000, 10000):
         z, w = synthetic_wake(n)
-        sec = best_time(lambda z=z, w=w: numpy_cauchy(z, z, w), 2, 2.0)
+        sec = summation.best_time(lambda z=z, w=w: numpy_cauchy(z, z, w), 2.0, 2)
         dsec = next((r["seconds"] for r in direct_rows if r["n"] == n), None)
         if dsec is None:
-            dsec = best_time(lambda z=z, w=w: summation.cauchy_sum(z, z, w, "direct"), 3, 1.0)
+            dsec = summation.best_time(lambda z=z, w=w: summation.cauchy_sum(z, z, w, "direct"), 1.0, 3)
         np_rows.append(
             {
                 "n": n,
@@ -174,9 +160,9 @@ def main(argv: list[str] | None = None) -> int:
         dsec = None
         if predicted < args.direct_max_s and (not quick or n <= 30000):
             reps = 3 if predicted < 1.0 else 1
-            dsec = best_time(lambda z=z, w=w: summation.cauchy_sum(z, z, w, "direct"), reps, 3.0)
+            dsec = summation.best_time(lambda z=z, w=w: summation.cauchy_sum(z, z, w, "direct"), 3.0, reps)
         stages: dict[str, float] = {}
-        fsec = best_time(lambda z=z, w=w: summation.cauchy_sum(z, z, w, "fast", tol), 3, 4.0)
+        fsec = summation.best_time(lambda z=z, w=w: summation.cauchy_sum(z, z, w, "fast", tol), 4.0, 3)
         fast = summation.cauchy_sum(z, z, w, "fast", tol)
         summation._fast(z, z, w, True, tol, False, timings=stages)
         # error against the direct kernel on all targets, or a random subset when large

@@ -357,7 +357,7 @@ def _write_cache(path: Path, key: str, value: int) -> None:
         pass
 
 
-def _best_time(fn, budget: float, max_reps: int = 5) -> float:
+def best_time(fn, budget: float, max_reps: int = 5) -> float:
     """Fastest of a few calls (the first one is a warm-up that also triggers compilation)."""
     fn()
     best = math.inf
@@ -403,8 +403,8 @@ def calibrate_crossover(
     for n in sorted(sizes):
         z = rng.random(n) + 1j * rng.random(n)
         w = rng.standard_normal(n) + 1j * rng.standard_normal(n)
-        td = _best_time(lambda z=z, w=w: _direct(z, z, w, False), 0.15)
-        tf = _best_time(lambda z=z, w=w: _fast(z, z, w, True, tol, False), 0.15)
+        td = best_time(lambda z=z, w=w: _direct(z, z, w, False), 0.15)
+        tf = best_time(lambda z=z, w=w: _fast(z, z, w, True, tol, False), 0.15)
         ratios.append((n, td / tf))
     n_x = None
     for (n0, r0), (n1, r1) in zip(ratios[:-1], ratios[1:], strict=True):
