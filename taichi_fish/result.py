@@ -32,6 +32,7 @@ class Result:
     config: dict[str, dict[str, Any]]
     n_shed: int = 0
     n_removed: int = 0
+    n_refined: int = 0
     max_residual: float = 0.0
     max_edge_velocity: float = 0.0
     wall_time: float = 0.0
@@ -57,6 +58,7 @@ class Result:
                            "theta": float(t["theta"][-1])} if len(t["t"]) else None,
             "n_shed": self.n_shed,
             "n_removed": self.n_removed,
+            "n_refined_steps": self.n_refined,
             "n_vortices": int(self.wake_Z.size),
             "max_momentum_residual": self.max_residual,
             "max_edge_velocity_after_shed": self.max_edge_velocity,

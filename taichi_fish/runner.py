@@ -76,6 +76,7 @@ def result_of(sim: Simulation, wall_time: float = 0.0, status: str = "complete")
         config=sim.config,
         n_shed=s.n_shed,
         n_removed=s.n_removed,
+        n_refined=sim.n_refined,
         max_residual=sim.max_residual,
         max_edge_velocity=sim.max_edge_velocity,
         wall_time=wall_time,

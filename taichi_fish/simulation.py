@@ -26,6 +26,11 @@ BASE_COLUMNS = ("t", "x", "y", "theta", "zeta_y", "U", "V", "Omega", "n_vortices
 #: A relative momentum-balance residual above this stops the run (it is ~1e-15 when healthy).
 RESIDUAL_TOLERANCE = 1e-8
 
+#: A step that fails (a NaN/Inf, usually a vortex carried through the body within one stage) is
+#: redone as 2, 4, ... RK4 substeps of dt/2, dt/4, ..., up to this many, before the run stops.
+#: Shedding and recording stay on the dt grid, so a refined step changes nothing else.
+MAX_SUBSTEPS = 16
+
 
 class SimulationFault(RuntimeError):
     """A NaN/Inf, an invalid shape or a broken momentum balance; the state is the last good one."""
@@ -92,6 +97,7 @@ class Simulation:
         self.stop_requested = False  # set (e.g. by a signal handler) to end run() after a step
         self.merge = merge  # (distance, tolerance) of far-wake merging, or None (off)
         self.n_merged = 0
+        self.n_refined = 0  # steps that had to be redone in substeps (see MAX_SUBSTEPS)
 
     @property
     def t(self) -> float:
@@ -107,48 +113,71 @@ class Simulation:
         return (ev.Omega, dz0, Psi, np.asarray(dctrl, dtype=np.float64), ev.dZ), ev, pose
 
     def step(self) -> None:
-        """One RK4 step, then shedding (at multiples of the interval) and vortex removal.
+        """One dt: RK4 (refined into substeps if it fails), then shedding and vortex removal.
 
-        Raises :class:`SimulationFault` with the state left at its value before the step when
-        anything becomes non-finite, the shape leaves |zeta_y| < r_c, or the momentum balance
-        fails (relative residual above RESIDUAL_TOLERANCE).
+        A failed step is retried with 2, 4, ... MAX_SUBSTEPS substeps (counted in
+        ``n_refined``). If even that fails, :class:`SimulationFault` is raised with the state
+        left at its value before the step: anything non-finite, the shape leaving
+        |zeta_y| < r_c, or the momentum balance failing (relative residual above
+        RESIDUAL_TOLERANCE).
         """
         good = self.state.copy()
         n_rows = len(self.rows)
-        try:
-            self._step()
-        except SimulationFault:
+        counters = (self.max_residual, self.max_edge_velocity, self.n_merged)
+        substeps = 1
+        while True:
+            try:
+                self._step(substeps)
+                self._check_finite(good.step * self.dt)
+                return
+            except SimulationFault as exc:
+                fault = exc
+            except (ValueError, FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError) as exc:
+                fault = SimulationFault(_quantity_of(exc), good.step * self.dt, str(exc))
+                fault.__cause__ = exc
             self._restore(good, n_rows)
-            raise
-        except (ValueError, FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError) as exc:
-            self._restore(good, n_rows)
-            raise SimulationFault(_quantity_of(exc), good.step * self.dt, str(exc)) from exc
+            self.max_residual, self.max_edge_velocity, self.n_merged = counters
+            if substeps >= MAX_SUBSTEPS:
+                raise fault
+            substeps *= 2
+            if substeps == 2:
+                self.n_refined += 1
+
+    def _check_finite(self, t: float) -> None:
         s = self.state
         if not (np.isfinite(s.theta) and np.isfinite(s.z0) and np.isfinite(s.zeta_y)
                 and np.isfinite(s.ctrl).all()):
-            self._restore(good, n_rows)
-            raise SimulationFault("body pose or camber (theta, z0, zeta_y)", good.step * self.dt,
-                                  "non-finite value")
+            raise SimulationFault("body pose or camber (theta, z0, zeta_y)", t, "non-finite value")
         if not (np.isfinite(s.Z).all() and np.isfinite(s.gamma).all()):
-            self._restore(good, n_rows)
-            raise SimulationFault("vortex positions/strengths (Z, gamma)", good.step * self.dt,
-                                  "non-finite value")
+            raise SimulationFault("vortex positions/strengths (Z, gamma)", t, "non-finite value")
 
     def _restore(self, good: SimState, n_rows: int) -> None:
-        self.state = good
+        self.state = good.copy()  # a copy: a retry must not edit the saved state
         del self.rows[n_rows:]
 
-    def _step(self) -> None:
+    def _step(self, substeps: int = 1) -> None:
         s = self.state
-        dt = self.dt
-        t = self.t
         self._remove_touching()  # before the step: a vortex on the body has no finite velocity
         self.gait.begin_step(s.step)
+        h = self.dt / substeps
+        t0 = self.t
+        for i in range(substeps):
+            if i:
+                self._remove_touching()
+            self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0)
+        s.step += 1
+        self._remove_touching()
+        if self.shed_every and s.step % self.shed_every == 0:
+            self._shed()
+
+    def _rk4(self, t: float, dt: float, record: bool) -> None:
+        """One classic RK4 step of length dt from time t (the state is updated in place)."""
+        s = self.state
         y = (s.theta, s.z0, s.zeta_y, s.ctrl, s.Z)
         k1, ev, pose = self._rhs(t, *y)
         if not ev.residual <= RESIDUAL_TOLERANCE:
             raise SimulationFault("momentum-balance residual", t, f"{ev.residual:.3g}")
-        if s.step % self.record_every == 0:
+        if record:
             self._record(pose, ev)
 
         def shifted(k, h):
@@ -166,10 +195,6 @@ class Simulation:
         project = getattr(self.gait, "project", None)
         if project is not None:  # e.g. the ES saturation clip of beta
             s.zeta_y, s.ctrl = project(s.zeta_y, s.ctrl)
-        s.step += 1
-        self._remove_touching()
-        if self.shed_every and s.step % self.shed_every == 0:
-            self._shed()
 
     def _shed(self) -> None:
         s = self.state

@@ -124,3 +124,52 @@ def test_callable_gait_and_removal_counting():
 def test_shedding_interval_must_be_multiple_of_dt():
     with pytest.raises(ValueError, match="whole multiple"):
         build({"integrator": {"dt": 0.003}})
+
+
+def test_failed_step_is_redone_in_substeps():
+    """A step whose full-dt RK4 fails is redone as two dt/2 substeps: the result is exactly two
+    steps of a dt/2 run from the same state, and the step is counted in n_refined."""
+    import types
+
+    from taichi_fish.simulation import Simulation
+
+    base = build({"run": {"t_end": 0.05}, "integrator": {"dt": 0.0025}})
+    base.run(0.05)  # a state with a wake (10 vortices)
+    state = base.state.copy()
+    sim = Simulation(base.dyn, base.gait, dt=0.0025, shed_interval=None, state=state.copy())
+    ref = Simulation(base.dyn, base.gait, dt=0.00125, shed_interval=None, state=state.copy())
+    ref.state.step = 2 * state.step  # the same time on the finer grid
+    full = sim._rk4
+
+    def flaky(self, t, dt, record):
+        if dt == self.dt:
+            raise FloatingPointError("injected failure of the full step")
+        return full(t, dt, record)
+
+    sim._rk4 = types.MethodType(flaky, sim)
+    sim.step()
+    ref.step()
+    ref.step()
+    assert sim.n_refined == 1 and sim.state.step == state.step + 1
+    assert sim.t == pytest.approx(ref.t)
+    assert sim.state.theta == ref.state.theta and sim.state.z0 == ref.state.z0
+    assert np.array_equal(sim.state.Z, ref.state.Z) and sim.state.Z.size == 10
+
+
+def test_step_that_fails_at_every_refinement_raises_with_state_unchanged():
+    from taichi_fish.simulation import MAX_SUBSTEPS, SimulationFault
+
+    sim = build({"run": {"t_end": 0.01}})
+    sim.run(0.01)
+    before = sim.state.copy()
+    calls = []
+
+    def broken(t, dt, record):
+        calls.append(dt)
+        raise FloatingPointError("always")
+
+    sim._rk4 = broken
+    with pytest.raises(SimulationFault):
+        sim.step()
+    assert calls[-1] == pytest.approx(sim.dt / MAX_SUBSTEPS)
+    assert sim.state.step == before.step and np.array_equal(sim.state.Z, before.Z)
