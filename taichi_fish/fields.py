@@ -14,7 +14,8 @@ Fields:
 - :class:`CallableField`: any user-supplied vectorised callable.
 
 Each field has ``target`` (complex, or None where it has no single source), ``distance(x, y)``
-(``|p - target|``, NaN where there is no target) and ``describe()`` (a dict that
+(``|p - target|``; for :class:`PathField` the distance to the path; NaN where there is neither)
+and ``describe()`` (a dict that
 :func:`make_field` accepts back, where the field came from one).
 """
 
@@ -149,11 +150,14 @@ class PathField(Field):
 
     ``J = 300 / sqrt(1 + |x - P(y)|)`` with ``P(y) = 3/1000 y^3 - 4/15 y^2 + 16/3 y + 1``: the
     maximum, 300, is reached on the whole curve ``x = P(y)`` (:meth:`path_curve`), so there is
-    no target and :meth:`distance` is NaN; :meth:`offset` gives the signed horizontal offset.
+    no single target; :meth:`distance` is the (Euclidean) distance to the curve and
+    :meth:`offset` the signed horizontal offset that J itself uses.
     """
 
     kind = "path"
     peak: float = 300.0
+    #: P(y) as numpy polynomial coefficients, highest power first.
+    COEFFS = np.array([3.0 / 1000.0, -4.0 / 15.0, 16.0 / 3.0, 1.0])
 
     @staticmethod
     def path_curve(y: ArrayLike) -> ArrayLike:
@@ -165,6 +169,39 @@ class PathField(Field):
         """Signed horizontal offset from the path, ``x - P(y)``."""
         x, y = _xy(x, y)
         return _out(x - self.path_curve(y))
+
+    def distance(self, x: ArrayLike, y: ArrayLike) -> ArrayLike:
+        """Distance from ``(x, y)`` to the curve ``x = P(s)``: min over s of |(x, y) - (P(s), s)|.
+
+        The nearest points are real roots of the quintic d/ds |.|^2 / 2 = (P(s) - x) P'(s) + s - y,
+        found for all points at once as eigenvalues of their companion matrices, then polished by
+        one Newton step.
+        """
+        x, y = _xy(x, y)
+        shape = np.broadcast(x, y).shape
+        xf = np.broadcast_to(x, shape).ravel()
+        yf = np.broadcast_to(y, shape).ravel()
+        P = self.COEFFS
+        dP = np.polyder(P)
+        base = np.polymul(P, dP)  # P P', degree 5
+        c = np.tile(base, (xf.size, 1))
+        c[:, 3:] -= xf[:, None] * dP  # - x P'
+        c[:, 4] += 1.0  # + s
+        c[:, 5] -= yf  # - y
+        # companion matrices of the monic quintics, eigenvalues = roots
+        comp = np.zeros((xf.size, 5, 5))
+        comp[:, 0, :] = -c[:, 1:] / c[:, :1]
+        comp[:, np.arange(1, 5), np.arange(4)] = 1.0
+        roots = np.linalg.eigvals(comp)
+        s = roots.real
+        ok = np.abs(roots.imag) <= 1e-6 * (1.0 + np.abs(roots))
+        ok[np.arange(xf.size), np.argmin(np.abs(roots.imag), axis=1)] = True  # odd degree: >= 1
+        f = np.polyval(base, s) - xf[:, None] * np.polyval(dP, s) + s - yf[:, None]
+        fp = np.polyval(np.polyder(base), s) - xf[:, None] * np.polyval(np.polyder(dP), s) + 1.0
+        s = s - np.where(fp != 0.0, f / np.where(fp != 0.0, fp, 1.0), 0.0)  # one Newton step
+        d = np.hypot(xf[:, None] - np.polyval(P, s), yf[:, None] - s)
+        d = np.where(ok, d, np.inf).min(axis=1)
+        return _out(d.reshape(shape))
 
     def _evaluate(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return self.peak / np.sqrt(1.0 + np.abs(x - self.path_curve(y)))

@@ -60,7 +60,7 @@ class SeekingGait:
     def outputs(self, pose: Pose, ctrl: np.ndarray) -> dict[str, float]:
         fs = self.sensor_position(pose)
         J = self.measure(pose)
-        d = self.field.distance(fs.real, fs.imag) if self.field.target is not None else np.nan
+        d = self.field.distance(fs.real, fs.imag)  # NaN for fields with neither target nor path
         return {"J": J, "xi": self.controller.xi(ctrl, J), "beta": self.controller.beta(ctrl),
                 "sensor_x": fs.real, "sensor_y": fs.imag, "distance": float(d)}
 

@@ -26,10 +26,18 @@ BASE_COLUMNS = ("t", "x", "y", "theta", "zeta_y", "U", "V", "Omega", "n_vortices
 #: A relative momentum-balance residual above this stops the run (it is ~1e-15 when healthy).
 RESIDUAL_TOLERANCE = 1e-8
 
-#: A step that fails (a NaN/Inf, usually a vortex carried through the body within one stage) is
-#: redone as 2, 4, ... RK4 substeps of dt/2, dt/4, ..., up to this many, before the run stops.
-#: Shedding and recording stay on the dt grid, so a refined step changes nothing else.
+#: A step that fails (a NaN/Inf) or that moves a vortex toward or away from the body by more
+#: than RESOLVE_FRACTION of its distance to the body (in the circle plane: | |zeta_new| -
+#: |zeta_old| | > RESOLVE_FRACTION (|zeta_old| - r_c)) is redone as 2, 4, ... RK4 substeps of
+#: dt/2, dt/4, ..., up to this many. A vortex sliding past the body within a fraction of its
+#: gap is where a fixed step breaks down: one carried into the body in a stage gives a NaN, or
+#: a finite but absurd jump of the body velocities. Shedding and recording stay on the dt grid.
 MAX_SUBSTEPS = 16
+RESOLVE_FRACTION = 0.5
+
+
+class _Unresolved(Exception):
+    """A substep moved a vortex radially by more than RESOLVE_FRACTION of its gap."""
 
 
 class SimulationFault(RuntimeError):
@@ -130,6 +138,8 @@ class Simulation:
                 self._step(substeps)
                 self._check_finite(good.step * self.dt)
                 return
+            except _Unresolved:
+                fault = None
             except SimulationFault as exc:
                 fault = exc
             except (ValueError, FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError) as exc:
@@ -138,6 +148,7 @@ class Simulation:
             self._restore(good, n_rows)
             self.max_residual, self.max_edge_velocity, self.n_merged = counters
             if substeps >= MAX_SUBSTEPS:
+                assert fault is not None  # _step does not raise _Unresolved at MAX_SUBSTEPS
                 raise fault
             substeps *= 2
             if substeps == 2:
@@ -162,16 +173,21 @@ class Simulation:
         h = self.dt / substeps
         t0 = self.t
         for i in range(substeps):
-            if i:
-                self._remove_touching()
-            self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0)
+            zeta0 = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0)
+            zeta1 = self._circle_plane()
+            if substeps < MAX_SUBSTEPS and zeta0.size:
+                gap0 = np.abs(zeta0) - self.dyn.r_c
+                if not np.all(np.abs(np.abs(zeta1) - np.abs(zeta0)) <= RESOLVE_FRACTION * gap0):
+                    raise _Unresolved
+            self._remove_touching(zeta1)
         s.step += 1
-        self._remove_touching()
         if self.shed_every and s.step % self.shed_every == 0:
             self._shed()
 
-    def _rk4(self, t: float, dt: float, record: bool) -> None:
-        """One classic RK4 step of length dt from time t (the state is updated in place)."""
+    def _rk4(self, t: float, dt: float, record: bool) -> np.ndarray:
+        """One classic RK4 step of length dt from time t (the state is updated in place).
+
+        Returns the circle-plane vortex positions at the start of the step."""
         s = self.state
         y = (s.theta, s.z0, s.zeta_y, s.ctrl, s.Z)
         k1, ev, pose = self._rhs(t, *y)
@@ -195,6 +211,7 @@ class Simulation:
         project = getattr(self.gait, "project", None)
         if project is not None:  # e.g. the ES saturation clip of beta
             s.zeta_y, s.ctrl = project(s.zeta_y, s.ctrl)
+        return ev.zeta
 
     def _shed(self) -> None:
         s = self.state
@@ -226,13 +243,21 @@ class Simulation:
             s.t_shed = s.t_shed[keep]
             self.n_merged += rep.n_before - rep.n_after
 
-    def _remove_touching(self) -> None:
+    def _circle_plane(self) -> np.ndarray:
+        """Circle-plane positions zeta_k of the current vortices (MODEL.md section 3)."""
+        s = self.state
+        shape = Shape(s.zeta_y, self.dyn.r_c, self.dyn.mu)
+        return shape.F_inv(np.exp(-1j * s.theta) * (s.Z - s.z0))
+
+    def _remove_touching(self, zeta: np.ndarray | None = None) -> None:
+        """Remove vortices within TOUCH_DISTANCE of the circle (``zeta``: their circle-plane
+        positions, if already known)."""
         s = self.state
         if s.Z.size == 0:
             return
-        shape = Shape(s.zeta_y, self.dyn.r_c, self.dyn.mu)
-        zeta = shape.F_inv(np.exp(-1j * s.theta) * (s.Z - s.z0))
-        keep = np.abs(zeta) - shape.r_c >= TOUCH_DISTANCE
+        if zeta is None:
+            zeta = self._circle_plane()
+        keep = np.abs(zeta) - self.dyn.r_c >= TOUCH_DISTANCE
         if not keep.all():
             s.n_removed += int((~keep).sum())
             s.Z, s.gamma, s.t_shed = s.Z[keep], s.gamma[keep], s.t_shed[keep]

@@ -41,7 +41,6 @@ def test_quadratic_values() -> None:
 def test_path_values_and_maximum_on_curve() -> None:
     f = PathField()
     assert f.target is None
-    assert math.isnan(f.distance(0.0, 0.0))
     assert f(1.0, 0.0) == pytest.approx(300.0)
     assert f(4.0, 0.0) == pytest.approx(150.0)  # |x - P(0)| = 3
     ys = np.linspace(-10.0, 30.0, 41)
@@ -54,6 +53,23 @@ def test_path_values_and_maximum_on_curve() -> None:
         assert xs[np.argmax(J)] == pytest.approx(f.path_curve(y), abs=1e-9)
         assert np.all(J <= 300.0)
     assert f.offset(5.0, 0.0) == pytest.approx(4.0)
+
+
+def test_path_distance_matches_brute_force(rng) -> None:
+    """Distance to the curve (quintic roots) against a dense polyline: equal to its resolution,
+    zero on the curve, never above the horizontal offset."""
+    f = PathField()
+    x = rng.uniform(-40.0, 40.0, 200)
+    y = rng.uniform(-10.0, 80.0, 200)
+    d = f.distance(x, y)
+    ys = np.linspace(-60.0, 140.0, 200001)
+    xs = f.path_curve(ys)
+    ref = np.array([np.hypot(xs - a, ys - b).min() for a, b in zip(x, y, strict=True)])
+    assert np.all(d <= ref + 1e-9) and np.abs(d - ref).max() < 1e-4
+    assert np.all(d <= np.abs(f.offset(x, y)) + 1e-12)
+    on = np.linspace(-5.0, 70.0, 16)
+    assert np.abs(f.distance(f.path_curve(on), on)).max() < 1e-9
+    assert np.shape(f.distance(x[None, :5], y[:3, None])) == (3, 5)
 
 
 def test_gaussian_values() -> None:
