@@ -1,7 +1,10 @@
-"""Benchmark: the paper's Fig. 4 source-seeking scenario, end to end.
+"""Benchmark: the paper's Fig. 4 source-seeking scenario (or any ES scenario), end to end.
 
-Prints minimum and final nose-to-target distance, the first time within 2 units, the vortex
-count and the wall time. ``--json`` merges the numbers into benchmarks/results.json.
+Prints minimum and final nose-to-target distance, the first time within 2 units, the fraction
+of the run spent within 2 and 4 units and the longest stretch within 2, the vortex count and
+the wall time. For the path field "distance" is the nose's distance to the path, so
+``--scenario scenarios/path_following.toml`` measures path following the same way.
+``--json`` merges the numbers into benchmarks/results.json (key: the scenario's name).
 """
 
 from __future__ import annotations
@@ -45,6 +48,11 @@ def main(argv: list[str] | None = None) -> int:
     res = result_of(sim, wall)
     t, d = res.trajectory["t"], res.trajectory["distance"]
     within = np.nonzero(d < 2.0)[0]
+    near = d < 2.0
+    # longest run of consecutive rows within 2 units, in simulated seconds
+    edges = np.diff(np.concatenate(([0], near.astype(np.int8), [0])))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    longest = float((t[ends - 1] - t[starts]).max()) if starts.size else 0.0
     row = {
         "scenario": Path(args.scenario).name,
         "t_end": float(t[-1]),
@@ -52,6 +60,9 @@ def main(argv: list[str] | None = None) -> int:
         "t_min_distance": float(t[np.nanargmin(d)]),
         "final_distance": float(d[-1]),
         "first_within_2": float(t[within[0]]) if within.size else None,
+        "fraction_within_2": float(near.mean()),
+        "fraction_within_4": float((d < 4.0).mean()),
+        "longest_within_2_s": longest,
         "n_vortices": int(res.wake_Z.size),
         "n_removed": res.n_removed,
         "wall_s": wall,
@@ -64,7 +75,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         from _results import merge
 
-        merge("source_seeking", row, args.json)
+        stem = Path(args.scenario).stem
+        merge("source_seeking" if stem == "source_seeking" else f"seeking:{stem}", row, args.json)
     return 0
 
 
