@@ -2,8 +2,9 @@
 
 Runs one scenario from rest to ``--t`` at each step in ``--dts`` and at a fine reference step, and
 prints per step: the body-pose error against the reference (|d theta|, |d z0|), the largest
-vortex-position difference, how many vortices were removed for touching the body, and the wall
-time per simulated second. Every step must divide the shedding interval (MODEL.md section 6).
+vortex-position difference, how many vortices were removed for touching the body, how many steps
+had to be refined into substeps (``simulation.RESOLVE_FRACTION``), and the wall time per
+simulated second. Every step must divide the shedding interval (MODEL.md section 6).
 
 With point vortices the wake does not converge at any practical step: newly shed vortices pass
 close to strong older ones, and such encounters are unresolved at every dt tried. The pose error
@@ -46,7 +47,7 @@ def run_once(scenario: str, t_end: float, dt: float, blob: float) -> dict:
     wall = time.perf_counter() - start
     s = sim.state
     return {"theta": s.theta, "z0": s.z0, "Z": s.Z.copy(), "t_shed": s.t_shed.copy(),
-            "n_removed": s.n_removed, "wall_s": wall}
+            "n_removed": s.n_removed, "n_refined": sim.n_refined, "wall_s": wall}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -76,14 +77,16 @@ def main(argv: list[str] | None = None) -> int:
             "d_z0": abs(r["z0"] - ref["z0"]),
             "max_d_vortex": dZ,
             "n_removed": r["n_removed"],
+            "n_refined": r["n_refined"],
             "wall_per_sim_s": r["wall_s"] / args.t,
         })
     print(f"scenario {Path(args.scenario).name}, t = {args.t:g}, blob = {args.blob:g}, "
           f"reference dt = {args.ref_dt:g} ({ref['n_removed']} removed)")
-    print(f"{'dt':>10} {'|d theta|':>10} {'|d z0|':>10} {'max|dZ_k|':>10} {'removed':>8} {'wall/sim s':>11}")
+    print(f"{'dt':>10} {'|d theta|':>10} {'|d z0|':>10} {'max|dZ_k|':>10} {'removed':>8} "
+          f"{'refined':>8} {'wall/sim s':>11}")
     for r in rows:
         print(f"{r['dt']:>10.4g} {r['d_theta']:>10.2e} {r['d_z0']:>10.2e} {r['max_d_vortex']:>10.2e} "
-              f"{r['n_removed']:>8d} {r['wall_per_sim_s']:>11.2f}")
+              f"{r['n_removed']:>8d} {r['n_refined']:>8d} {r['wall_per_sim_s']:>11.2f}")
     if args.json:
         from _results import merge
 
