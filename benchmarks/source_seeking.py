@@ -65,6 +65,8 @@ def main(argv: list[str] | None = None) -> int:
         "longest_within_2_s": longest,
         "n_vortices": int(res.wake_Z.size),
         "n_removed": res.n_removed,
+        "n_refined_steps": sim.n_refined,
+        "dt": cfg["integrator"]["dt"],
         "wall_s": wall,
         "steps_per_s": sim.state.step / wall,
         "summation": cfg["solver"]["summation"],

@@ -12,7 +12,7 @@ each run under OUT/runs/<name>/ (trajectory.csv, config.toml, snapshots/, ...) a
 
 A scenario file that does not exist (yet) is skipped with a message, as is one that fails.
 ``--quick`` caps every run at ``--quick-t-end`` (default 1.0) simulated seconds; otherwise the
-scenario's own ``run.t_end`` is used (the seeking runs take hours with direct summation).
+scenario's own ``run.t_end`` is used (a few minutes per seeking run on 2 cores).
 """
 
 from __future__ import annotations

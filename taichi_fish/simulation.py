@@ -37,7 +37,11 @@ RESOLVE_FRACTION = 0.5
 
 
 class _Unresolved(Exception):
-    """A substep moved a vortex radially by more than RESOLVE_FRACTION of its gap."""
+    """A substep moved a vortex radially by ``ratio`` times RESOLVE_FRACTION of its gap."""
+
+    def __init__(self, ratio: float):
+        super().__init__(ratio)
+        self.ratio = ratio
 
 
 class SimulationFault(RuntimeError):
@@ -138,21 +142,25 @@ class Simulation:
                 self._step(substeps)
                 self._check_finite(good.step * self.dt)
                 return
-            except _Unresolved:
+            except _Unresolved as exc:
                 fault = None
+                # the radial displacement scales with the step: aim straight at enough substeps
+                need = substeps * exc.ratio
             except SimulationFault as exc:
-                fault = exc
+                fault, need = exc, 2 * substeps
             except (ValueError, FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError) as exc:
-                fault = SimulationFault(_quantity_of(exc), good.step * self.dt, str(exc))
+                fault, need = SimulationFault(_quantity_of(exc), good.step * self.dt, str(exc)), 2 * substeps
                 fault.__cause__ = exc
             self._restore(good, n_rows)
             self.max_residual, self.max_edge_velocity, self.n_merged = counters
             if substeps >= MAX_SUBSTEPS:
                 assert fault is not None  # _step does not raise _Unresolved at MAX_SUBSTEPS
                 raise fault
-            substeps *= 2
-            if substeps == 2:
+            if substeps == 1:
                 self.n_refined += 1
+            substeps *= 2
+            while substeps < MAX_SUBSTEPS and substeps < need:
+                substeps *= 2
 
     def _check_finite(self, t: float) -> None:
         s = self.state
@@ -177,8 +185,9 @@ class Simulation:
             zeta1 = self._circle_plane()
             if substeps < MAX_SUBSTEPS and zeta0.size:
                 gap0 = np.abs(zeta0) - self.dyn.r_c
-                if not np.all(np.abs(np.abs(zeta1) - np.abs(zeta0)) <= RESOLVE_FRACTION * gap0):
-                    raise _Unresolved
+                ratio = float(np.max(np.abs(np.abs(zeta1) - np.abs(zeta0)) / (RESOLVE_FRACTION * gap0)))
+                if not ratio <= 1.0:  # also catches NaN
+                    raise _Unresolved(ratio if np.isfinite(ratio) else MAX_SUBSTEPS)
             self._remove_touching(zeta1)
         s.step += 1
         if self.shed_every and s.step % self.shed_every == 0:

@@ -186,7 +186,7 @@ def test_unresolved_step_is_refined(monkeypatch):
     base.run(0.05)
     state = base.state.copy()
     sim = Simulation(base.dyn, base.gait, dt=0.0025, shed_interval=None, state=state.copy())
-    monkeypatch.setattr(simulation, "RESOLVE_FRACTION", -1.0)
+    monkeypatch.setattr(simulation, "RESOLVE_FRACTION", 1e-300)
     sim.step()
     monkeypatch.undo()
     assert sim.n_refined == 1
