@@ -65,6 +65,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "integrator": {
         "dt": Key(0.001, float, "RK4 time step", _positive, "> 0"),
+        "resolve_fraction": Key(0.5, float, "redo a step in substeps when it moves a vortex toward "
+                                "or away from the body by more than this fraction of its gap "
+                                "(0: only on NaN/Inf)", _nonneg, ">= 0"),
     },
     "gait": {
         "kind": Key("forward", str, "shape input: " + " | ".join(GAIT_KINDS), choices=GAIT_KINDS),

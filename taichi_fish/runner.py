@@ -61,6 +61,7 @@ def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulat
         record_every=max(1, int(round(every / dt))) if every > 0 else 1,
         merge=(cfg["wake"]["merge_distance"], cfg["wake"]["merge_tolerance"])
         if cfg["wake"]["merge"] else None,
+        resolve_fraction=cfg["integrator"]["resolve_fraction"],
     )
     sim.config = cfg
     return sim

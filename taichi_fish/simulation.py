@@ -80,14 +80,16 @@ class Simulation:
     Parameters are the physical model (``dynamics``), the shape input (``gait``), the time step
     ``dt`` and the shedding interval ``shed_interval`` (a whole multiple of dt; ``None`` turns
     shedding off), ``placement`` (lambda of zeta_n = lambda (alpha - zeta_c)),
-    ``record_every`` (steps between trajectory rows) and ``merge`` ((distance, tolerance) of
-    far-wake merging after each shed, see :mod:`taichi_fish.wake_management`; None: off).
+    ``record_every`` (steps between trajectory rows), ``merge`` ((distance, tolerance) of
+    far-wake merging after each shed, see :mod:`taichi_fish.wake_management`; None: off) and
+    ``resolve_fraction`` (step refinement, see RESOLVE_FRACTION; None: that default, 0: off).
     """
 
     def __init__(self, dynamics: Dynamics, gait: Gait, dt: float = 0.001,
                  shed_interval: float | None = 0.005, placement: float = 1.5,
                  record_every: int = 1, state: SimState | None = None,
-                 merge: tuple[float, float] | None = None):
+                 merge: tuple[float, float] | None = None,
+                 resolve_fraction: float | None = None):
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"integrator.dt must be > 0, got {dt!r}")
         self.dyn = dynamics
@@ -110,6 +112,8 @@ class Simulation:
         self.merge = merge  # (distance, tolerance) of far-wake merging, or None (off)
         self.n_merged = 0
         self.n_refined = 0  # steps that had to be redone in substeps (see MAX_SUBSTEPS)
+        #: None: the module's RESOLVE_FRACTION; 0: refine only on NaN/Inf
+        self.resolve_fraction = resolve_fraction
 
     @property
     def t(self) -> float:
@@ -183,9 +187,10 @@ class Simulation:
         for i in range(substeps):
             zeta0 = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0)
             zeta1 = self._circle_plane()
-            if substeps < MAX_SUBSTEPS and zeta0.size:
+            fraction = RESOLVE_FRACTION if self.resolve_fraction is None else self.resolve_fraction
+            if substeps < MAX_SUBSTEPS and zeta0.size and fraction > 0:
                 gap0 = np.abs(zeta0) - self.dyn.r_c
-                ratio = float(np.max(np.abs(np.abs(zeta1) - np.abs(zeta0)) / (RESOLVE_FRACTION * gap0)))
+                ratio = float(np.max(np.abs(np.abs(zeta1) - np.abs(zeta0)) / (fraction * gap0)))
                 if not ratio <= 1.0:  # also catches NaN
                     raise _Unresolved(ratio if np.isfinite(ratio) else MAX_SUBSTEPS)
             self._remove_touching(zeta1)

@@ -202,3 +202,18 @@ def test_unresolved_step_is_refined(monkeypatch):
     again = Simulation(base.dyn, base.gait, dt=0.0025, shed_interval=None, state=state.copy())
     again.step()
     assert again.n_refined == 0
+
+
+def test_resolve_fraction_from_config_and_off():
+    """integrator.resolve_fraction reaches the Simulation; 0 turns the radial check off (a step
+    that always looks unresolved is then taken as is)."""
+    from taichi_fish.config import ConfigError
+
+    sim = build({"run": {"t_end": 0.05}, "integrator": {"resolve_fraction": 1e-300}})
+    sim.run(0.05)
+    assert sim.resolve_fraction == 1e-300 and sim.n_refined > 0
+    off = build({"run": {"t_end": 0.05}, "integrator": {"resolve_fraction": 0.0}})
+    off.run(0.05)
+    assert off.n_refined == 0 and off.state.n_shed == 10
+    with pytest.raises(ConfigError, match="integrator.resolve_fraction"):
+        build({"integrator": {"resolve_fraction": -1.0}})
