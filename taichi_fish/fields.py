@@ -162,8 +162,7 @@ class PathField(Field):
     @staticmethod
     def path_curve(y: ArrayLike) -> ArrayLike:
         """The path ``x = P(y) = 3/1000 y^3 - 4/15 y^2 + 16/3 y + 1`` (paper eq. 36)."""
-        y = np.asarray(y, dtype=np.float64)
-        return _out(((3.0 / 1000.0 * y - 4.0 / 15.0) * y + 16.0 / 3.0) * y + 1.0)
+        return _out(np.polyval(PathField.COEFFS, np.asarray(y, dtype=np.float64)))
 
     def offset(self, x: ArrayLike, y: ArrayLike) -> ArrayLike:
         """Signed horizontal offset from the path, ``x - P(y)``."""

@@ -112,8 +112,8 @@ class Simulation:
         self.merge = merge  # (distance, tolerance) of far-wake merging, or None (off)
         self.n_merged = 0
         self.n_refined = 0  # steps that had to be redone in substeps (see MAX_SUBSTEPS)
-        #: None: the module's RESOLVE_FRACTION; 0: refine only on NaN/Inf
-        self.resolve_fraction = resolve_fraction
+        #: radial step-refinement threshold (0: refine only on NaN/Inf)
+        self.resolve_fraction = RESOLVE_FRACTION if resolve_fraction is None else float(resolve_fraction)
 
     @property
     def t(self) -> float:
@@ -187,7 +187,7 @@ class Simulation:
         for i in range(substeps):
             zeta0 = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0)
             zeta1 = self._circle_plane()
-            fraction = RESOLVE_FRACTION if self.resolve_fraction is None else self.resolve_fraction
+            fraction = self.resolve_fraction
             if substeps < MAX_SUBSTEPS and zeta0.size and fraction > 0:
                 gap0 = np.abs(zeta0) - self.dyn.r_c
                 ratio = float(np.max(np.abs(np.abs(zeta1) - np.abs(zeta0)) / (fraction * gap0)))

@@ -175,20 +175,18 @@ def test_step_that_fails_at_every_refinement_raises_with_state_unchanged():
     assert sim.state.step == before.step and np.array_equal(sim.state.Z, before.Z)
 
 
-def test_unresolved_step_is_refined(monkeypatch):
+def test_unresolved_step_is_refined():
     """A step that moves a vortex radially by more than RESOLVE_FRACTION of its gap to the body
     is redone in substeps: forcing the test to fail always gives MAX_SUBSTEPS substeps, i.e. the
     same state as MAX_SUBSTEPS steps of dt / MAX_SUBSTEPS."""
-    from taichi_fish import simulation
     from taichi_fish.simulation import MAX_SUBSTEPS, Simulation
 
     base = build({"run": {"t_end": 0.05}, "integrator": {"dt": 0.0025}})
     base.run(0.05)
     state = base.state.copy()
-    sim = Simulation(base.dyn, base.gait, dt=0.0025, shed_interval=None, state=state.copy())
-    monkeypatch.setattr(simulation, "RESOLVE_FRACTION", 1e-300)
+    sim = Simulation(base.dyn, base.gait, dt=0.0025, shed_interval=None, state=state.copy(),
+                     resolve_fraction=1e-300)
     sim.step()
-    monkeypatch.undo()
     assert sim.n_refined == 1
     ref = Simulation(base.dyn, base.gait, dt=0.0025 / MAX_SUBSTEPS, shed_interval=None,
                      state=state.copy())
