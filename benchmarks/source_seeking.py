@@ -27,6 +27,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", nargs="?", const=str(ROOT / "benchmarks" / "results.json"),
                    default=None, help="merge results into this JSON file")
     p.add_argument("--summation", choices=("direct", "fast", "auto"), default=None)
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a config key (TOML value), e.g. controller.seed=2; repeatable")
     args = p.parse_args(argv)
 
     from taichi_fish import config
@@ -38,6 +40,12 @@ def main(argv: list[str] | None = None) -> int:
         cfg["run"]["t_end"] = args.t_end
     if args.summation is not None:
         cfg["solver"]["summation"] = args.summation
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        section, dot, name = key.partition(".")
+        if not (sep and dot):
+            p.error(f"--set needs SECTION.KEY=VALUE, got {item!r}")
+        cfg.setdefault(section, {})[name] = config.tomllib.loads(f"v = {value}")["v"]
     cfg = config.resolve(cfg)
     sim = build(cfg)
     bar = ProgressBar(cfg["run"]["t_end"])
