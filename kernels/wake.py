@@ -24,6 +24,7 @@ from .complex_ops import cabs2, cconj, cdiv, cinv, cmul, csqrt, vec2
 
 F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+I1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 
 
 @ti.func
@@ -146,6 +147,18 @@ def wake_velocity_direct(wake: F2, vel: F1, dZ: V2, serial: ti.template()):
     for k in range(wake.shape[1]):
         zk = vec2(wake[0, k], wake[1, k])
         dZ[k] = world_velocity(zk, wake[4, k], pair_sum(zk, wake, vel[11]), vel)
+
+
+@ti.kernel
+def wake_velocity_direct_subset(wake: F2, targets: I1, vel: F1, dZ: V2, serial: ti.template()):
+    """As :func:`wake_velocity_direct` for the vortices ``targets`` only (dZ[i] is the velocity
+    of vortex targets[i]); every vortex and image is still a source. Locally refined steps use
+    it for the few vortices near the body (``taichi_fish.simulation``)."""
+    ti.loop_config(serialize=serial)
+    for i in range(targets.shape[0]):
+        k = targets[i]
+        zk = vec2(wake[0, k], wake[1, k])
+        dZ[i] = world_velocity(zk, wake[4, k], pair_sum(zk, wake, vel[11]), vel)
 
 
 @ti.kernel

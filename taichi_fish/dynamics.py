@@ -121,21 +121,32 @@ class Dynamics:
         ])
 
     def evaluate(self, theta: float, z0: complex, zeta_y: float, Psi: float, Z: np.ndarray,
-                 gamma: np.ndarray) -> Evaluation:
-        """Body velocities and world-frame vortex velocities at one instant."""
+                 gamma: np.ndarray, targets: np.ndarray | None = None) -> Evaluation:
+        """Body velocities and world-frame vortex velocities at one instant.
+
+        ``targets`` (indices into Z) limits the vortex velocities to those vortices: ``dZ`` then
+        has one row per target. Every vortex is still a source and enters the impulse, so the
+        body velocities are the same as with all targets.
+        """
         system = self.system(zeta_y)
         wake, A_v, P_v = self.geometry(system, theta, z0, Z, gamma)
         q = system.solve(Psi, A_v, P_v)
         n = Z.shape[0]
-        dZ = np.empty((n, 2))
-        if n:
+        m = n if targets is None else targets.shape[0]
+        dZ = np.empty((m, 2))
+        if m:
             vel = self.velocity_params(system, q, Psi, theta)
             if self.cauchy_sum is None:
-                self._wake.wake_velocity_direct(wake, vel, dZ, 2 * n * n < SERIAL_BELOW_PAIRS)
+                serial = 2 * n * m < SERIAL_BELOW_PAIRS
+                if targets is None:
+                    self._wake.wake_velocity_direct(wake, vel, dZ, serial)
+                else:
+                    self._wake.wake_velocity_direct_subset(wake, targets.astype(np.int32), vel, dZ, serial)
             else:
                 zeta, sources, weights = cauchy_sources(wake)
-                pair = self.cauchy_sum(zeta, sources, weights)
-                self._wake.wake_velocity(wake, as_vec2(pair), vel, dZ, n < SERIAL_BELOW_GEOMETRY)
+                own = wake if targets is None else np.ascontiguousarray(wake[:, targets])
+                pair = self.cauchy_sum(zeta if targets is None else zeta[targets], sources, weights)
+                self._wake.wake_velocity(own, as_vec2(pair), vel, dZ, m < SERIAL_BELOW_GEOMETRY)
         zeta = wake[0] + 1j * wake[1]
         return Evaluation(system, Psi, q, A_v, P_v, zeta, from_vec2(dZ))
 
