@@ -44,7 +44,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     code = execute(sim, out, progress=not args.quiet, plot=not args.no_plot)
     if code == 0:
         print(f"complete: t = {sim.t:.4g}, {sim.state.Z.size} vortices "
-              f"({sim.state.n_removed} removed, {sim.n_refined} steps refined), "
+              f"({sim.state.n_removed} removed, {sim.n_refined} steps refined, {sim.n_local} locally), "
               f"wall {time.perf_counter() - start:.1f} s -> {out}/")
     return code
 

@@ -68,6 +68,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "resolve_fraction": Key(0.5, float, "redo a step in substeps when it moves a vortex toward "
                                 "or away from the body by more than this fraction of its gap "
                                 "(0: only on NaN/Inf)", _nonneg, ">= 0"),
+        "refinement": Key("local", str, "how such a step is redone: local (substep the body and "
+                          "the vortices within 2 r_c of its centre; the far wake takes the full step) | "
+                          "full (substep everything)", choices=("local", "full")),
     },
     "gait": {
         "kind": Key("forward", str, "shape input: " + " | ".join(GAIT_KINDS), choices=GAIT_KINDS),

@@ -33,6 +33,7 @@ class Result:
     n_shed: int = 0
     n_removed: int = 0
     n_refined: int = 0
+    n_local: int = 0  # refined steps finished by local refinement
     max_residual: float = 0.0
     max_edge_velocity: float = 0.0
     wall_time: float = 0.0
@@ -59,6 +60,7 @@ class Result:
             "n_shed": self.n_shed,
             "n_removed": self.n_removed,
             "n_refined_steps": self.n_refined,
+            "n_locally_refined_steps": self.n_local,
             "n_vortices": int(self.wake_Z.size),
             "max_momentum_residual": self.max_residual,
             "max_edge_velocity_after_shed": self.max_edge_velocity,

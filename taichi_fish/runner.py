@@ -62,6 +62,7 @@ def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulat
         merge=(cfg["wake"]["merge_distance"], cfg["wake"]["merge_tolerance"])
         if cfg["wake"]["merge"] else None,
         resolve_fraction=cfg["integrator"]["resolve_fraction"],
+        refinement=cfg["integrator"]["refinement"],
     )
     sim.config = cfg
     return sim
@@ -78,6 +79,7 @@ def result_of(sim: Simulation, wall_time: float = 0.0, status: str = "complete")
         n_shed=s.n_shed,
         n_removed=s.n_removed,
         n_refined=sim.n_refined,
+        n_local=sim.n_local,
         max_residual=sim.max_residual,
         max_edge_velocity=sim.max_edge_velocity,
         wall_time=wall_time,

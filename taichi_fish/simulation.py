@@ -35,6 +35,14 @@ RESIDUAL_TOLERANCE = 1e-8
 MAX_SUBSTEPS = 16
 RESOLVE_FRACTION = 0.5
 
+#: Refinement modes. "local" (default) substeps only the body and the vortices within
+#: LOCAL_RADIUS r_c of the circle centre (circle plane); the rest of the wake takes one RK4
+#: step of the full dt whose stages see the substepped body (:meth:`Simulation._step_local`).
+#: "full" substeps everything. Where local refinement cannot be used (a far vortex is itself
+#: unresolved, a vortex reaches the body mid-step, a NaN), the step is refined fully.
+REFINEMENTS = ("local", "full")
+LOCAL_RADIUS = 2.0
+
 
 class _Unresolved(Exception):
     """A substep moved a vortex radially by ``ratio`` times RESOLVE_FRACTION of its gap."""
@@ -42,6 +50,10 @@ class _Unresolved(Exception):
     def __init__(self, ratio: float):
         super().__init__(ratio)
         self.ratio = ratio
+
+
+class _LocalFailed(Exception):
+    """Local refinement does not apply to this step; refine it fully instead."""
 
 
 class SimulationFault(RuntimeError):
@@ -82,16 +94,19 @@ class Simulation:
     shedding off), ``placement`` (lambda of zeta_n = lambda (alpha - zeta_c)),
     ``record_every`` (steps between trajectory rows), ``merge`` ((distance, tolerance) of
     far-wake merging after each shed, see :mod:`taichi_fish.wake_management`; None: off) and
-    ``resolve_fraction`` (step refinement, see RESOLVE_FRACTION; None: that default, 0: off).
+    ``resolve_fraction`` (step refinement, see RESOLVE_FRACTION; None: that default, 0: off) and
+    ``refinement`` ("local" or "full", see REFINEMENTS).
     """
 
     def __init__(self, dynamics: Dynamics, gait: Gait, dt: float = 0.001,
                  shed_interval: float | None = 0.005, placement: float = 1.5,
                  record_every: int = 1, state: SimState | None = None,
                  merge: tuple[float, float] | None = None,
-                 resolve_fraction: float | None = None):
+                 resolve_fraction: float | None = None, refinement: str = "local"):
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"integrator.dt must be > 0, got {dt!r}")
+        if refinement not in REFINEMENTS:
+            raise ValueError(f"integrator.refinement must be one of {REFINEMENTS}, got {refinement!r}")
         self.dyn = dynamics
         self.gait = gait
         self.dt = float(dt)
@@ -112,6 +127,9 @@ class Simulation:
         self.merge = merge  # (distance, tolerance) of far-wake merging, or None (off)
         self.n_merged = 0
         self.n_refined = 0  # steps that had to be redone in substeps (see MAX_SUBSTEPS)
+        self.n_local = 0  # of those, steps finished by local refinement (see REFINEMENTS)
+        self.refinement = refinement
+        self._k1: tuple | None = None  # ((step, t), (k1, evaluation, pose)) of the current step
         #: radial step-refinement threshold (0: refine only on NaN/Inf)
         self.resolve_fraction = RESOLVE_FRACTION if resolve_fraction is None else float(resolve_fraction)
 
@@ -121,10 +139,11 @@ class Simulation:
 
     # --- one right-hand side -------------------------------------------------------------
     def _rhs(self, t: float, theta: float, z0: complex, zeta_y: float, ctrl: np.ndarray,
-             Z: np.ndarray):
+             Z: np.ndarray, targets: np.ndarray | None = None):
+        """Rates of (theta, z0, zeta_y, ctrl, Z); with ``targets``, Z rates of those vortices only."""
         pose = Pose(t, theta, z0, zeta_y)
         Psi, dctrl = self.gait.rates(pose, ctrl)
-        ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma)
+        ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma, targets)
         dz0 = np.exp(1j * theta) * complex(ev.U, ev.V)
         return (ev.Omega, dz0, Psi, np.asarray(dctrl, dtype=np.float64), ev.dZ), ev, pose
 
@@ -140,28 +159,42 @@ class Simulation:
         good = self.state.copy()
         n_rows = len(self.rows)
         counters = (self.max_residual, self.max_edge_velocity, self.n_merged)
-        substeps = 1
+        substeps, local = 1, False
+        self._k1 = None
         while True:
             try:
-                self._step(substeps)
+                if local:
+                    self._step_local(substeps)
+                else:
+                    self._step(substeps)
                 self._check_finite(good.step * self.dt)
+                self.n_local += local
                 return
             except _Unresolved as exc:
                 fault = None
                 # the radial displacement scales with the step: aim straight at enough substeps
                 need = substeps * exc.ratio
+                # an unresolved vortex near the body: substep only the body and its neighbours
+                next_local = self.refinement == "local" and (local or substeps == 1)
+            except _LocalFailed:
+                fault, need, next_local = None, substeps, False
             except SimulationFault as exc:
-                fault, need = exc, 2 * substeps
+                fault, need, next_local = exc, 2 * substeps, False
             except (ValueError, FloatingPointError, ZeroDivisionError, np.linalg.LinAlgError) as exc:
-                fault, need = SimulationFault(_quantity_of(exc), good.step * self.dt, str(exc)), 2 * substeps
+                fault = SimulationFault(_quantity_of(exc), good.step * self.dt, str(exc))
                 fault.__cause__ = exc
+                need, next_local = 2 * substeps, False
             self._restore(good, n_rows)
             self.max_residual, self.max_edge_velocity, self.n_merged = counters
+            if local and not next_local:
+                local = False  # the same substeps again, everything refined
+                continue
             if substeps >= MAX_SUBSTEPS:
                 assert fault is not None  # _step does not raise _Unresolved at MAX_SUBSTEPS
                 raise fault
             if substeps == 1:
                 self.n_refined += 1
+            local = next_local
             substeps *= 2
             while substeps < MAX_SUBSTEPS and substeps < need:
                 substeps *= 2
@@ -184,48 +217,171 @@ class Simulation:
         self.gait.begin_step(s.step)
         h = self.dt / substeps
         t0 = self.t
+        # a local-refinement run foresees an unresolved step from k1 (see _rk4)
+        predict = substeps == 1 and self.refinement == "local"
         for i in range(substeps):
-            zeta0 = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0)
+            zeta0 = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0,
+                              predict=predict)
             zeta1 = self._circle_plane()
-            fraction = self.resolve_fraction
-            if substeps < MAX_SUBSTEPS and zeta0.size and fraction > 0:
-                gap0 = np.abs(zeta0) - self.dyn.r_c
-                ratio = float(np.max(np.abs(np.abs(zeta1) - np.abs(zeta0)) / (fraction * gap0)))
-                if not ratio <= 1.0:  # also catches NaN
-                    raise _Unresolved(ratio if np.isfinite(ratio) else MAX_SUBSTEPS)
+            if substeps < MAX_SUBSTEPS and zeta0.size:
+                self._check_resolved(zeta0, zeta1)
             self._remove_touching(zeta1)
         s.step += 1
         if self.shed_every and s.step % self.shed_every == 0:
             self._shed()
 
-    def _rk4(self, t: float, dt: float, record: bool) -> np.ndarray:
+    def _check_resolved(self, zeta0: np.ndarray, zeta1: np.ndarray) -> None:
+        """Raise _Unresolved if a vortex moved radially (circle plane) by more than
+        resolve_fraction of its gap |zeta0| - r_c to the body."""
+        fraction = self.resolve_fraction
+        if fraction > 0 and zeta0.size:
+            gap0 = np.abs(zeta0) - self.dyn.r_c
+            ratio = float(np.max(np.abs(np.abs(zeta1) - np.abs(zeta0)) / (fraction * gap0)))
+            if not ratio <= 1.0:  # also catches NaN
+                raise _Unresolved(ratio if np.isfinite(ratio) else MAX_SUBSTEPS)
+
+    def _rk4(self, t: float, dt: float, record: bool, predict: bool = False) -> np.ndarray:
         """One classic RK4 step of length dt from time t (the state is updated in place).
 
-        Returns the circle-plane vortex positions at the start of the step."""
+        Returns the circle-plane vortex positions at the start of the step. With ``predict``,
+        a step whose k1 already moves a vortex radially by more than resolve_fraction of its
+        gap raises _Unresolved before stages 2-4 are spent (a local refinement costs no more
+        than the full step it replaces, so a false alarm is cheap)."""
         s = self.state
         y = (s.theta, s.z0, s.zeta_y, s.ctrl, s.Z)
-        k1, ev, pose = self._rhs(t, *y)
+        k1, ev = self._first_stage(t, y, record)
+        if predict and self.resolve_fraction > 0 and ev.zeta.size:
+            gap = np.abs(ev.zeta) - self.dyn.r_c
+            rate = radial_rate(self.dyn.system(s.zeta_y).shape, s.theta, s.z0, ev.zeta, k1)
+            ratio = float(np.max(np.abs(rate) * dt / (self.resolve_fraction * gap)))
+            if not ratio <= 1.0:
+                raise _Unresolved(ratio if np.isfinite(ratio) else MAX_SUBSTEPS)
+        k2, _, _ = self._rhs(t + 0.5 * dt, *_shifted(y, k1, 0.5 * dt))
+        k3, _, _ = self._rhs(t + 0.5 * dt, *_shifted(y, k2, 0.5 * dt))
+        k4, _, _ = self._rhs(t + dt, *_shifted(y, k3, dt))
+        theta, z0, zeta_y, ctrl, s.Z = self._project(_rk4_combine(y, k1, k2, k3, k4, dt))
+        s.theta, s.z0, s.zeta_y, s.ctrl = float(theta), complex(z0), float(zeta_y), ctrl
+        return ev.zeta
+
+    def _first_stage(self, t: float, y: tuple, record: bool) -> tuple[tuple, Evaluation]:
+        """k1 of an RK4 step (all vortices), with the momentum-balance check and the record.
+
+        The k1 at the start of a step is kept for the retries of that step (:meth:`step`
+        restores the same state, so it is the same k1)."""
+        key = (self.state.step, t)
+        if self._k1 is not None and self._k1[0] == key:
+            k1, ev, pose = self._k1[1]
+        else:
+            k1, ev, pose = self._rhs(t, *y)
+            if t == self.t:
+                self._k1 = (key, (k1, ev, pose))
         if not ev.residual <= RESIDUAL_TOLERANCE:
             raise SimulationFault("momentum-balance residual", t, f"{ev.residual:.3g}")
         if record:
             self._record(pose, ev)
+        return k1, ev
 
-        def shifted(k, h):
-            return tuple(yi + h * ki for yi, ki in zip(y, k, strict=True))
-
-        k2, _, _ = self._rhs(t + 0.5 * dt, *shifted(k1, 0.5 * dt))
-        k3, _, _ = self._rhs(t + 0.5 * dt, *shifted(k2, 0.5 * dt))
-        k4, _, _ = self._rhs(t + dt, *shifted(k3, dt))
-        new = tuple(
-            yi + dt / 6.0 * (a + 2.0 * b + 2.0 * c + d)
-            for yi, a, b, c, d in zip(y, k1, k2, k3, k4, strict=True)
-        )
-        s.theta, s.z0, s.zeta_y, s.ctrl, s.Z = float(new[0]), complex(new[1]), float(new[2]), \
-            new[3], new[4]
+    def _project(self, y: tuple) -> tuple:
+        """Apply the gait's projection (e.g. the ES saturation clip of beta) after a step."""
         project = getattr(self.gait, "project", None)
-        if project is not None:  # e.g. the ES saturation clip of beta
-            s.zeta_y, s.ctrl = project(s.zeta_y, s.ctrl)
-        return ev.zeta
+        if project is None:
+            return y
+        zeta_y, ctrl = project(y[2], y[3])
+        return (y[0], y[1], zeta_y, ctrl) + tuple(y[4:])
+
+    def _step_local(self, substeps: int) -> None:
+        """One dt with only the body and the near wake substepped (REFINEMENTS, "local").
+
+        The near set C (|zeta| < LOCAL_RADIUS r_c at the start) and the body state
+        (theta, z0, zeta_y, ctrl) take ``substeps`` RK4 substeps; every evaluation there computes
+        the impulse of all vortices but velocities for C only. The far set R takes one RK4 step
+        of dt, its stages evaluated with the substepped body and C at t + dt/2 and t + dt:
+
+        1. substep body and C with R moving on its initial velocity (a first-order guess);
+        2. RK4 of R over dt against the body and C of pass 1;
+        3. substep body and C again, with R on the cubic Hermite curve of pass 2 (ends and end
+           velocities): the final body and C.
+
+        The body pose agrees with full refinement to ~1e-9 and far vortices are as accurate as
+        in an unrefined step (BENCHMARKS.md "Local refinement"), for 3 full evaluations (k1 is
+        kept from the rejected step) plus 8 ``substeps`` - 2 cheap ones instead of
+        4 ``substeps`` full ones. Raises _Unresolved when C
+        needs more substeps and _LocalFailed when R itself is unresolved or a near vortex
+        reaches the body mid-step (the step is then refined fully).
+        """
+        s = self.state
+        self._remove_touching()
+        self.gait.begin_step(s.step)
+        t0, H = self.t, self.dt
+        h = H / substeps
+        zeta0 = self._circle_plane()
+        near = np.abs(zeta0) < LOCAL_RADIUS * self.dyn.r_c
+        if near.all():
+            raise _LocalFailed
+        C, R = np.flatnonzero(near), np.flatnonzero(~near)
+        Z0 = s.Z
+        y0 = (s.theta, s.z0, s.zeta_y, s.ctrl, Z0)
+        k1, _ = self._first_stage(t0, y0, record=s.step % self.record_every == 0)
+        k1_fast = k1[:4] + (k1[4][C],)
+        ZR0, vR0 = Z0[R], k1[4][R]
+
+        def whole(ZC: np.ndarray, ZR: np.ndarray) -> np.ndarray:
+            Z = np.empty_like(Z0)
+            Z[C], Z[R] = ZC, ZR
+            return Z
+
+        def fast_rates(t: float, y: tuple, ZR: np.ndarray) -> tuple:
+            return self._rhs(t, *y[:4], whole(y[4], ZR), targets=C)[0]
+
+        def far_rates(t: float, y: tuple, ZR: np.ndarray) -> np.ndarray:
+            return self._rhs(t, *y[:4], whole(y[4], ZR), targets=R)[0][4]
+
+        def substepped(ZR_at: Callable[[float], np.ndarray]) -> dict[int, tuple]:
+            """Body and C through the substeps; their states after substeps/2 and substeps."""
+            y = y0[:4] + (Z0[C],)
+            zeta = zeta0[C]
+            out = {}
+            for i in range(substeps):
+                t = t0 + i * h
+                a = k1_fast if i == 0 else fast_rates(t, y, ZR_at(t))
+                b = fast_rates(t + 0.5 * h, _shifted(y, a, 0.5 * h), ZR_at(t + 0.5 * h))
+                c = fast_rates(t + 0.5 * h, _shifted(y, b, 0.5 * h), ZR_at(t + 0.5 * h))
+                d = fast_rates(t + h, _shifted(y, c, h), ZR_at(t + h))
+                y = self._project(_rk4_combine(y, a, b, c, d, h))
+                zeta1 = circle_plane(self.dyn, *y[:3], y[4])
+                if substeps < MAX_SUBSTEPS:
+                    self._check_resolved(zeta, zeta1)
+                if zeta1.size and np.min(np.abs(zeta1)) - self.dyn.r_c < TOUCH_DISTANCE:
+                    raise _LocalFailed  # removal mid-step: left to full refinement
+                zeta = zeta1
+                out[i + 1] = y
+            return out
+
+        first = substepped(lambda t: ZR0 + (t - t0) * vR0)
+        mid, end = first[substeps // 2], first[substeps]
+        vR2 = far_rates(t0 + 0.5 * H, mid, ZR0 + 0.5 * H * vR0)
+        vR3 = far_rates(t0 + 0.5 * H, mid, ZR0 + 0.5 * H * vR2)
+        vR4 = far_rates(t0 + H, end, ZR0 + H * vR3)
+        ZR1 = ZR0 + H / 6.0 * (vR0 + 2.0 * vR2 + 2.0 * vR3 + vR4)
+        zetaR1 = circle_plane(self.dyn, *end[:3], ZR1)
+        try:
+            self._check_resolved(zeta0[R], zetaR1)
+        except _Unresolved:
+            raise _LocalFailed from None
+        vR1 = vR4  # the end velocity of the Hermite curve (at the RK4 estimate of the end)
+
+        def hermite(t: float) -> np.ndarray:
+            u = (t - t0) / H
+            return ((1 + 2 * u) * (1 - u) ** 2 * ZR0 + u * (1 - u) ** 2 * H * vR0
+                    + u * u * (3 - 2 * u) * ZR1 - u * u * (1 - u) * H * vR1)
+
+        theta, z0, zeta_y, ctrl, ZC1 = substepped(hermite)[substeps]
+        s.theta, s.z0, s.zeta_y, s.ctrl = float(theta), complex(z0), float(zeta_y), ctrl
+        s.Z = whole(ZC1, ZR1)
+        self._remove_touching()
+        s.step += 1
+        if self.shed_every and s.step % self.shed_every == 0:
+            self._shed()
 
     def _shed(self) -> None:
         s = self.state
@@ -260,8 +416,7 @@ class Simulation:
     def _circle_plane(self) -> np.ndarray:
         """Circle-plane positions zeta_k of the current vortices (MODEL.md section 3)."""
         s = self.state
-        shape = Shape(s.zeta_y, self.dyn.r_c, self.dyn.mu)
-        return shape.F_inv(np.exp(-1j * s.theta) * (s.Z - s.z0))
+        return circle_plane(self.dyn, s.theta, s.z0, s.zeta_y, s.Z)
 
     def _remove_touching(self, zeta: np.ndarray | None = None) -> None:
         """Remove vortices within TOUCH_DISTANCE of the circle (``zeta``: their circle-plane
@@ -310,6 +465,34 @@ class Simulation:
         names = list(BASE_COLUMNS) + ["residual"] + list(self.extra_columns or [])
         data = np.array(self.rows, dtype=np.float64).reshape(-1, len(names))
         return {name: data[:, i] for i, name in enumerate(names)}
+
+
+def circle_plane(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, Z: np.ndarray) -> np.ndarray:
+    """Circle-plane positions zeta = F^-1(e^{-i theta} (Z - z0)) of world-frame vortices Z."""
+    return Shape(zeta_y, dyn.r_c, dyn.mu).F_inv(np.exp(-1j * theta) * (Z - z0))
+
+
+def radial_rate(shape: Shape, theta: float, z0: complex, zeta: np.ndarray, k: tuple) -> np.ndarray:
+    """d|zeta_k|/dt of each vortex in the circle plane from the rates ``k`` of the state
+    (Omega, dz0/dt, Psi, dctrl/dt, dZ/dt), MODEL.md section 5: body frame
+    zdot = e^{-i theta}(dZ - dz0) - i Omega z, then dzeta/dt = (zdot - dF/dzeta_y Psi)/F'(zeta)."""
+    Omega, dz0, Psi, _, dZ = k
+    rot = np.exp(-1j * theta)
+    z = shape.F(zeta)
+    zdot = rot * (dZ - dz0) - 1j * Omega * z
+    zeta_dot = (zdot - shape.dF_dzeta_y(zeta) * Psi) / shape.dF(zeta)
+    return (np.conj(zeta) * zeta_dot).real / np.abs(zeta)
+
+
+def _shifted(y: tuple, k: tuple, h: float) -> tuple:
+    """The RK stage state y + h k (componentwise over the state tuple)."""
+    return tuple(yi + h * ki for yi, ki in zip(y, k, strict=True))
+
+
+def _rk4_combine(y: tuple, k1: tuple, k2: tuple, k3: tuple, k4: tuple, h: float) -> tuple:
+    """y + h/6 (k1 + 2 k2 + 2 k3 + k4)."""
+    return tuple(yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+                 for yi, a, b, c, d in zip(y, k1, k2, k3, k4, strict=True))
 
 
 def _quantity_of(exc: BaseException) -> str:

@@ -141,10 +141,10 @@ def test_failed_step_is_redone_in_substeps():
     ref.state.step = 2 * state.step  # the same time on the finer grid
     full = sim._rk4
 
-    def flaky(self, t, dt, record):
+    def flaky(self, t, dt, record, predict=False):
         if dt == self.dt:
             raise FloatingPointError("injected failure of the full step")
-        return full(t, dt, record)
+        return full(t, dt, record, predict)
 
     sim._rk4 = types.MethodType(flaky, sim)
     sim.step()
@@ -164,7 +164,7 @@ def test_step_that_fails_at_every_refinement_raises_with_state_unchanged():
     before = sim.state.copy()
     calls = []
 
-    def broken(t, dt, record):
+    def broken(t, dt, record, predict=False):
         calls.append(dt)
         raise FloatingPointError("always")
 
