@@ -45,7 +45,11 @@ def main(argv: list[str] | None = None) -> int:
         section, dot, name = key.partition(".")
         if not (sep and dot):
             p.error(f"--set needs SECTION.KEY=VALUE, got {item!r}")
-        cfg.setdefault(section, {})[name] = config.tomllib.loads(f"v = {value}")["v"]
+        try:  # a TOML value (numbers, true/false, lists); anything else is a bare string
+            parsed = config.tomllib.loads(f"v = {value}")["v"]
+        except config.tomllib.TOMLDecodeError:
+            parsed = value
+        cfg.setdefault(section, {})[name] = parsed
     cfg = config.resolve(cfg)
     sim = build(cfg)
     bar = ProgressBar(cfg["run"]["t_end"])
@@ -74,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         "n_vortices": int(res.wake_Z.size),
         "n_removed": res.n_removed,
         "n_refined_steps": sim.n_refined,
+        "n_locally_refined_steps": sim.n_local,
         "dt": cfg["integrator"]["dt"],
         "wall_s": wall,
         "steps_per_s": sim.state.step / wall,
