@@ -38,6 +38,7 @@ def save(path: str | os.PathLike, sim: Simulation) -> Path:
             counts=np.array([s.n_shed, s.n_removed]),
             rows=rows,
             diagnostics=np.array([sim.max_residual, sim.max_edge_velocity]),
+            refinement=np.array([sim.n_refined, sim.n_local, sim.n_merged]),
             extra_columns=json.dumps(sim.extra_columns),
             dt=sim.dt,
         )
@@ -73,4 +74,6 @@ def restore(sim: Simulation, ckpt: dict[str, Any]) -> None:
     t_now = sim.state.step * sim.dt
     sim.rows = [list(r) for r in ckpt["rows"] if r[0] < t_now - 0.5 * sim.dt]
     sim.max_residual, sim.max_edge_velocity = (float(v) for v in ckpt["diagnostics"])
+    if "refinement" in ckpt:  # absent in checkpoints written before it was kept
+        sim.n_refined, sim.n_local, sim.n_merged = (int(v) for v in ckpt["refinement"])
     sim.extra_columns = json.loads(str(ckpt["extra_columns"]))

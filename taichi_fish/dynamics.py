@@ -141,7 +141,8 @@ class Dynamics:
                 if targets is None:
                     self._wake.wake_velocity_direct(wake, vel, dZ, serial)
                 else:
-                    self._wake.wake_velocity_direct_subset(wake, targets.astype(np.int32), vel, dZ, serial)
+                    idx = np.asarray(targets, np.int32)
+                    self._wake.wake_velocity_direct_subset(wake, idx, vel, dZ, serial)
             else:
                 zeta, sources, weights = cauchy_sources(wake)
                 own = wake if targets is None else np.ascontiguousarray(wake[:, targets])

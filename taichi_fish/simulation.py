@@ -318,7 +318,7 @@ class Simulation:
         near = np.abs(zeta0) < LOCAL_RADIUS * self.dyn.r_c
         if near.all():
             raise _LocalFailed
-        C, R = np.flatnonzero(near), np.flatnonzero(~near)
+        C, R = np.flatnonzero(near).astype(np.int32), np.flatnonzero(~near).astype(np.int32)
         Z0 = s.Z
         y0 = (s.theta, s.z0, s.zeta_y, s.ctrl, Z0)
         k1, _ = self._first_stage(t0, y0, record=s.step % self.record_every == 0)

@@ -55,6 +55,21 @@ def test_resume_is_bit_identical(tmp_path):
     assert snaps_a <= snaps_b
 
 
+def test_checkpoint_keeps_the_step_counters(tmp_path):
+    """Refined, locally refined and merged counts survive a checkpoint (the summary of a
+    resumed run counts the whole run)."""
+    from taichi_fish import checkpoint
+
+    sim = build(SEEK)
+    sim.run(0.01)
+    sim.n_refined, sim.n_local, sim.n_merged = 5, 3, 2
+    checkpoint.save(tmp_path / checkpoint.NAME, sim)
+    again = build(SEEK)
+    checkpoint.restore(again, checkpoint.load(tmp_path / checkpoint.NAME))
+    assert (again.n_refined, again.n_local, again.n_merged) == (5, 3, 2)
+    assert again.state.step == sim.state.step
+
+
 def test_meta_records_version_config_seed_platform(tmp_path):
     assert execute(build(SEEK), tmp_path, progress=False, plot=False) == 0
     meta = json.loads((tmp_path / "meta.json").read_text())
