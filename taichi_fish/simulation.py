@@ -400,14 +400,12 @@ class Simulation:
         from .wake_management import merge_far_wake
 
         s = self.state
-        shape = Shape(s.zeta_y, self.dyn.r_c, self.dyn.mu)
-        rot = np.exp(1j * s.theta)
-        zeta = shape.F_inv(np.conj(rot) * (s.Z - s.z0))
-        zeta_new, gamma_new, keep, rep = merge_far_wake(zeta, s.gamma, shape.r_c, *self.merge)
+        zeta = self._circle_plane()
+        zeta_new, gamma_new, keep, rep = merge_far_wake(zeta, s.gamma, self.dyn.r_c, *self.merge)
         if rep.n_after < rep.n_before:
             Z = s.Z[keep]
             moved = zeta_new != zeta[keep]  # only merged vortices move; the rest keep Z exactly
-            Z[moved] = s.z0 + rot * shape.F(zeta_new[moved])
+            Z[moved] = world_position(self.dyn, s.theta, s.z0, s.zeta_y, zeta_new[moved])
             s.Z = Z
             s.gamma = gamma_new
             s.t_shed = s.t_shed[keep]
@@ -482,6 +480,12 @@ def radial_rate(shape: Shape, theta: float, z0: complex, zeta: np.ndarray, k: tu
     zdot = rot * (dZ - dz0) - 1j * Omega * z
     zeta_dot = (zdot - shape.dF_dzeta_y(zeta) * Psi) / shape.dF(zeta)
     return (np.conj(zeta) * zeta_dot).real / np.abs(zeta)
+
+
+def world_position(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, zeta: np.ndarray) -> np.ndarray:
+    """World-frame positions Z = z0 + e^{i theta} F(zeta) of circle-plane points (the inverse
+    of :func:`circle_plane`)."""
+    return z0 + np.exp(1j * theta) * Shape(zeta_y, dyn.r_c, dyn.mu).F(zeta)
 
 
 def _shifted(y: tuple, k: tuple, h: float) -> tuple:
