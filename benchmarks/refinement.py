@@ -9,6 +9,7 @@ and the largest error of the near (|zeta| < LOCAL_RADIUS r_c) and far vortices a
 reference, and the wall time of each refinement.
 
     python benchmarks/refinement.py                 # Fig. 4, 4 refined steps after t = 8
+    python benchmarks/refinement.py --dt 0.0025     # the same at half the scenario's step
     python benchmarks/refinement.py --json          # merge into benchmarks/results.json
 """
 
@@ -79,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default=str(ROOT / "scenarios" / "source_seeking.toml"))
     p.add_argument("--t", type=float, default=8.0, help="run to this time first (default 8)")
     p.add_argument("--steps", type=int, default=4, help="refined steps to compare (default 4)")
+    p.add_argument("--dt", type=float, default=None, help="override integrator.dt")
     p.add_argument("--json", nargs="?", const=str(ROOT / "benchmarks" / "results.json"), default=None)
     args = p.parse_args(argv)
 
@@ -89,6 +91,8 @@ def main(argv: list[str] | None = None) -> int:
     backend.init("cpu")
     cfg = config.load(args.scenario)
     cfg["run"]["t_end"] = args.t
+    if args.dt is not None:
+        cfg["integrator"]["dt"] = args.dt
     sim = build(config.resolve(cfg))
     bar = ProgressBar(args.t)
     sim.run(args.t, lambda s: bar.update(s.t, s.state.Z.size, s.state.step))
@@ -119,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         from _results import merge
 
-        merge("refinement", {"scenario": Path(args.scenario).name, "rows": rows}, args.json)
+        merge("refinement", {"scenario": Path(args.scenario).name, "dt": sim.dt, "rows": rows}, args.json)
     return 0
 
 
