@@ -19,9 +19,12 @@ from .arrays import as_vec2, from_vec2
 from .momentum import MomentumSystem
 from .shape import Shape
 
-#: Below these sizes a kernel loop runs serially: a parallel launch costs ~0.1 ms on CPU.
+#: Below these sizes a kernel loop runs serially: a parallel launch costs 0.1-0.3 ms on CPU.
+#: Pair terms (targets x 2 N sources): on the 2-vCPU development machine serial and parallel
+#: break even near 2e6 (the near-set evaluations of local refinement, ~4e5, ran 2x slower in
+#: parallel); above, two threads give 1.1-1.8x.
 SERIAL_BELOW_GEOMETRY = 20000
-SERIAL_BELOW_PAIRS = 200_000
+SERIAL_BELOW_PAIRS = 2_000_000
 
 #: A Cauchy-sum backend: (targets, sources, weights) complex arrays -> sum_j w_j/(t_i - s_j).
 CauchySum = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
