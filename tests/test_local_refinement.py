@@ -7,6 +7,7 @@ back to full refinement when local refinement does not apply.
 """
 
 import types
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -149,31 +150,31 @@ def test_step_refines_locally_then_falls_back_to_full(wake_state):
             raise _Unresolved(1.5)
         return plain_step(self, substeps)
 
-    sim = _copy(wake_state)
-    sim._step = types.MethodType(unresolved_once, sim)
-    sim.step()
-    direct = _copy(wake_state)
-    direct._step_local(2)
-    assert sim.n_refined == 1 and sim.n_local == 1
-    assert sim.state.theta == direct.state.theta and np.array_equal(sim.state.Z, direct.state.Z)
-
     def local_fails(self, substeps):
         raise _LocalFailed
 
-    sim = _copy(wake_state)
-    sim._step = types.MethodType(unresolved_once, sim)
-    sim._step_local = types.MethodType(local_fails, sim)
-    sim.step()
-    full = _copy(wake_state)
-    full._step(2)
-    assert sim.n_refined == 1 and sim.n_local == 0
-    assert sim.state.theta == full.state.theta and np.array_equal(sim.state.Z, full.state.Z)
+    def never_called(self, substeps):
+        raise AssertionError("refinement = 'full' must not try local refinement")
 
-    sim = _copy(wake_state, refinement="full")
-    sim._step = types.MethodType(unresolved_once, sim)
-    sim._step_local = types.MethodType(local_fails, sim)  # must not be called
-    sim.step()
-    assert sim.n_refined == 1 and sim.n_local == 0
+    def stepped(local: Callable | None, **kw) -> Simulation:
+        sim = _copy(wake_state, **kw)
+        sim._step = types.MethodType(unresolved_once, sim)
+        if local is not None:
+            sim._step_local = types.MethodType(local, sim)
+        sim.step()
+        assert sim.n_refined == 1
+        return sim
+
+    def directly(method: str) -> Simulation:
+        sim = _copy(wake_state)
+        getattr(sim, method)(2)
+        return sim
+
+    for sim, ref, n_local in ((stepped(None), directly("_step_local"), 1),
+                              (stepped(local_fails), directly("_step"), 0),
+                              (stepped(never_called, refinement="full"), directly("_step"), 0)):
+        assert sim.n_local == n_local
+        assert sim.state.theta == ref.state.theta and np.array_equal(sim.state.Z, ref.state.Z)
 
 
 def test_local_refinement_with_only_near_vortices_is_full_refinement():
