@@ -26,6 +26,10 @@ from .shape import Shape
 SERIAL_BELOW_GEOMETRY = 20000
 SERIAL_BELOW_PAIRS = 2_000_000
 
+#: Up to this many targets a subset evaluation sums directly even with a fast ``cauchy_sum``:
+#: a tree over all 2N sources costs more than a few hundred direct rows (and is less exact).
+SUBSET_DIRECT_MAX = 256
+
 #: A Cauchy-sum backend: (targets, sources, weights) complex arrays -> sum_j w_j/(t_i - s_j).
 CauchySum = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
@@ -139,7 +143,7 @@ class Dynamics:
         dZ = np.empty((m, 2))
         if m:
             vel = self.velocity_params(system, q, Psi, theta)
-            if self.cauchy_sum is None:
+            if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
                 serial = 2 * n * m < SERIAL_BELOW_PAIRS
                 if targets is None:
                     self._wake.wake_velocity_direct(wake, vel, dZ, serial)

@@ -52,12 +52,17 @@ def test_subset_targets_match_full_evaluation(wake_state, rng):
     np.testing.assert_allclose(sub.dZ, full.dZ[idx], rtol=1e-13, atol=0)
     np.testing.assert_array_equal(sub.q, full.q)  # every vortex still enters the impulse
 
-    from taichi_fish.dynamics import Dynamics
+    from taichi_fish.dynamics import SUBSET_DIRECT_MAX, Dynamics
     from taichi_fish.summation import make_cauchy_sum
 
+    # with fast summation: a few targets are summed directly (exactly), many through the FMM
     fast = Dynamics(cauchy_sum=make_cauchy_sum("fast", 1e-12))
     sub_fast = fast.evaluate(s.theta, s.z0, s.zeta_y, 0.4, s.Z, s.gamma, idx)
-    np.testing.assert_allclose(sub_fast.dZ, full.dZ[idx], rtol=1e-9, atol=0)
+    np.testing.assert_array_equal(sub_fast.dZ, sub.dZ)
+    many = np.arange(SUBSET_DIRECT_MAX + 1)
+    sub_many = fast.evaluate(s.theta, s.z0, s.zeta_y, 0.4, s.Z, s.gamma, many)
+    np.testing.assert_allclose(sub_many.dZ, full.dZ[many], rtol=1e-9, atol=0)
+    assert not np.array_equal(sub_many.dZ, full.dZ[many])  # the FMM path, not the direct one
 
 
 def test_local_step_agrees_with_full_refinement(wake_state):
