@@ -82,7 +82,8 @@ def basis(shape: Shape) -> tuple[Laurent, Laurent, Laurent, Laurent]:
     return w_O, w_U, w_V, w_s
 
 
-def added_mass(shape: Shape, fluid_density: float = 1.0) -> np.ndarray:
+def added_mass(shape: Shape, fluid_density: float = 1.0,
+               ws: tuple[Laurent, Laurent, Laurent, Laurent] | None = None) -> np.ndarray:
     """4x4 added-mass matrix over (Omega, U, V, Psi) in closed form (MODEL.md section 4).
 
     With c_n = a delta_{n1} + b q^{n-1} - d q^n/n and x = |zeta_c|^2/r_c^2 the series
@@ -90,7 +91,8 @@ def added_mass(shape: Shape, fluid_density: float = 1.0) -> np.ndarray:
     of C are (a_j, b_j, d_j) and G is the 3x3 Gram matrix of the three coefficient sequences:
     sum n x^{n-1} = 1/(1-x)^2, sum x^{n-1} = 1/(1-x), sum x^n/n = -log(1-x).
     """
-    ws = basis(shape)
+    if ws is None:  # the basis of this shape, if the caller has it already
+        ws = basis(shape)
     r2 = shape.r_c**2
     q = -shape.zeta_c
     qc = np.conj(q)

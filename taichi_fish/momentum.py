@@ -49,8 +49,9 @@ class MomentumSystem:
     def __init__(self, shape: Shape, fluid_density: float = 1.0, body_density: float = 1.0):
         self.shape = shape
         self.rho = fluid_density
-        self.w_Omega, self.w_U, self.w_V, self.w_s = basis(shape)
-        self.M = added_mass(shape, fluid_density)
+        ws = basis(shape)
+        self.w_Omega, self.w_U, self.w_V, self.w_s = ws
+        self.M = added_mass(shape, fluid_density, ws)
         self.body = BodyMass.of(shape, body_density)
         # Fluid rows: A_f = M[Omega, :] q, P_f = M[U, :] q + i M[V, :] q.
         total = self.M[:3, :] + self.body.impulse_matrix()
