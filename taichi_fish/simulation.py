@@ -151,9 +151,11 @@ class Simulation:
         """One dt: RK4 (refined into substeps if it fails), then shedding and vortex removal.
 
         A failed step is retried with 2, 4, ... MAX_SUBSTEPS substeps (counted in
-        ``n_refined``). If even that fails, :class:`SimulationFault` is raised with the state
-        left at its value before the step: anything non-finite, the shape leaving
-        |zeta_y| < r_c, or the momentum balance failing (relative residual above
+        ``n_refined``): an unresolved vortex gets local refinement (REFINEMENTS, counted in
+        ``n_local``) unless ``refinement`` is "full"; a fault, or a step where local refinement
+        does not apply, is refined fully. If even that fails, :class:`SimulationFault` is
+        raised with the state left at its value before the step: anything non-finite, the shape
+        leaving |zeta_y| < r_c, or the momentum balance failing (relative residual above
         RESIDUAL_TOLERANCE).
         """
         good = self.state.copy()
