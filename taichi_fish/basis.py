@@ -49,15 +49,6 @@ class Laurent:
         c[0] += self.a
         return c
 
-    def __add__(self, other: Laurent) -> Laurent:
-        return Laurent(
-            self.a + other.a, self.b + other.b, self.d + other.d, self.zeta_c,
-            self.const + other.const,
-        )
-
-    def scaled(self, k: float) -> Laurent:
-        return Laurent(k * self.a, k * self.b, k * self.d, self.zeta_c, k * self.const)
-
 
 def basis(shape: Shape) -> tuple[Laurent, Laurent, Laurent, Laurent]:
     """Closed-form (w_Omega, w_U, w_V, w_s) of MODEL.md section 3; w_Omega carries its constant."""
