@@ -93,7 +93,7 @@ class Simulation:
     ``dt`` and the shedding interval ``shed_interval`` (a whole multiple of dt; ``None`` turns
     shedding off), ``placement`` (lambda of zeta_n = lambda (alpha - zeta_c)),
     ``record_every`` (steps between trajectory rows), ``merge`` ((distance, tolerance) of
-    far-wake merging after each shed, see :mod:`taichi_fish.wake_management`; None: off) and
+    far-wake merging after each shed, see :mod:`taichi_fish.wake_management`; None: off),
     ``resolve_fraction`` (step refinement, see RESOLVE_FRACTION; None: that default, 0: off) and
     ``refinement`` ("local" or "full", see REFINEMENTS).
     """
@@ -213,10 +213,22 @@ class Simulation:
         self.state = good.copy()  # a copy: a retry must not edit the saved state
         del self.rows[n_rows:]
 
+    def _begin_step(self) -> None:
+        """Before a step (or a retry of it): drop vortices on the body, which have no finite
+        velocity, and let the gait sample what it holds over the step."""
+        self._remove_touching()
+        self.gait.begin_step(self.state.step)
+
+    def _end_step(self) -> None:
+        """After a step: advance the step counter and shed at multiples of the interval."""
+        s = self.state
+        s.step += 1
+        if self.shed_every and s.step % self.shed_every == 0:
+            self._shed()
+
     def _step(self, substeps: int = 1) -> None:
         s = self.state
-        self._remove_touching()  # before the step: a vortex on the body has no finite velocity
-        self.gait.begin_step(s.step)
+        self._begin_step()
         h = self.dt / substeps
         t0 = self.t
         # a local-refinement run foresees an unresolved step from k1 (see _rk4)
@@ -225,20 +237,22 @@ class Simulation:
             zeta0 = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0,
                               predict=predict)
             zeta1 = self._circle_plane()
-            if substeps < MAX_SUBSTEPS and zeta0.size:
+            if substeps < MAX_SUBSTEPS:
                 self._check_resolved(zeta0, zeta1)
             self._remove_touching(zeta1)
-        s.step += 1
-        if self.shed_every and s.step % self.shed_every == 0:
-            self._shed()
+        self._end_step()
 
     def _check_resolved(self, zeta0: np.ndarray, zeta1: np.ndarray) -> None:
         """Raise _Unresolved if a vortex moved radially (circle plane) by more than
         resolve_fraction of its gap |zeta0| - r_c to the body."""
+        self._check_radial(zeta0, np.abs(np.abs(zeta1) - np.abs(zeta0)))
+
+    def _check_radial(self, zeta0: np.ndarray, move: np.ndarray) -> None:
+        """Raise _Unresolved if any radial move exceeds resolve_fraction of the vortex's gap
+        |zeta0| - r_c (0: no check)."""
         fraction = self.resolve_fraction
         if fraction > 0 and zeta0.size:
-            gap0 = np.abs(zeta0) - self.dyn.r_c
-            ratio = float(np.max(np.abs(np.abs(zeta1) - np.abs(zeta0)) / (fraction * gap0)))
+            ratio = float(np.max(move / (fraction * (np.abs(zeta0) - self.dyn.r_c))))
             if not ratio <= 1.0:  # also catches NaN
                 raise _Unresolved(ratio if np.isfinite(ratio) else MAX_SUBSTEPS)
 
@@ -253,11 +267,8 @@ class Simulation:
         y = (s.theta, s.z0, s.zeta_y, s.ctrl, s.Z)
         k1, ev = self._first_stage(t, y, record)
         if predict and self.resolve_fraction > 0 and ev.zeta.size:
-            gap = np.abs(ev.zeta) - self.dyn.r_c
-            rate = radial_rate(self.dyn.system(s.zeta_y).shape, s.theta, s.z0, ev.zeta, k1)
-            ratio = float(np.max(np.abs(rate) * dt / (self.resolve_fraction * gap)))
-            if not ratio <= 1.0:
-                raise _Unresolved(ratio if np.isfinite(ratio) else MAX_SUBSTEPS)
+            rate = radial_rate(ev.system.shape, s.theta, s.z0, ev.zeta, k1)
+            self._check_radial(ev.zeta, np.abs(rate) * dt)
         k2, _, _ = self._rhs(t + 0.5 * dt, *_shifted(y, k1, 0.5 * dt))
         k3, _, _ = self._rhs(t + 0.5 * dt, *_shifted(y, k2, 0.5 * dt))
         k4, _, _ = self._rhs(t + dt, *_shifted(y, k3, dt))
@@ -304,16 +315,16 @@ class Simulation:
         3. substep body and C again, with R on the cubic Hermite curve of pass 2 (ends and end
            velocities): the final body and C.
 
-        The body pose agrees with full refinement to ~1e-9 and far vortices are as accurate as
-        in an unrefined step (BENCHMARKS.md "Local refinement"), for 3 full evaluations (k1 is
-        kept from the rejected step) plus 8 ``substeps`` - 2 cheap ones instead of
-        4 ``substeps`` full ones. Raises _Unresolved when C
-        needs more substeps and _LocalFailed when R itself is unresolved or a near vortex
-        reaches the body mid-step (the step is then refined fully).
+        The body pose agrees with full refinement down to a floor set by the far wake's
+        coupling (~2e-9 at dt = 2.5e-3, ~6e-8 at 5e-3, at or below an unrefined step's error)
+        and far vortices are as accurate as in an unrefined step (BENCHMARKS.md "Local
+        refinement"), for 3 full evaluations (k1 is kept from the rejected step) plus
+        8 ``substeps`` - 2 near-set ones instead of 4 ``substeps`` - 1 full ones. Raises
+        _Unresolved when C needs more substeps and _LocalFailed when R itself is unresolved or
+        a near vortex reaches the body mid-step (the step is then refined fully).
         """
         s = self.state
-        self._remove_touching()
-        self.gait.begin_step(s.step)
+        self._begin_step()
         t0, H = self.t, self.dt
         h = H / substeps
         zeta0 = self._circle_plane()
@@ -339,7 +350,7 @@ class Simulation:
             return self._rhs(t, *y[:4], whole(y[4], ZR), targets=R)[0][4]
 
         def substepped(ZR_at: Callable[[float], np.ndarray]) -> dict[int, tuple]:
-            """Body and C through the substeps; their states after substeps/2 and substeps."""
+            """Body and C through the substeps; their state after each substep (1-based)."""
             y = y0[:4] + (Z0[C],)
             zeta = zeta0[C]
             out = {}
@@ -381,9 +392,7 @@ class Simulation:
         s.theta, s.z0, s.zeta_y, s.ctrl = float(theta), complex(z0), float(zeta_y), ctrl
         s.Z = whole(ZC1, ZR1)
         self._remove_touching()
-        s.step += 1
-        if self.shed_every and s.step % self.shed_every == 0:
-            self._shed()
+        self._end_step()
 
     def _shed(self) -> None:
         s = self.state
