@@ -42,24 +42,24 @@ def compare(sim, m_values=(2, 4, 8)) -> list[dict]:
     good = sim.state.copy()
     near = np.abs(sim._circle_plane()) < LOCAL_RADIUS * sim.dyn.r_c
 
-    def redo(method: str, m: int):
+    fraction = sim.resolve_fraction
+
+    def redo(method: str, m: int, check: bool = True):
+        """The step by ``method`` with m substeps (``check=False``: no radial check)."""
         sim.state = good.copy()
         sim._k1 = None
+        sim.resolve_fraction = fraction if check else 0.0
         start = time.perf_counter()
         try:
             getattr(sim, method)(m)
         except (_Unresolved, _LocalFailed) as exc:
             return None, type(exc).__name__
+        finally:
+            sim.resolve_fraction = fraction
         return sim.state.copy(), time.perf_counter() - start
 
     ref, _ = redo("_step", MAX_SUBSTEPS)
-    # the unrefined step, taken whether or not it passes the radial check
-    sim.state = good.copy()
-    fraction, sim.resolve_fraction = sim.resolve_fraction, 0.0
-    sim._k1 = None
-    sim._step(1)
-    plain = sim.state.copy()
-    sim.resolve_fraction = fraction
+    plain, _ = redo("_step", 1, check=False)  # the unrefined step, resolved or not
     rows = []
     for m in m_values:
         full, t_full = redo("_step", m)

@@ -316,7 +316,7 @@ class Simulation:
            velocities): the final body and C.
 
         The body pose agrees with full refinement down to a floor set by the far wake's
-        coupling (~2e-9 at dt = 2.5e-3, ~6e-8 at 5e-3, at or below an unrefined step's error)
+        coupling (1e-8 - 1e-7 at dt = 2.5e-3 - 5e-3, below an unrefined step's error)
         and far vortices are as accurate as in an unrefined step (BENCHMARKS.md "Local
         refinement"), for 3 full evaluations (k1 is kept from the rejected step) plus
         8 ``substeps`` - 2 near-set ones instead of 4 ``substeps`` - 1 full ones. Raises
