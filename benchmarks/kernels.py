@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from taichi_fish import backend, summation
+from taichi_fish.base import backend, summation
 
 DEFAULT_JSON = Path(__file__).resolve().parent / "results.json"
 

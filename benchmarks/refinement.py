@@ -37,7 +37,7 @@ def _errors(a, ref, near: np.ndarray) -> tuple[float, float, float]:
 
 def compare(sim, m_values=(2, 4, 8)) -> list[dict]:
     """The four ways of one step from the simulation's current state (left unchanged)."""
-    from taichi_fish.simulation import LOCAL_RADIUS, MAX_SUBSTEPS, _LocalFailed, _Unresolved
+    from taichi_fish.model.simulation import LOCAL_RADIUS, MAX_SUBSTEPS, _LocalFailed, _Unresolved
 
     good = sim.state.copy()
     near = np.abs(sim._circle_plane()) < LOCAL_RADIUS * sim.dyn.r_c
@@ -84,9 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", nargs="?", const=str(ROOT / "benchmarks" / "results.json"), default=None)
     args = p.parse_args(argv)
 
-    from taichi_fish import backend, config
-    from taichi_fish.progress import ProgressBar
-    from taichi_fish.runner import build
+    from taichi_fish.base import backend, config
+    from taichi_fish.base.progress import ProgressBar
+    from taichi_fish.running.runner import build
 
     backend.init("cpu")
     cfg = config.load(args.scenario)

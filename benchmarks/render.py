@@ -3,7 +3,7 @@
     python benchmarks/render.py [--nx 1024 --ny 1024 --n 2000] [--arch cpu] [--json PATH]
 
 Both evaluate the same synthetic snapshot (MODEL.md sections 1-3): the Taichi kernel
-(``taichi_fish.stream.stream_function``, one launch, compile time excluded and reported
+(``taichi_fish.flow.stream.stream_function``, one launch, compile time excluded and reported
 separately) and a chunked numpy evaluation written for speed (real arithmetic, one log per
 vortex pair, the same formula as the kernel). ``--numpy-rows K`` times numpy on K grid rows only
 and scales linearly to the full grid (marked "extrapolated"). The two results are compared on
@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from taichi_fish import backend
-from taichi_fish.shape import Shape
-from taichi_fish.snapshots import Snapshot
-from taichi_fish.stream import body_laurent, circle_coordinates, stream_function
+from taichi_fish.base import backend
+from taichi_fish.flow.snapshots import Snapshot
+from taichi_fish.flow.stream import body_laurent, circle_coordinates, stream_function
+from taichi_fish.model.shape import Shape
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))

@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 
 def stage_overhead(ns=(0, 10, 100), repeats=400) -> list[dict]:
-    from taichi_fish.dynamics import Dynamics
+    from taichi_fish.model.dynamics import Dynamics
 
     dyn = Dynamics()
     rng = np.random.default_rng(0)
@@ -43,9 +43,9 @@ def stage_overhead(ns=(0, 10, 100), repeats=400) -> list[dict]:
 
 
 def whole_run(scenario: str, t_end: float, summation: str | None) -> dict:
-    from taichi_fish import config
-    from taichi_fish.progress import ProgressBar
-    from taichi_fish.runner import build
+    from taichi_fish.base.progress import ProgressBar
+    from taichi_fish.running import config
+    from taichi_fish.running.runner import build
 
     cfg = config.load(scenario)
     cfg["run"]["t_end"] = t_end
@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", nargs="?", const=str(ROOT / "benchmarks" / "results.json"), default=None)
     args = p.parse_args(argv)
 
-    from taichi_fish import backend
+    from taichi_fish.base import backend
 
     backend.init("cpu")
     out: dict = {"overhead": stage_overhead()}

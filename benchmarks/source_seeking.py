@@ -31,9 +31,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="override a config key (TOML value), e.g. controller.seed=2; repeatable")
     args = p.parse_args(argv)
 
-    from taichi_fish import config
-    from taichi_fish.progress import ProgressBar
-    from taichi_fish.runner import build, result_of
+    from taichi_fish.base.progress import ProgressBar
+    from taichi_fish.running import config
+    from taichi_fish.running.runner import build, result_of
 
     cfg = config.load(args.scenario)
     if args.t_end is not None:

@@ -32,8 +32,8 @@ DEFAULT_DTS = (5e-3, 2.5e-3, 1.25e-3, 1e-3, 6.25e-4)
 
 
 def run_once(scenario: str, t_end: float, dt: float, blob: float) -> dict:
-    from taichi_fish import config
-    from taichi_fish.runner import build
+    from taichi_fish.running import config
+    from taichi_fish.running.runner import build
 
     cfg = config.load(scenario)
     cfg["run"]["t_end"] = t_end

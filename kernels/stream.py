@@ -25,7 +25,7 @@ than the libm call Taichi emits, which dominates the cost at large N).
 Each kernel is one launch per frame: its first top-level loop maps the wake Z_k -> zeta_k and
 images into a scratch array, the second evaluates the points (Taichi runs the loops in order).
 
-Parameter array ``par`` (float64, filled by ``taichi_fish.stream.stream_params``):
+Parameter array ``par`` (float64, filled by ``taichi_fish.flow.stream.stream_params``):
 
     [z0.re, z0.im, cos(theta), sin(theta), zeta_c.re, zeta_c.im, alpha, r_c,
      a.re, a.im, b.re, b.im, d.re, d.im]

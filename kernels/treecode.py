@@ -14,11 +14,12 @@ Expansions (all scaled by the cell radius rho so coefficients stay O(sum |w|) at
 M2L keeps exactly the terms of total degree k + l <= p of the double Taylor series of
 1 / (D + u - v) (D = c_A - c_B, u = z - c_A, v = s - c_B), so with the separation test
 r_A + r_B <= theta |D| the dropped part is bounded by theta^(p+1) / ((1 - theta) |D|) per unit
-weight; M2M and L2L are exact re-expansions. The host (``taichi_fish.summation``) turns a tolerance
-into p and builds the tree and interaction lists (``taichi_fish.tree``); these kernels only do the
-arithmetic. Every kernel is parallel over its outermost loop and writes disjoint outputs; the
-compile-time flag ``serial`` runs that loop on the calling thread instead, for inputs so small
-that waking the thread pool (~50-100 us) would cost more than the work.
+weight; M2M and L2L are exact re-expansions. The host (``taichi_fish.vortex_sums.summation``)
+turns a tolerance into p and builds the tree and interaction lists
+(``taichi_fish.vortex_sums.tree``); these kernels only do the arithmetic. Every kernel is
+parallel over its outermost loop and writes disjoint outputs; the compile-time flag ``serial``
+runs that loop on the calling thread instead, for inputs so small that waking the thread pool
+(~50-100 us) would cost more than the work.
 
 Per-cell data comes packed in two tables, because every ndarray argument costs ~10 us of launch
 overhead and small problems launch ~100 kernels:

@@ -8,7 +8,7 @@ Few, packed arguments: Taichi's Python-side cost is ~20 us per ndarray argument 
 ``serial`` (compile-time) runs the loop on the calling thread: Taichi's parallel-for costs about
 0.1 ms per launch on CPU, more than the whole loop at small N.
 
-Parameter arrays (float64, filled by ``taichi_fish.dynamics``):
+Parameter arrays (float64, filled by ``taichi_fish.model.dynamics``):
 
 ``geo`` = [z0.re, z0.im, cos(theta), sin(theta), zeta_c.re, zeta_c.im, alpha, r_c, rho,
            aO.re, aO.im, bO.re, bO.im, constO.im]      (a, b, const of w_Omega)
@@ -153,7 +153,7 @@ def wake_velocity_direct(wake: F2, vel: F1, dZ: V2, serial: ti.template()):
 def wake_velocity_direct_subset(wake: F2, targets: I1, vel: F1, dZ: V2, serial: ti.template()):
     """As :func:`wake_velocity_direct` for the vortices ``targets`` only (dZ[i] is the velocity
     of vortex targets[i]); every vortex and image is still a source. Locally refined steps use
-    it for the few vortices near the body (``taichi_fish.simulation``)."""
+    it for the few vortices near the body (``taichi_fish.model.simulation``)."""
     ti.loop_config(serialize=serial)
     for i in range(targets.shape[0]):
         k = targets[i]

@@ -25,13 +25,13 @@ import time
 import traceback
 from pathlib import Path
 
-from taichi_fish import config as config_mod
-from taichi_fish.config import ConfigError
-from taichi_fish.io import atomic_path
-from taichi_fish.progress import ProgressBar
-from taichi_fish.render import RenderOptions, RunInfo, animate_run, render_run
-from taichi_fish.runner import build, result_of
-from taichi_fish.snapshots import SnapshotRecorder
+from taichi_fish.base.atomic_io import atomic_path
+from taichi_fish.base.progress import ProgressBar
+from taichi_fish.flow.render import RenderOptions, RunInfo, animate_run, render_run
+from taichi_fish.flow.snapshots import SnapshotRecorder
+from taichi_fish.running import config as config_mod
+from taichi_fish.running.config import ConfigError
+from taichi_fish.running.runner import build, result_of
 
 HERE = Path(__file__).resolve().parent
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from taichi_fish import backend
+from taichi_fish.base import backend
 
 
 @pytest.fixture(scope="session", autouse=True)

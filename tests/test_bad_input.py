@@ -6,8 +6,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from taichi_fish import config as cfgmod
-from taichi_fish.cli import main
+from taichi_fish.running import config as cfgmod
+from taichi_fish.running.cli import main
 
 NUMERIC_RANGE_KEYS = [(s, k) for s, keys in cfgmod.SCHEMA.items() for k, key in keys.items()
                       if key.kind in (float, int) and key.check is not None]

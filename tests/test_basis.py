@@ -3,14 +3,14 @@
 import numpy as np
 import pytest
 
-from taichi_fish.basis import (
+from taichi_fish.model.basis import (
     added_mass,
     added_mass_from_coefficients,
     basis,
     boundary_stream_functions,
     fft_coefficients,
 )
-from taichi_fish.shape import Shape
+from taichi_fish.model.shape import Shape
 
 ZETA_YS = [-0.5, 0.0, 0.2, 0.6]
 

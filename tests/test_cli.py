@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from taichi_fish.cli import main
+from taichi_fish.running.cli import main
 
 try:
     import tomllib

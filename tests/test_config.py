@@ -2,8 +2,8 @@
 
 import pytest
 
-from taichi_fish import config as cfgmod
-from taichi_fish.config import ConfigError
+from taichi_fish.running import config as cfgmod
+from taichi_fish.running.config import ConfigError
 
 try:
     import tomllib

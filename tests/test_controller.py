@@ -11,13 +11,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from taichi_fish.controller import (
+from taichi_fish.steering.controller import (
     DoubleWashout,
     ExtremumSeeking,
     NoisySensor,
     check_amplitude,
 )
-from taichi_fish.fields import CallableField, QuadraticField
+from taichi_fish.steering.fields import CallableField, QuadraticField
 
 # --- washout -----------------------------------------------------------------------------------
 

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from taichi_fish.fields import (
+from taichi_fish.steering.fields import (
     CallableField,
     Field,
     GaussianField,

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from taichi_fish.arrays import as_vec2, from_vec2
-from taichi_fish.dynamics import Dynamics
-from taichi_fish.momentum import MomentumSystem, vortex_impulse
-from taichi_fish.shape import Shape
+from taichi_fish.base.arrays import as_vec2, from_vec2
+from taichi_fish.model.dynamics import Dynamics
+from taichi_fish.model.momentum import MomentumSystem, vortex_impulse
+from taichi_fish.model.shape import Shape
 
 
 def world_wake(rng, shape, theta, z0, n):

@@ -12,9 +12,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from taichi_fish.config import ConfigError
-from taichi_fish.runner import build
-from taichi_fish.simulation import (
+from taichi_fish.model.simulation import (
     LOCAL_RADIUS,
     Simulation,
     _LocalFailed,
@@ -22,6 +20,8 @@ from taichi_fish.simulation import (
     circle_plane,
     radial_rate,
 )
+from taichi_fish.running.config import ConfigError
+from taichi_fish.running.runner import build
 
 SEEKING = {"gait": {"kind": "source_seeking", "a": 0.3, "omega": 20.0},
            "controller": {"c": 0.3, "h": 10.0, "beta_max": 0.25, "beta_rate_max": 0.5},
@@ -52,8 +52,8 @@ def test_subset_targets_match_full_evaluation(wake_state, rng):
     np.testing.assert_allclose(sub.dZ, full.dZ[idx], rtol=1e-13, atol=0)
     np.testing.assert_array_equal(sub.q, full.q)  # every vortex still enters the impulse
 
-    from taichi_fish.dynamics import SUBSET_DIRECT_MAX, Dynamics
-    from taichi_fish.summation import make_cauchy_sum
+    from taichi_fish.model.dynamics import SUBSET_DIRECT_MAX, Dynamics
+    from taichi_fish.vortex_sums.summation import make_cauchy_sum
 
     # with fast summation: a few targets are summed directly (exactly), many through the FMM
     fast = Dynamics(cauchy_sum=make_cauchy_sum("fast", 1e-12))
@@ -121,7 +121,7 @@ def test_radial_rate_is_the_derivative_of_the_circle_plane_radius(wake_state):
 def test_predicted_unresolved_step_skips_to_local_refinement(wake_state, monkeypatch):
     """With refinement = "local", a k1 that already moves a vortex by too much of its gap goes
     to local refinement without stages 2-4 (k1 kept: one all-target evaluation in all)."""
-    from taichi_fish import simulation
+    from taichi_fish.model import simulation
 
     sim = _copy(wake_state)
     near = np.flatnonzero(np.abs(sim._circle_plane()) < LOCAL_RADIUS)

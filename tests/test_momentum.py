@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from taichi_fish.momentum import MomentumSystem, vortex_impulse
-from taichi_fish.shape import Shape
+from taichi_fish.model.momentum import MomentumSystem, vortex_impulse
+from taichi_fish.model.shape import Shape
 
 REF_ZETA = np.array([1.8 * np.exp(2.6j), 2.4 * np.exp(-2.2j)])
 REF_GAMMA = np.array([0.3, -0.5])

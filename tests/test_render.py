@@ -7,9 +7,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from taichi_fish import config as config_mod
-from taichi_fish.config import ConfigError
-from taichi_fish.render import (
+from taichi_fish.flow.render import (
     RenderOptions,
     RunInfo,
     add_render_commands,
@@ -18,8 +16,10 @@ from taichi_fish.render import (
     parse_extent,
     render_run,
 )
-from taichi_fish.runner import build, result_of
-from taichi_fish.snapshots import Snapshot, SnapshotRecorder
+from taichi_fish.flow.snapshots import Snapshot, SnapshotRecorder
+from taichi_fish.running import config as config_mod
+from taichi_fish.running.config import ConfigError
+from taichi_fish.running.runner import build, result_of
 
 
 @pytest.fixture(scope="module")

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from taichi_fish import simulation
-from taichi_fish.gaits import CallableGait
-from taichi_fish.runner import build, execute, resume
+from taichi_fish.model import simulation
+from taichi_fish.running.runner import build, execute, resume
+from taichi_fish.steering.gaits import CallableGait
 
 SEEK = {"gait": {"kind": "source_seeking", "a": 0.3, "omega": 20.0},
         "controller": {"noise_std": 2.0, "seed": 7},
@@ -58,7 +58,7 @@ def test_resume_is_bit_identical(tmp_path):
 def test_checkpoint_keeps_the_step_counters(tmp_path):
     """Refined, locally refined and merged counts survive a checkpoint (the summary of a
     resumed run counts the whole run)."""
-    from taichi_fish import checkpoint
+    from taichi_fish.running import checkpoint
 
     sim = build(SEEK)
     sim.run(0.01)
@@ -114,7 +114,7 @@ def test_sigterm_writes_outputs_and_resume_finishes(tmp_path):
     cfg.write_text("[run]\nt_end = 3.0\n[output]\ncheckpoint_every = 0.01\nsnapshot_every = 0\n")
     out = tmp_path / "out"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    cmd = [sys.executable, "-m", "taichi_fish.cli"]
+    cmd = [sys.executable, "-m", "taichi_fish.running.cli"]
     proc = subprocess.Popen(cmd + ["run", str(cfg), "--out", str(out), "--quiet", "--no-plot"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
     deadline = time.time() + 120
@@ -137,7 +137,7 @@ def test_sigterm_writes_outputs_and_resume_finishes(tmp_path):
 
 
 def test_resume_needs_a_run_directory(tmp_path, capsys):
-    from taichi_fish.cli import main
+    from taichi_fish.running.cli import main
 
     assert main(["resume", str(tmp_path)]) == 2
     assert "not a run directory" in capsys.readouterr().err
@@ -147,7 +147,7 @@ def test_cli_fault_exit_code_via_module(tmp_path):
     """The console entry point maps bad input to exit 2 without a traceback."""
     bad = tmp_path / "bad.toml"
     bad.write_text("[integrator]\ndt = 0.003\n")
-    r = subprocess.run([sys.executable, "-m", "taichi_fish.cli", "run", str(bad), "--out",
+    r = subprocess.run([sys.executable, "-m", "taichi_fish.running.cli", "run", str(bad), "--out",
                         str(tmp_path / "o")], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "whole multiple" in r.stderr and not (tmp_path / "o").exists()

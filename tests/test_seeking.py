@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import taichi_fish
-from taichi_fish.fields import CallableField, QuadraticField
-from taichi_fish.runner import build
-from taichi_fish.seeking import make_seeking_gait
-from taichi_fish.shape import nose_x
+from taichi_fish.model.shape import nose_x
+from taichi_fish.running.runner import build
+from taichi_fish.steering.fields import CallableField, QuadraticField
+from taichi_fish.steering.seeking import make_seeking_gait
 
 SEEK = {"gait": {"kind": "source_seeking", "a": 0.3, "omega": 20.0},
         "controller": {"c": 0.3, "h": 10.0, "beta_max": 0.1, "beta_rate_max": 0.5},
@@ -38,7 +38,7 @@ def test_controller_sees_only_J_at_the_nose():
         calls.append(complex(float(x), float(y)))
         return target(x, y)
 
-    cfg = taichi_fish.runner.resolve_config({**SEEK, "run": {"t_end": 0.01}})
+    cfg = taichi_fish.running.runner.resolve_config({**SEEK, "run": {"t_end": 0.01}})
     gait = make_seeking_gait(cfg, field=CallableField(record))
     sim = build(cfg, gait=gait)
     poses = []
@@ -71,7 +71,7 @@ def test_noise_is_reproducible_per_seed():
 
 def test_beta_leak_extension_decays_beta():
     """beta_leak (not in the paper; 0 by default) makes beta relax at rate lambda."""
-    from taichi_fish.controller import ExtremumSeeking
+    from taichi_fish.steering.controller import ExtremumSeeking
 
     es = ExtremumSeeking(a=0.3, omega=20, c=0.0, h=10, beta_max=0.3, beta_rate_max=1.0,
                          beta0=0.2, beta_leak=3.0)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from taichi_fish.shape import Shape, nose_x
+from taichi_fish.model.shape import Shape, nose_x
 
 ZETA_YS = [-0.6, -0.2, 0.0, 0.2, 0.5, 0.8]
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from taichi_fish.dynamics import Dynamics
-from taichi_fish.runner import build
-from taichi_fish.shedding import shed_vortex
+from taichi_fish.model.dynamics import Dynamics
+from taichi_fish.model.shedding import shed_vortex
+from taichi_fish.running.runner import build
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +26,7 @@ def _edge_velocity(dyn, sim, extra=None):
         Z, gamma = np.append(Z, extra.Z), np.append(gamma, extra.gamma)
     zeta = shape.F_inv(np.exp(-1j * s.theta) * (Z - s.z0))
     img = shape.r_c**2 / np.conj(zeta)
-    from taichi_fish.momentum import vortex_impulse
+    from taichi_fish.model.momentum import vortex_impulse
 
     A_v, P_v = vortex_impulse(system, zeta, gamma)
     Psi, _ = sim.gait.rates(_pose(sim), s.ctrl)
@@ -38,7 +38,7 @@ def _edge_velocity(dyn, sim, extra=None):
 
 
 def _pose(sim):
-    from taichi_fish.gaits import Pose
+    from taichi_fish.steering.gaits import Pose
 
     s = sim.state
     return Pose(sim.t, s.theta, s.z0, s.zeta_y)

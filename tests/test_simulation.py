@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import taichi_fish
-from taichi_fish.gaits import CallableGait
-from taichi_fish.runner import build
+from taichi_fish.running.runner import build
+from taichi_fish.steering.gaits import CallableGait
 
 
 def test_forward_gait_swims_toward_nose_and_stays_near_axis():
@@ -131,7 +131,7 @@ def test_failed_step_is_redone_in_substeps():
     steps of a dt/2 run from the same state, and the step is counted in n_refined."""
     import types
 
-    from taichi_fish.simulation import Simulation
+    from taichi_fish.model.simulation import Simulation
 
     base = build({"run": {"t_end": 0.05}, "integrator": {"dt": 0.0025}})
     base.run(0.05)  # a state with a wake (10 vortices)
@@ -157,7 +157,7 @@ def test_failed_step_is_redone_in_substeps():
 
 
 def test_step_that_fails_at_every_refinement_raises_with_state_unchanged():
-    from taichi_fish.simulation import MAX_SUBSTEPS, SimulationFault
+    from taichi_fish.model.simulation import MAX_SUBSTEPS, SimulationFault
 
     sim = build({"run": {"t_end": 0.01}})
     sim.run(0.01)
@@ -179,7 +179,7 @@ def test_unresolved_step_is_refined():
     """A step that moves a vortex radially by more than RESOLVE_FRACTION of its gap to the body
     is redone in substeps: forcing the test to fail always gives MAX_SUBSTEPS substeps, i.e. the
     same state as MAX_SUBSTEPS steps of dt / MAX_SUBSTEPS."""
-    from taichi_fish.simulation import MAX_SUBSTEPS, Simulation
+    from taichi_fish.model.simulation import MAX_SUBSTEPS, Simulation
 
     base = build({"run": {"t_end": 0.05}, "integrator": {"dt": 0.0025}})
     base.run(0.05)
@@ -205,7 +205,7 @@ def test_unresolved_step_is_refined():
 def test_resolve_fraction_from_config_and_off():
     """integrator.resolve_fraction reaches the Simulation; 0 turns the radial check off (a step
     that always looks unresolved is then taken as is)."""
-    from taichi_fish.config import ConfigError
+    from taichi_fish.running.config import ConfigError
 
     sim = build({"run": {"t_end": 0.05}, "integrator": {"resolve_fraction": 1e-300}})
     sim.run(0.05)

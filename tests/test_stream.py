@@ -8,9 +8,7 @@ import numpy as np
 import pytest
 from matplotlib.path import Path as MplPath
 
-from taichi_fish.runner import build
-from taichi_fish.shape import Shape
-from taichi_fish.snapshots import (
+from taichi_fish.flow.snapshots import (
     Snapshot,
     SnapshotRecorder,
     load_snapshots,
@@ -18,7 +16,7 @@ from taichi_fish.snapshots import (
     snapshot_files,
     snapshot_steps,
 )
-from taichi_fish.stream import (
+from taichi_fish.flow.stream import (
     body_laurent,
     boundary_stream_function,
     circle_coordinates,
@@ -27,6 +25,8 @@ from taichi_fish.stream import (
     stream_function,
     stream_reference,
 )
+from taichi_fish.model.shape import Shape
+from taichi_fish.running.runner import build
 
 
 def synthetic(rng, n=300, zeta_y=0.12, theta=0.7, z0=1.5 - 0.8j, q=(0.4, 0.9, -0.3, 1.1)):

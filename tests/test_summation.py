@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from taichi_fish import summation
-from taichi_fish.dynamics import Dynamics
+from taichi_fish.model.dynamics import Dynamics
+from taichi_fish.vortex_sums import summation
 
 # --------------------------------------------------------------------------------------------
 # configurations and references
@@ -171,7 +171,7 @@ def test_self_exclusion_same_and_copied_array() -> None:
 def test_serial_and_parallel_traversal_agree(monkeypatch) -> None:
     """The one-launch serial traversal, its overflow fallback and the parallel rounds give
     identical interaction lists, hence bitwise identical sums."""
-    from taichi_fish import tree as tree_build
+    from taichi_fish.vortex_sums import tree as tree_build
 
     rng = np.random.default_rng(10)
     z, w = wake(4000, rng)

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from taichi_fish.dynamics import Dynamics
-from taichi_fish.momentum import MomentumSystem, vortex_impulse
-from taichi_fish.runner import build
-from taichi_fish.shape import Shape
-from taichi_fish.wake_management import merge_bound, merge_far_wake
+from taichi_fish.model.dynamics import Dynamics
+from taichi_fish.model.momentum import MomentumSystem, vortex_impulse
+from taichi_fish.model.shape import Shape
+from taichi_fish.running.runner import build
+from taichi_fish.vortex_sums.wake_management import merge_bound, merge_far_wake
 
 
 def test_blob_kernel_matches_numpy(rng):
@@ -84,7 +84,7 @@ def test_merge_bound_holds_on_the_body(rng):
     # and a single group's bound is a true bound of its own change:
     grp = slice(0, 20)
     g_m = gamma[grp].sum()
-    from taichi_fish.wake_management import _g, _g_inverse
+    from taichi_fish.vortex_sums.wake_management import _g, _g_inverse
 
     z_m = _g_inverse(np.sum(gamma[grp] * _g(zeta[grp], 1.0)) / g_m, 1.0)
     b = merge_bound(zeta[grp], gamma[grp], z_m, 1.0)

@@ -15,7 +15,7 @@ from functools import cached_property
 import numpy as np
 import taichi as ti
 
-from .arrays import as_vec2, from_vec2
+from ..base.arrays import as_vec2, from_vec2
 from .momentum import MomentumSystem
 from .shape import Shape
 
@@ -81,7 +81,7 @@ class Dynamics:
         cauchy_sum: CauchySum | None = None,
         blob: float = 0.0,
     ):
-        from .kernels import wake  # imported late: Taichi must be initialised first
+        from ..kernels import wake  # imported late: Taichi must be initialised first
 
         self._wake = wake
         self._vec2 = ti.math.vec2

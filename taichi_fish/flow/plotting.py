@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .shape import Shape  # noqa: E402
+from ..model.shape import Shape  # noqa: E402
 
 
 def foil_outline(x: float, y: float, theta: float, zeta_y: float, r_c: float, mu: float,

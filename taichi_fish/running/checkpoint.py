@@ -1,6 +1,6 @@
 """Checkpoints: the complete state of a run in one ``.npz``, enough to continue bit for bit.
 
-Holds the :class:`~taichi_fish.simulation.SimState`, the trajectory rows recorded so far and the
+Holds the :class:`~taichi_fish.model.simulation.SimState`, the trajectory rows recorded so far and the
 run diagnostics. The resolved config lives next to it (``config.toml``). Written atomically.
 """
 
@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from .io import atomic_path
-from .simulation import SimState, Simulation
+from ..base.atomic_io import atomic_path
+from ..model.simulation import SimState, Simulation
 
 FORMAT = 1
 NAME = "checkpoint.npz"
@@ -49,7 +49,7 @@ def load(path: str | os.PathLike) -> dict[str, Any]:
     """Read a checkpoint into a plain dict (see :func:`restore`)."""
     path = Path(path)
     if not path.is_file():
-        from .config import ConfigError
+        from ..base.errors import ConfigError
 
         raise ConfigError(f"no checkpoint at {path}: was the run started with "
                           f"[output] checkpoint_every > 0?")

@@ -22,9 +22,7 @@ try:  # Python 3.11+
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
-
-class ConfigError(ValueError):
-    """A config value is missing, unknown, of the wrong type or out of range."""
+from ..base.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -211,7 +209,7 @@ def _check_cross(cfg: dict[str, dict[str, Any]]) -> None:
                               f"|zeta_y| < r_c, got {reach}")
     dt = cfg["integrator"]["dt"]
     if cfg["shedding"]["enabled"]:
-        from .simulation import shed_steps
+        from ..model.simulation import shed_steps
 
         try:
             shed_steps(cfg["shedding"]["interval"], dt)

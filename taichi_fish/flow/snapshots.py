@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from .gaits import Pose
-from .io import atomic_path
+from ..base.atomic_io import atomic_path
+from ..model.inputs import Pose
 
 SNAPSHOT_DIR = "snapshots"
 FORMAT_VERSION = 1
@@ -74,7 +74,7 @@ class Snapshot:
 
     @classmethod
     def from_simulation(cls, sim: Any) -> Snapshot:
-        """The current state of a :class:`taichi_fish.simulation.Simulation`.
+        """The current state of a :class:`taichi_fish.model.simulation.Simulation`.
 
         (Omega, U, V) come from ``sim.dyn.evaluate`` with Psi from the gait, exactly as
         ``Simulation.record_now`` does.

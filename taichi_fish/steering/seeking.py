@@ -11,10 +11,10 @@ from typing import Any
 
 import numpy as np
 
+from ..model.inputs import Pose
+from ..model.shape import nose_x
 from .controller import ExtremumSeeking, NoisySensor
 from .fields import Field, as_field, make_field
-from .gaits import Pose
-from .shape import nose_x
 
 
 class SeekingGait:
@@ -72,7 +72,7 @@ def field_from_config(cfg: Mapping[str, Any]) -> Field:
     try:
         return make_field(f, strict=False)
     except ValueError as exc:
-        from .config import ConfigError
+        from ..base.errors import ConfigError
 
         raise ConfigError(str(exc)) from None
 

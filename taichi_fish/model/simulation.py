@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .dynamics import Dynamics, Evaluation
-from .gaits import Gait, Pose
+from .inputs import Gait, Pose
 from .shape import Shape
 from .shedding import shed_vortex
 
@@ -93,7 +93,7 @@ class Simulation:
     ``dt`` and the shedding interval ``shed_interval`` (a whole multiple of dt; ``None`` turns
     shedding off), ``placement`` (lambda of zeta_n = lambda (alpha - zeta_c)),
     ``record_every`` (steps between trajectory rows), ``merge`` ((distance, tolerance) of
-    far-wake merging after each shed, see :mod:`taichi_fish.wake_management`; None: off),
+    far-wake merging after each shed, see :mod:`taichi_fish.vortex_sums.wake_management`; None: off),
     ``resolve_fraction`` (step refinement, see RESOLVE_FRACTION; None: that default, 0: off) and
     ``refinement`` ("local" or "full", see REFINEMENTS).
     """
@@ -408,7 +408,7 @@ class Simulation:
             self._merge_far_wake()
 
     def _merge_far_wake(self) -> None:
-        from .wake_management import merge_far_wake
+        from ..vortex_sums.wake_management import merge_far_wake
 
         s = self.state
         zeta = self._circle_plane()

@@ -51,8 +51,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import backend
-from .arrays import as_vec2, from_vec2
+from ..base import backend
+from ..base.arrays import as_vec2, from_vec2
 
 METHODS = ("auto", "direct", "fast")
 
@@ -114,7 +114,7 @@ def _prepare(
 def expansion_order(tol: float, theta: float = THETA) -> int:
     """Smallest p with theta^(p+1) (1 + theta) / (1 - theta) <= tol (the per-term M2L bound)."""
     p = math.ceil(math.log(tol * (1.0 - theta) / (1.0 + theta)) / math.log(theta)) - 1
-    from .kernels.treecode import P_MAX
+    from ..kernels.treecode import P_MAX
 
     return int(min(max(p, 1), P_MAX))
 
@@ -124,8 +124,8 @@ def expansion_order(tol: float, theta: float = THETA) -> int:
 
 
 def _direct(t: np.ndarray, s: np.ndarray, w: np.ndarray, log: bool) -> np.ndarray:
-    from .kernels.cauchy import cauchy_sum_direct
-    from .kernels.treecode import log_abs_sum_direct
+    from ..kernels.cauchy import cauchy_sum_direct
+    from ..kernels.treecode import log_abs_sum_direct
 
     out = np.zeros((t.shape[0], 2))
     if t.shape[0] == 0 or s.shape[0] == 0:
@@ -226,7 +226,7 @@ def _fast(
     ``timings``, if given, receives wall seconds per stage (tree, traverse, prepare, upward,
     m2l, downward, eval).
     """
-    from .kernels import treecode as tc
+    from ..kernels import treecode as tc
     from .tree import build_tree, eval_blocks, traverse
 
     n_t = t.shape[0]

@@ -1,13 +1,13 @@
 """Stream-function figures and animations of a run (paper Figs. 3-6; MODEL.md sections 1-3, 8).
 
-Panel (a): psi = Im W (:mod:`taichi_fish.stream`) as a colour field, red positive and blue
+Panel (a): psi = Im W (:mod:`taichi_fish.flow.stream`) as a colour field, red positive and blue
 negative with symmetric limits, the foil filled, the vortices drawn as ``x`` (counter-clockwise,
 gamma < 0) and ``o`` (clockwise, gamma > 0; Gamma = -2 pi gamma, MODEL.md section 3), and the
 path of the body-frame origin up to that instant (from ``DIR/trajectory.csv``).
 Panel (b), seeking runs only (``gait.kind`` source_seeking / path_following): the signal field
 J (darker = higher), the target or the path curve x = P(y), the body's path and the foil.
 
-Input is a run folder: ``DIR/snapshots/*.npz`` (:mod:`taichi_fish.snapshots`), optional
+Input is a run folder: ``DIR/snapshots/*.npz`` (:mod:`taichi_fish.flow.snapshots`), optional
 ``DIR/config.toml`` (foil, gait kind, field, arch) and ``DIR/trajectory.csv``.
 
 CLI (registered by :func:`add_render_commands`):
@@ -40,10 +40,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .config import ConfigError  # noqa: E402
-from .io import atomic_path  # noqa: E402
+from ..base.atomic_io import atomic_path  # noqa: E402
+from ..base.errors import ConfigError  # noqa: E402
+from ..model.shape import Shape  # noqa: E402
 from .plotting import draw_foil, foil_outline  # noqa: E402
-from .shape import Shape  # noqa: E402
 from .snapshots import Snapshot, snapshot_dir, snapshot_times  # noqa: E402
 
 try:  # Python 3.11+
@@ -190,7 +190,7 @@ class RunInfo:
         or if it cannot be rebuilt (a warning is printed)."""
         if not self.seeking or "field" not in self.config:
             return None
-        from .fields import make_field
+        from ..steering.fields import make_field
 
         try:
             return make_field(self.config["field"], strict=False)
@@ -365,7 +365,7 @@ def draw_field_panel(ax, snap: Snapshot, sig, extent: Sequence[float], info: Run
     J = np.asarray(sig(X, Y), dtype=np.float64)
     ax.imshow(J, origin="lower", extent=tuple(extent), cmap="Greys", aspect="equal",
               interpolation="bilinear")
-    from .fields import PathField
+    from ..steering.fields import PathField
 
     if isinstance(sig, PathField):
         yy = np.linspace(extent[2], extent[3], 400)
@@ -548,7 +548,7 @@ def animate_run(run_dir: str | os.PathLike, out: str | os.PathLike,
                             lay.panel_aspect / 0.8)
     bar = None
     if progress:
-        from .progress import ProgressBar
+        from ..base.progress import ProgressBar
 
         bar = ProgressBar(len(files), label="frame", unit="frames/s")
     fig = plt.figure(figsize=((lay.width + 1e-3) / opts.dpi, (lay.height + 1e-3) / opts.dpi),
@@ -584,7 +584,7 @@ def _options_from_args(args: argparse.Namespace) -> RenderOptions:
 
 
 def _init_backend(args: argparse.Namespace) -> None:
-    from . import backend
+    from ..base import backend
 
     info_arch = args.arch
     if info_arch is None:

@@ -1,42 +1,19 @@
 """Shape inputs Psi = d zeta_y/dt (MODEL.md section 7, paper eqs. 29-30).
 
 A gait gives the initial camber, Psi at each RK stage, and the rates of any controller states
-it carries (none for the open-loop gaits; the ES gait of :mod:`taichi_fish.seeking` has three).
+it carries (none for the open-loop gaits; the ES gait of :mod:`taichi_fish.steering.seeking` has three).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
+from ..model.inputs import Gait, Pose
 
-@dataclass(frozen=True)
-class Pose:
-    """What a gait may read at one RK stage: time, world pose and camber."""
-
-    t: float
-    theta: float
-    z0: complex
-    zeta_y: float
-
-
-class Gait(Protocol):
-    n_states: int
-
-    def initial(self, pose: Pose) -> tuple[float, np.ndarray]:
-        """(zeta_y(0), controller state at t = 0)."""
-
-    def rates(self, pose: Pose, ctrl: np.ndarray) -> tuple[float, np.ndarray]:
-        """(Psi, d ctrl/dt) at one RK stage."""
-
-    def begin_step(self, step: int) -> None:
-        """Called once before each RK4 step (sample-and-hold noise uses it)."""
-
-    def outputs(self, pose: Pose, ctrl: np.ndarray) -> dict[str, float]:
-        """Extra trajectory columns."""
+__all__ = ["CallableGait", "Gait", "Pose", "SinusoidalGait"]
 
 
 class _OpenLoop:

@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from ..base.atomic_io import atomic_path, write_text
+from ..model.simulation import BASE_COLUMNS
 from . import config as config_mod
-from .io import atomic_path, write_text
-from .simulation import BASE_COLUMNS
 
 
 @dataclass
@@ -84,11 +84,11 @@ class Result:
         write_text(out / "config.toml", config_mod.dumps(self.config))
         write_text(out / "summary.json", json.dumps(self.summary(), indent=2) + "\n")
         if plot:
-            from .plotting import plot_trajectory
+            from ..flow.plotting import plot_trajectory
 
             field = None
             if self.config["gait"]["kind"] in ("source_seeking", "path_following"):
-                from .seeking import field_from_config
+                from ..steering.seeking import field_from_config
 
                 field = field_from_config(self.config)
             with atomic_path(out / "trajectory.png") as tmp:

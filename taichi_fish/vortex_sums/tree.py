@@ -299,7 +299,7 @@ def traverse(tt: Tree, ts: Tree, theta: float, p2p_pair_limit: float) -> Interac
     counts its children, the host takes a prefix sum, a second kernel writes the new frontier.
     Small trees do all rounds in one serial kernel (same lists, same order).
     """
-    from .kernels.treecode import (
+    from ..kernels.treecode import (
         PAIR_M2L,
         PAIR_P2P,
         tree_classify,

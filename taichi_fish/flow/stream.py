@@ -1,7 +1,7 @@
 """The stream function psi = Im W of a flow snapshot on a world-frame grid (MODEL.md 1-3).
 
 W(z) = w(zeta), z = F(zeta): the body part U w_U + V w_V + Omega w_Omega + Psi w_s (one Laurent
-triple, :meth:`taichi_fish.momentum.MomentumSystem.body_potential`) plus the vortices and their
+triple, :meth:`taichi_fish.model.momentum.MomentumSystem.body_potential`) plus the vortices and their
 images at r_c^2 / conj(zeta_k). psi is normalised to vanish at infinity: the additive constant
 of w_Omega (it only matters in the angular impulse, MODEL.md section 4) is dropped. psi is the
 stream function of the world-frame fluid velocity; it is a scalar, so its value at a world
@@ -23,17 +23,17 @@ from typing import Protocol
 
 import numpy as np
 
-from .arrays import as_vec2
-from .basis import Laurent
-from .momentum import MomentumSystem
-from .shape import Shape
+from ..base.arrays import as_vec2
+from ..model.basis import Laurent
+from ..model.momentum import MomentumSystem
+from ..model.shape import Shape
 
 #: Below this many vortices the wake-mapping loop of the kernel runs serially.
 SERIAL_BELOW = 20000
 
 
 class FlowLike(Protocol):
-    """What psi needs (a :class:`taichi_fish.snapshots.Snapshot` has all of it)."""
+    """What psi needs (a :class:`taichi_fish.flow.snapshots.Snapshot` has all of it)."""
 
     theta: float
     z0: complex
@@ -94,7 +94,7 @@ def stream_function(flow: FlowLike, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
     One Taichi launch (``backend.init`` must have run). MODEL.md sections 1-3.
     """
-    from .kernels import stream  # Taichi must be initialised first
+    from ..kernels import stream  # Taichi must be initialised first
 
     x = _axis("x", x)
     y = _axis("y", y)
@@ -107,7 +107,7 @@ def stream_function(flow: FlowLike, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def stream_at(flow: FlowLike, points: np.ndarray) -> np.ndarray:
     """psi at arbitrary world points (complex array, any shape), NaN inside the foil (kernel)."""
-    from .kernels import stream
+    from ..kernels import stream
 
     P = np.asarray(points, dtype=np.complex128)
     flat = P.reshape(-1)
@@ -173,7 +173,7 @@ def boundary_stream_function(flow: FlowLike, n: int = 512) -> tuple[np.ndarray, 
     psi on the foil must equal this plus a constant (the vortex pairs are constant on the
     circle); the tests use it.
     """
-    from .basis import boundary_stream_functions
+    from ..model.basis import boundary_stream_functions
 
     sh = shape_of(flow)
     theta, psi_j = boundary_stream_functions(sh, n)

@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from . import __version__
+from .. import __version__
 from . import config as config_mod
 from .config import ConfigError
 
@@ -124,7 +124,7 @@ def make_parser() -> argparse.ArgumentParser:
     c.add_argument("--check", metavar="FILE", help="validate FILE and print it resolved")
     c.set_defaults(func=cmd_config)
 
-    from .render import add_render_commands
+    from ..flow.render import add_render_commands
 
     add_render_commands(sub)
     return p

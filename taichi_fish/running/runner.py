@@ -7,12 +7,12 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from . import backend
+from ..base import backend
+from ..model.dynamics import Dynamics
+from ..model.simulation import Simulation
+from ..steering.gaits import Gait, SinusoidalGait
 from . import config as config_mod
-from .dynamics import Dynamics
-from .gaits import Gait, SinusoidalGait
 from .result import Result
-from .simulation import Simulation
 
 ConfigLike = Mapping[str, Any] | str | os.PathLike
 
@@ -30,7 +30,7 @@ def make_gait(cfg: Mapping[str, Any]) -> Gait:
     g = cfg["gait"]
     if g["kind"] in ("forward", "turning"):
         return SinusoidalGait(g["a"], g["omega"], g["beta"])
-    from .seeking import make_seeking_gait
+    from ..steering.seeking import make_seeking_gait
 
     return make_seeking_gait(cfg)
 
@@ -40,7 +40,7 @@ def make_dynamics(cfg: Mapping[str, Any]) -> Dynamics:
     backend.init(cfg["run"]["arch"])
     cauchy_sum = None
     if cfg["solver"]["summation"] != "direct":
-        from .summation import make_cauchy_sum
+        from ..vortex_sums.summation import make_cauchy_sum
 
         cauchy_sum = make_cauchy_sum(cfg["solver"]["summation"], cfg["solver"]["tolerance"])
     return Dynamics(f["r_c"], f["mu"], f["fluid_density"], f["body_density"], cauchy_sum,
@@ -97,7 +97,7 @@ def _meta(sim: Simulation, status: str, message: str = "") -> dict[str, Any]:
     import numpy as np
     import taichi as ti
 
-    from . import __version__
+    from .. import __version__
     from .config import dumps
 
     cfg = sim.config
@@ -122,12 +122,12 @@ def execute(sim: Simulation, out: str | os.PathLike, *, progress: bool = True, p
     import signal
     from pathlib import Path
 
+    from ..base.atomic_io import write_text
+    from ..base.progress import ProgressBar
+    from ..flow.snapshots import SnapshotRecorder
+    from ..model.simulation import SimulationFault
     from . import checkpoint
     from .config import dumps
-    from .io import write_text
-    from .progress import ProgressBar
-    from .simulation import SimulationFault
-    from .snapshots import SnapshotRecorder
 
     cfg = sim.config
     out = Path(out)

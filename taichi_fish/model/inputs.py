@@ -1,0 +1,39 @@
+"""What drives the model: the pose a gait reads and the gait protocol (MODEL.md sections 1, 7).
+
+The model (time stepping) calls a gait for Psi = d zeta_y/dt at every RK stage; it defines that
+interface here so that it never imports the steering layer, which implements it
+(:mod:`taichi_fish.steering.gaits`, :mod:`taichi_fish.steering.seeking`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Pose:
+    """What a gait may read at one RK stage: time, world pose and camber."""
+
+    t: float
+    theta: float
+    z0: complex
+    zeta_y: float
+
+
+class Gait(Protocol):
+    n_states: int
+
+    def initial(self, pose: Pose) -> tuple[float, np.ndarray]:
+        """(zeta_y(0), controller state at t = 0)."""
+
+    def rates(self, pose: Pose, ctrl: np.ndarray) -> tuple[float, np.ndarray]:
+        """(Psi, d ctrl/dt) at one RK stage."""
+
+    def begin_step(self, step: int) -> None:
+        """Called once before each RK4 step (sample-and-hold noise uses it)."""
+
+    def outputs(self, pose: Pose, ctrl: np.ndarray) -> dict[str, float]:
+        """Extra trajectory columns."""

@@ -1,0 +1,6 @@
+"""Layer 5, running and files: the config schema (``config``), building and executing a run
+(``runner``), its outputs (``result``), checkpoints and resume (``checkpoint``) and the command
+line (``cli``).
+
+May import every layer below; nothing below imports it.
+"""
