@@ -30,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from taichi_fish.base import backend, summation
+from taichi_fish import summation
+from taichi_fish.base import backend
 
 DEFAULT_JSON = Path(__file__).resolve().parent / "results.json"
 

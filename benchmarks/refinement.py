@@ -84,8 +84,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", nargs="?", const=str(ROOT / "benchmarks" / "results.json"), default=None)
     args = p.parse_args(argv)
 
-    from taichi_fish.base import backend, config
+    from taichi_fish.base import backend
     from taichi_fish.base.progress import ProgressBar
+    from taichi_fish.running import config
     from taichi_fish.running.runner import build
 
     backend.init("cpu")
