@@ -30,6 +30,7 @@ overhead and small problems launch ~100 kernels:
 
 import taichi as ti
 
+from .cauchy import cauchy_pairs4, lanes4
 from .complex_ops import cinv, clog, cmul, vec2
 
 V2 = ti.types.ndarray(dtype=vec2, ndim=1)
@@ -504,59 +505,31 @@ def tree_eval(
         f1 = _l2p(L, c, (t1 - cc) * inv, p1)
         f2 = _l2p(L, c, (t2 - cc) * inv, p1)
         f3 = _l2p(L, c, (t3 - cc) * inv, p1)
-        a0r, a0i, a1r, a1i = f0[0], f0[1], f1[0], f1[1]
-        a2r, a2i, a3r, a3i = f2[0], f2[1], f3[0], f3[1]
+        ar = ti.math.vec4(f0[0], f1[0], f2[0], f3[0])
+        ai = ti.math.vec4(f0[1], f1[1], f2[1], f3[1])
+        tx, ty = lanes4(t0, t1, t2, t3)
         for r in range(ptr[c], ptr[c + 1]):
             for j in range(ranges[r, 0], ranges[r, 1]):
-                sx = spts[j][0]
-                sy = spts[j][1]
+                dx = tx - spts[j][0]
+                dy = ty - spts[j][1]
                 wr = sw[j][0]
                 wi = sw[j][1]
-                d0x = t0[0] - sx
-                d0y = t0[1] - sy
-                d1x = t1[0] - sx
-                d1y = t1[1] - sy
-                d2x = t2[0] - sx
-                d2y = t2[1] - sy
-                d3x = t3[0] - sx
-                d3y = t3[1] - sy
-                q0 = d0x * d0x + d0y * d0y
-                q1 = d1x * d1x + d1y * d1y
-                q2 = d2x * d2x + d2y * d2y
-                q3 = d3x * d3x + d3y * d3y
                 if mode == MODE_CAUCHY:
-                    v0 = 1.0 / q0 if q0 > 0.0 else 0.0
-                    v1 = 1.0 / q1 if q1 > 0.0 else 0.0
-                    v2 = 1.0 / q2 if q2 > 0.0 else 0.0
-                    v3 = 1.0 / q3 if q3 > 0.0 else 0.0
-                    a0r += (wr * d0x + wi * d0y) * v0
-                    a0i += (wi * d0x - wr * d0y) * v0
-                    a1r += (wr * d1x + wi * d1y) * v1
-                    a1i += (wi * d1x - wr * d1y) * v1
-                    a2r += (wr * d2x + wi * d2y) * v2
-                    a2i += (wi * d2x - wr * d2y) * v2
-                    a3r += (wr * d3x + wi * d3y) * v3
-                    a3i += (wi * d3x - wr * d3y) * v3
+                    pr, pi = cauchy_pairs4(dx, dy, wr, wi)
+                    ar += pr
+                    ai += pi
                 else:
-                    g0 = 0.5 * ti.log(q0) if q0 > 0.0 else 0.0
-                    g1 = 0.5 * ti.log(q1) if q1 > 0.0 else 0.0
-                    g2 = 0.5 * ti.log(q2) if q2 > 0.0 else 0.0
-                    g3 = 0.5 * ti.log(q3) if q3 > 0.0 else 0.0
-                    a0r += wr * g0
-                    a0i += wi * g0
-                    a1r += wr * g1
-                    a1i += wi * g1
-                    a2r += wr * g2
-                    a2i += wi * g2
-                    a3r += wr * g3
-                    a3i += wi * g3
-        out[tperm[i0]] = vec2(a0r, a0i)
+                    q = dx * dx + dy * dy
+                    g = ti.select(q > 0.0, 0.5 * ti.log(q), 0.0)
+                    ar += wr * g
+                    ai += wi * g
+        out[tperm[i0]] = vec2(ar[0], ai[0])
         if nb > 1:
-            out[tperm[i1]] = vec2(a1r, a1i)
+            out[tperm[i1]] = vec2(ar[1], ai[1])
         if nb > 2:
-            out[tperm[i2]] = vec2(a2r, a2i)
+            out[tperm[i2]] = vec2(ar[2], ai[2])
         if nb > 3:
-            out[tperm[i3]] = vec2(a3r, a3i)
+            out[tperm[i3]] = vec2(ar[3], ai[3])
 
 
 @ti.kernel

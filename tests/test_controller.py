@@ -211,7 +211,7 @@ def test_project_clips_only_beta() -> None:
         ({"h": 0.0}, "controller.h must be > 0"),
         ({"a": 0.0}, "controller.a must be > 0"),
         ({"omega": -20.0}, "controller.omega must be > 0"),
-        ({"c": float("nan")}, "controller.c must be a finite"),
+        ({"c": float("nan")}, "controller.c must be finite"),
         ({"beta_max": 0.0}, "controller.beta_max must be > 0"),
         ({"beta_rate_max": -1.0}, "controller.beta_rate_max must be > 0"),
         ({"beta0": 0.5, "beta_max": 0.4}, "controller.beta0"),

@@ -34,6 +34,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..base.checks import finite_real, positive_real
+
 __all__ = [
     "DoubleWashout",
     "Washout",
@@ -41,24 +43,6 @@ __all__ = [
     "NoisySensor",
     "check_amplitude",
 ]
-
-
-def _check_finite(name: str, value: float) -> float:
-    """Return ``value`` as float, or raise ValueError naming ``name`` if it is not finite."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a real number, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(v):
-        raise ValueError(f"{name} must be a finite real number, got {value!r}")
-    return v
-
-
-def _check_positive(name: str, value: float) -> float:
-    v = _check_finite(name, value)
-    if not v > 0.0:
-        raise ValueError(f"{name} must be > 0, got {value!r}")
-    return v
 
 
 def _check_J(J: float) -> float:
@@ -78,9 +62,9 @@ def check_amplitude(a: float, beta_max: float, r_c: float) -> None:
     ``|zeta_y| = |a sin(omega t) + beta| <= a + beta_max`` and the map of MODEL.md section 2 needs
     ``|zeta_y| < r_c`` at all times ("Valid input"). Raises ValueError otherwise.
     """
-    a = _check_finite("controller.a", a)
-    beta_max = _check_finite("controller.beta_max", beta_max)
-    r_c = _check_positive("body.r_c", r_c)
+    a = finite_real("controller.a", a)
+    beta_max = finite_real("controller.beta_max", beta_max)
+    r_c = positive_real("body.r_c", r_c)
     if not abs(a) + beta_max < r_c:
         raise ValueError(
             "controller.a + controller.beta_max must be < r_c so that |zeta_y| < r_c "
@@ -105,7 +89,7 @@ class DoubleWashout:
     n_states: ClassVar[int] = 2
 
     def __post_init__(self) -> None:
-        _check_positive("controller.h", self.h)
+        positive_real("controller.h", self.h)
 
     def initial_state(self, J0: float) -> np.ndarray:
         """Rest state for a constant input ``J0``: ``(J0/h, 0)``."""
@@ -173,16 +157,16 @@ class ExtremumSeeking:
 
     def validate(self) -> None:
         """Raise ValueError naming the offending parameter and its allowed range."""
-        _check_positive("controller.a", self.a)
-        _check_positive("controller.omega", self.omega)
-        _check_finite("controller.c", self.c)
-        _check_positive("controller.h", self.h)
-        _check_positive("controller.beta_max", self.beta_max)
-        _check_positive("controller.beta_rate_max", self.beta_rate_max)
-        leak = _check_finite("controller.beta_leak", self.beta_leak)
+        positive_real("controller.a", self.a)
+        positive_real("controller.omega", self.omega)
+        finite_real("controller.c", self.c)
+        positive_real("controller.h", self.h)
+        positive_real("controller.beta_max", self.beta_max)
+        positive_real("controller.beta_rate_max", self.beta_rate_max)
+        leak = finite_real("controller.beta_leak", self.beta_leak)
         if leak < 0:
             raise ValueError(f"controller.beta_leak must be >= 0, got {self.beta_leak!r}")
-        b0 = _check_finite("controller.beta0", self.beta0)
+        b0 = finite_real("controller.beta0", self.beta0)
         if abs(b0) > self.beta_max:
             raise ValueError(
                 f"controller.beta0 must satisfy |beta0| <= controller.beta_max = "
@@ -290,7 +274,7 @@ class NoisySensor:
         if not callable(field):
             raise ValueError(f"noise: field must be callable J(x, y), got {field!r}")
         self.field = field
-        std_f = _check_finite("noise.std", std)
+        std_f = finite_real("noise.std", std)
         if std_f < 0.0:
             raise ValueError(f"noise.std must be >= 0, got {std!r}")
         self.std = std_f

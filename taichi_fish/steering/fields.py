@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from ..base.checks import finite_real, positive_real
+
 __all__ = [
     "Field",
     "QuadraticField",
@@ -46,22 +48,6 @@ ArrayLike = Any  # float or numpy array
 # --- validation helpers ------------------------------------------------------------------------
 
 
-def _number(key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"field.{key} must be a real number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ValueError(f"field.{key} must be finite, got {value!r}")
-    return v
-
-
-def _positive(key: str, value: Any) -> float:
-    v = _number(key, value)
-    if not v > 0.0:
-        raise ValueError(f"field.{key} must be > 0, got {value!r}")
-    return v
-
-
 def _point(key: str, value: Any) -> complex:
     """A target given as ``[x, y]`` (any 2-sequence) or as a complex number ``x + iy``."""
     if isinstance(value, (complex, np.complexfloating)):
@@ -73,8 +59,8 @@ def _point(key: str, value: Any) -> complex:
         raise ValueError(f"field.{key} must be [x, y] (two finite numbers), got {value!r}")
     if len(value) != 2:
         raise ValueError(f"field.{key} must be [x, y] (two finite numbers), got {value!r}")
-    x = _number(f"{key}[0]", value[0])
-    y = _number(f"{key}[1]", value[1])
+    x = finite_real(f"field.{key}[0]", value[0])
+    y = finite_real(f"field.{key}[1]", value[1])
     return complex(x, y)
 
 
@@ -133,7 +119,7 @@ class QuadraticField(Field):
     kind = "quadratic"
 
     def __init__(self, q_r: float, target: Sequence[float] | complex) -> None:
-        self.q_r = _positive("q_r", q_r)
+        self.q_r = positive_real("field.q_r", q_r)
         self.target = _point("target", target)
 
     def _evaluate(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -212,9 +198,9 @@ class GaussianField(Field):
     kind = "gaussian"
 
     def __init__(self, peak: float, target: Sequence[float] | complex, sigma: float) -> None:
-        self.peak = _positive("peak", peak)
+        self.peak = positive_real("field.peak", peak)
         self.target = _point("target", target)
-        self.sigma = _positive("sigma", sigma)
+        self.sigma = positive_real("field.sigma", sigma)
 
     def _evaluate(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         dx = x - self.target.real
@@ -303,7 +289,7 @@ class GridField(Field):
             raise ValueError(f"field.extent must be [xmin, xmax, ymin, ymax], got {extent!r}")
         if len(extent) != 4:
             raise ValueError(f"field.extent must be [xmin, xmax, ymin, ymax], got {extent!r}")
-        xmin, xmax, ymin, ymax = (_number(f"extent[{i}]", e) for i, e in enumerate(extent))
+        xmin, xmax, ymin, ymax = (finite_real(f"field.extent[{i}]", e) for i, e in enumerate(extent))
         if not xmin < xmax:
             raise ValueError(f"field.extent needs xmin < xmax, got xmin={xmin}, xmax={xmax}")
         if not ymin < ymax:
