@@ -13,10 +13,21 @@ import taichi as ti
 ARCHS = ("cpu", "cuda", "vulkan", "metal", "opengl", "gpu", "x64", "arm64", "amdgpu")
 
 _current_arch: str | None = None
+_cpu_threads: int | None = None  # see limit_cpu_threads
 
 
-def init(arch: str = "cpu") -> str:
+def limit_cpu_threads(n: int | None) -> None:
+    """Cap Taichi's CPU threads for this process when Taichi starts (a sweep worker calls this)."""
+    global _cpu_threads
+    _cpu_threads = int(n) if n else None
+
+
+def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
     """Initialise Taichi once with ``arch`` (f64 default, offline cache on).
+
+    ``cpu_threads`` caps Taichi's CPU thread pool (None: Taichi's default, every core); a sweep
+    sets it in each worker process so that workers x threads does not oversubscribe the cores.
+    It only matters on the first call, which starts Taichi.
 
     Calling again with the same arch is a no-op; asking for a different arch after Taichi has
     started raises, because Taichi cannot switch backends without dropping every field.
@@ -32,12 +43,15 @@ def init(arch: str = "cpu") -> str:
                 f"cannot switch to {arch!r} (start a new process)"
             )
         return _current_arch
+    cpu_threads = cpu_threads or _cpu_threads
+    extra = {"cpu_max_num_threads": int(cpu_threads)} if cpu_threads else {}
     ti.init(
         arch=getattr(ti, arch),
         default_fp=ti.f64,
         default_ip=ti.i32,
         offline_cache=True,
         log_level=ti.WARN,
+        **extra,
     )
     _current_arch = arch
     return arch

@@ -113,6 +113,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "merge_tolerance": Key(1e-8, float, "bound on the velocity error a merge may cause at the "
                                "body", _positive, "> 0"),
     },
+    "start": {
+        "x": Key(0.0, float, "x of the body-frame origin at t = 0 (the fish starts at rest)"),
+        "y": Key(0.0, float, "y of the body-frame origin at t = 0"),
+        "theta": Key(0.0, float, "heading theta at t = 0 (rad; 0: nose toward +x)"),
+    },
     "run": {
         "t_end": Key(2.0, float, "simulated time to run", _positive, "> 0"),
         "arch": Key("cpu", str, "Taichi arch: cpu | cuda | vulkan | metal | ...",

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import os
+import threading
 import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
+import numpy as np
+
 from ..base import backend
 from ..model.dynamics import Dynamics
-from ..model.simulation import Simulation
+from ..model.inputs import Pose
+from ..model.simulation import SimState, Simulation
 from ..steering.gaits import Gait, SinusoidalGait
 from . import config as config_mod
 from .result import Result
@@ -47,14 +51,26 @@ def make_dynamics(cfg: Mapping[str, Any]) -> Dynamics:
                     blob=cfg["wake"]["blob"])
 
 
+def start_state(cfg: Mapping[str, Any], gait: Gait) -> SimState:
+    """The state at t = 0: the ``[start]`` pose, at rest, no wake, the gait's initial camber."""
+    s = cfg["start"]
+    state = SimState(theta=s["theta"], z0=complex(s["x"], s["y"]))
+    zeta_y0, ctrl0 = gait.initial(Pose(0.0, state.theta, state.z0, 0.0))
+    state.zeta_y = float(zeta_y0)
+    state.ctrl = np.asarray(ctrl0, dtype=np.float64)
+    return state
+
+
 def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulation:
     """A ready-to-step :class:`Simulation` from a config (``gait`` overrides ``[gait]``)."""
     cfg = resolve_config(config)
     dt = cfg["integrator"]["dt"]
     every = cfg["output"]["every"]
+    dynamics = make_dynamics(cfg)  # starts Taichi before the gait's first measurement
+    gait = gait if gait is not None else make_gait(cfg)
     sim = Simulation(
-        make_dynamics(cfg),
-        gait if gait is not None else make_gait(cfg),
+        dynamics,
+        gait,
         dt=dt,
         shed_interval=cfg["shedding"]["interval"] if cfg["shedding"]["enabled"] else None,
         placement=cfg["shedding"]["placement"],
@@ -63,6 +79,7 @@ def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulat
         if cfg["wake"]["merge"] else None,
         resolve_fraction=cfg["integrator"]["resolve_fraction"],
         refinement=cfg["integrator"]["refinement"],
+        state=start_state(cfg, gait),
     )
     sim.config = cfg
     return sim
@@ -155,7 +172,10 @@ def execute(sim: Simulation, out: str | os.PathLike, *, progress: bool = True, p
         if bar is not None:
             bar.update(s.t, s.state.Z.size, s.state.step)
 
-    old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    # Signal handlers can only be set from the main thread; a sweep worker runs this in a
+    # worker thread, where the scheduler, not a signal, stops the run.
+    in_main = threading.current_thread() is threading.main_thread()
+    old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)} if in_main else {}
     start = time.perf_counter()
     status, message, code = "complete", "", EXIT_OK
     try:
