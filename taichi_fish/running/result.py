@@ -51,8 +51,10 @@ class Result:
         return self.trajectory["residual"]
 
     def summary(self) -> dict[str, Any]:
+        from .metrics import run_metrics
+
         t = self.trajectory
-        return {
+        out = {
             "status": self.status,
             "t_end": float(t["t"][-1]) if len(t["t"]) else 0.0,
             "final_pose": {"x": float(t["x"][-1]), "y": float(t["y"][-1]),
@@ -66,6 +68,9 @@ class Result:
             "max_edge_velocity_after_shed": self.max_edge_velocity,
             "wall_time_s": self.wall_time,
         }
+        # The sweep metrics, same names as runs.csv columns (n_vortices, n_refined_steps agree).
+        out.update(run_metrics(t, self.wake_Z.size, self.n_refined, self.wall_time))
+        return out
 
     def save(self, out_dir: str | os.PathLike, plot: bool = True) -> Path:
         """Write trajectory.csv, wake.npz, config.toml, summary.json (and trajectory.png)."""
