@@ -23,16 +23,18 @@ __version__ = "0.1.0"
 
 from .base.errors import ConfigError  # noqa: E402
 from .model.simulation import Simulation  # noqa: E402
+from .running import sweep  # noqa: E402
 from .running.result import Result  # noqa: E402
 from .running.runner import build, run  # noqa: E402
 from .steering import fields, gaits  # noqa: E402
 from .vortex_sums import summation  # noqa: E402
 
 # Public module paths kept from the flat layout: ``from taichi_fish.gaits import CallableGait``,
-# ``taichi_fish.fields.CallableField`` and ``taichi_fish.summation.cauchy_sum`` keep working.
-for _name, _module in {"gaits": gaits, "fields": fields, "summation": summation}.items():
+# ``taichi_fish.fields.CallableField`` and ``taichi_fish.summation.cauchy_sum`` keep working;
+# ``taichi_fish.sweep.load(DIR)`` reads a sweep's table.
+for _name, _module in {"gaits": gaits, "fields": fields, "summation": summation, "sweep": sweep}.items():
     sys.modules[f"{__name__}.{_name}"] = _module
 del _name, _module
 
 __all__ = ["ConfigError", "Result", "Simulation", "build", "fields", "gaits", "run", "summation",
-           "__version__"]
+           "sweep", "__version__"]

@@ -1,4 +1,4 @@
-"""Command line: ``taichi-fish run | config``."""
+"""Command line: ``taichi-fish run | resume | sweep | config`` (and render/animate)."""
 
 from __future__ import annotations
 
@@ -67,6 +67,22 @@ def cmd_resume(args: argparse.Namespace) -> int:
     return code
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep import load_sweep, run_sweep
+
+    sweep = load_sweep(args.sweep)  # every run's config is checked before anything starts
+    out = Path(args.out)
+    code = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                     force=args.force, progress=not args.quiet, everything=args.all_outputs)
+    if code != 130:
+        from .sweep import load
+
+        counts = load(out)["status"].value_counts().to_dict()
+        print(f"sweep: {len(sweep.runs)} runs, " + ", ".join(f"{n} {k}" for k, n in counts.items())
+              + f" -> {out}/runs.csv")
+    return code
+
+
 def cmd_config(args: argparse.Namespace) -> int:
     if args.defaults:
         sys.stdout.write(config_mod.dumps(config_mod.defaults(), with_docs=True))
@@ -115,6 +131,29 @@ def make_parser() -> argparse.ArgumentParser:
     rs.add_argument("--quiet", action="store_true", help="no progress bar")
     rs.add_argument("--no-plot", action="store_true", help="skip trajectory.png")
     rs.set_defaults(func=cmd_resume)
+
+    sw = sub.add_parser(
+        "sweep", help="run a parameter sweep or ensemble (sweep TOML) on Dask",
+        description="Run every combination of SWEEP's [grid] (and [zip]) lists on a Dask cluster "
+                    "(default: a local cluster of worker processes) and write DIR/runs.csv, "
+                    "DIR/runs/<run>/ (trajectory.csv, summary.json, config.toml, wake.npz), "
+                    "DIR/sweep.toml and DIR/sweep.png. Exit codes: 0 every run complete or fault, "
+                    "1 some run failed, 2 bad input, 130 interrupted (runs.csv holds what finished; "
+                    "--resume continues).",
+    )
+    sw.add_argument("sweep", help="sweep TOML file (see scenarios/sweeps/)")
+    sw.add_argument("--out", required=True, help="output directory")
+    sw.add_argument("--workers", type=int, default=None,
+                    help="worker processes of the local cluster (default: the cores)")
+    sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="run on an existing Dask cluster: tcp://host:port or a scheduler file")
+    sw.add_argument("--resume", action="store_true",
+                    help="skip runs already complete (or faulted) in DIR with the same resolved config")
+    sw.add_argument("--force", action="store_true", help="overwrite a sweep already in DIR")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    sw.add_argument("--all-outputs", action="store_true",
+                    help="also keep each run's snapshots, checkpoint, diagnostics and trajectory.png")
+    sw.set_defaults(func=cmd_sweep)
 
     c = sub.add_parser(
         "config", help="print the default config or check a config file",
