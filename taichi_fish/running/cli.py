@@ -73,7 +73,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     sweep = load_sweep(args.sweep)  # every run's config is checked before anything starts
     out = Path(args.out)
     code = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                     force=args.force, progress=not args.quiet, everything=args.all_outputs)
+                     force=args.force, progress=not args.quiet, everything=args.all_outputs,
+                     taichi_threads=args.taichi_threads)
     if code != 130:
         from .sweep import load
 
@@ -147,6 +148,8 @@ def make_parser() -> argparse.ArgumentParser:
                     help="worker processes of the local cluster (default: the cores)")
     sw.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="run on an existing Dask cluster: tcp://host:port or a scheduler file")
+    sw.add_argument("--taichi-threads", type=int, default=None, metavar="N",
+                    help="Taichi CPU threads per worker (default: cores / workers on each host)")
     sw.add_argument("--resume", action="store_true",
                     help="skip runs already complete (or faulted) in DIR with the same resolved config")
     sw.add_argument("--force", action="store_true", help="overwrite a sweep already in DIR")

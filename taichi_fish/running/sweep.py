@@ -299,11 +299,14 @@ def prepare_out(out: Path, resume: bool, force: bool) -> None:
 
 def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int | None = None,
               scheduler: str | None = None, resume: bool = False, force: bool = False,
-              progress: bool = True, everything: bool = False, plot: bool = True) -> int:
+              progress: bool = True, everything: bool = False, plot: bool = True,
+              taichi_threads: int | None = None) -> int:
     """Run every run of ``sweep`` on Dask, writing DIR/runs/, runs.csv, sweep.toml, sweep.png.
 
     ``workers``: processes of the local cluster (default: the cores); ``scheduler``: use that
     cluster instead. ``resume``: skip runs already finished with the same resolved config.
+    ``taichi_threads``: Taichi CPU threads per worker (default: the host's cores divided by the
+    sweep's worker threads on it, so workers x threads does not oversubscribe the cores).
     Returns 0 (every run complete or fault), 1 (some run failed) or 130 (Ctrl-C: queued runs
     cancelled, runs.csv written for those that finished).
     """
@@ -314,6 +317,8 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int | None = Non
     out = Path(out)
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {workers}")
+    if taichi_threads is not None and taichi_threads < 1:
+        raise ConfigError(f"--taichi-threads must be >= 1, got {taichi_threads}")
     prepare_out(out, resume, force)
     write_text(out / "sweep.toml", sweep.dumps())
     rows: dict[str, dict[str, Any]] = {}
@@ -327,7 +332,7 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int | None = Non
     code = EXIT_OK
     if todo:
         code = _run_all(sweep, todo, out, rows, workers, scheduler, progress, everything, bar,
-                        as_completed)
+                        as_completed, taichi_threads)
     _write_table(out, sweep, rows)
     if plot and rows:
         from .sweep_plot import plot_sweep
@@ -339,14 +344,14 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int | None = Non
     return code
 
 
-def _run_all(sweep, todo, out, rows, workers, scheduler, progress, everything, bar, as_completed) -> int:
+def _run_all(sweep, todo, out, rows, workers, scheduler, progress, everything, bar, as_completed,
+             threads) -> int:
     from .sweep_worker import run_on_worker
 
     by_key = {}
     client, cluster = _connect(workers, scheduler)
     try:
-        threads = None
-        if cluster is not None:
+        if threads is None and cluster is not None:
             threads = max(1, (os.cpu_count() or 1) // max(1, len(cluster.workers)))
         _register_plugin(client, threads)
         slots = max(1, sum(client.nthreads().values()))
