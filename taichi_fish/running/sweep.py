@@ -70,8 +70,10 @@ class Sweep:
 
     @property
     def axes(self) -> list[str]:
-        """Swept keys that are not repeats: the axes of the figure."""
-        return [k for k in self.swept if k not in self.repeats]
+        """The axes of the figure: each swept [grid] key that is not a repeat, then the [zip]
+        lists as one axis (named by its first key that is not a repeat)."""
+        axes = [k for k in self.grid if k not in self.repeats]
+        return axes + [k for k in self.zip if k not in self.repeats][:1]
 
     def dumps(self) -> str:
         """The resolved sweep as TOML (base as an absolute path)."""
@@ -262,8 +264,12 @@ def _connect(workers: int | None, scheduler: str | None):
     cores = os.cpu_count() or 1
     n = workers or cores
     # Only the loopback interface: a local sweep opens no port to the network.
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None, worker_dashboard_address=None)
+    import warnings
+
+    with warnings.catch_warnings():  # the scheduler's HTTP port moves on when 8787 is taken
+        warnings.filterwarnings("ignore", message="Port 8787 is already in use")
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                               dashboard_address=None, worker_dashboard_address=None)
     return Client(cluster), cluster
 
 

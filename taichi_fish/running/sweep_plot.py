@@ -37,7 +37,7 @@ def _positions(values) -> tuple[np.ndarray, list[Any] | None]:
     return np.array([cats.index(v) for v in values], float), cats
 
 
-def _spread(ax, table, axis: str | None, metrics: list[str]) -> None:
+def _spread(ax, table, sweep, axis: str | None, metrics: list[str]) -> None:
     x, cats = _positions(table[axis]) if axis else (np.zeros(len(table)), None)
     for i, m in enumerate(metrics):
         y = table[m].to_numpy(float)
@@ -50,8 +50,11 @@ def _spread(ax, table, axis: str | None, metrics: list[str]) -> None:
                     label=f"{m}: mean ± std")
     if cats is not None:
         ax.set_xticks(range(len(cats)), [str(c) for c in cats])
-    ax.set_xlabel(axis or "all runs")
+    others = [k for k in sweep.zip if k != axis and k not in sweep.repeats] if axis in sweep.zip else []
+    ax.set_xlabel((axis or "all runs") + (f" (with {', '.join(others)})" if others else ""))
     ax.set_ylabel(", ".join(metrics))
+    if all(m.startswith("frac_") for m in metrics):
+        ax.set_ylim(-0.05, 1.05)
     ax.legend(fontsize=7, loc="best")
 
 
@@ -125,7 +128,7 @@ def plot_sweep(table, sweep, out: str | os.PathLike, path: str | os.PathLike) ->
     if len(axes) >= 2:
         _heat(left, fig, table, axes, metrics[-1])
     else:
-        _spread(left, table, axes[0] if axes else None, metrics)
+        _spread(left, table, sweep, axes[0] if axes else None, metrics)
         left.set_title(f"{len(table)} runs" + (f", repeats over {', '.join(sweep.repeats)}"
                                                if sweep.repeats else ""), fontsize=9)
     _trajectories(right, table, sweep, out)
