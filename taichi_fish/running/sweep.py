@@ -216,6 +216,9 @@ def _run_finished(run_dir: Path, cfg_text: str) -> bool:
 def _save_run(run_dir: Path, run: Run, result: Mapping[str, Any]) -> dict[str, Any]:
     """Write one run's files atomically (summary.json last); returns its summary."""
     files = dict(result["files"])
+    for name in RUN_FILES:  # an earlier result of this run (e.g. failed, now complete) goes
+        if name not in files:
+            (run_dir / name).unlink(missing_ok=True)
     summary_bytes = files.pop("summary.json", None)
     for name, data in files.items():
         with atomic_path(run_dir / name) as tmp:
@@ -253,13 +256,15 @@ def _connect(workers: int | None, scheduler: str | None):
     from distributed import Client, LocalCluster
 
     if scheduler:
-        if "://" in scheduler or not Path(scheduler).exists():
-            if "://" not in scheduler:
-                raise ConfigError(f"--scheduler {scheduler!r} is neither an address "
-                                  "(tcp://host:port) nor a scheduler file")
-            client = Client(scheduler, timeout="20s")
-        else:
-            client = Client(scheduler_file=scheduler, timeout="20s")
+        is_file = "://" not in scheduler
+        if is_file and not Path(scheduler).is_file():
+            raise ConfigError(f"--scheduler {scheduler!r} is neither an address (tcp://host:port) "
+                              "nor a scheduler file")
+        try:
+            client = (Client(scheduler_file=scheduler, timeout="20s") if is_file
+                      else Client(scheduler, timeout="20s"))
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
         return client, None
     cores = os.cpu_count() or 1
     n = workers or cores
@@ -313,13 +318,10 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int | None = Non
     cluster instead. ``resume``: skip runs already finished with the same resolved config.
     ``taichi_threads``: Taichi CPU threads per worker (default: the host's cores divided by the
     sweep's worker threads on it, so workers x threads does not oversubscribe the cores).
+    ``everything``: keep each run's snapshots, checkpoint, diagnostics and plot too.
     Returns 0 (every run complete or fault), 1 (some run failed) or 130 (Ctrl-C: queued runs
     cancelled, runs.csv written for those that finished).
     """
-    from distributed import as_completed
-
-    from ..base.progress import bar
-
     out = Path(out)
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {workers}")
@@ -336,11 +338,17 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int | None = Non
         else:
             todo.append(run)
     code = EXIT_OK
-    if todo:
-        code = _run_all(sweep, todo, out, rows, workers, scheduler, progress, everything, bar,
-                        as_completed, taichi_threads)
+    try:
+        if todo:
+            _run_all(todo, out, rows, workers, scheduler, progress, everything, taichi_threads)
+    except KeyboardInterrupt:
+        code = EXIT_SIGINT
+        import sys
+
+        print(f"taichi-fish: interrupted; the {len(rows)} of {len(sweep.runs)} runs that finished "
+              f"are in {out}/runs.csv; continue with --resume", file=sys.stderr)
     _write_table(out, sweep, rows)
-    if plot and rows:
+    if plot and rows and code != EXIT_SIGINT:
         from .sweep_plot import plot_sweep
 
         with atomic_path(out / "sweep.png") as tmp:
@@ -350,27 +358,30 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int | None = Non
     return code
 
 
-def _run_all(sweep, todo, out, rows, workers, scheduler, progress, everything, bar, as_completed,
-             threads) -> int:
+def _run_all(todo: list[Run], out: Path, rows: dict[str, dict[str, Any]], workers: int | None,
+             scheduler: str | None, progress: bool, everything: bool, threads: int | None) -> None:
+    """Submit ``todo``, write each run as it finishes, fill ``rows``; Ctrl-C cancels the rest."""
+    from distributed import as_completed
+
+    from ..base.progress import bar
     from .sweep_worker import run_on_worker
 
-    by_key = {}
     client, cluster = _connect(workers, scheduler)
+    futures = []
     try:
         if threads is None and cluster is not None:
             threads = max(1, (os.cpu_count() or 1) // max(1, len(cluster.workers)))
         _register_plugin(client, threads)
         slots = max(1, sum(client.nthreads().values()))
-        futures = []
-        for run in todo:
+        by_key = {}
+        for run in todo:  # in grid order; the scheduler starts them first come, first served
             fut = client.submit(run_on_worker, run.config, everything, pure=False,
                                 key=f"taichi-fish-{run.run}-{os.urandom(4).hex()}")
             by_key[fut.key] = run
             futures.append(fut)
         counts = dict.fromkeys(STATUSES, 0)
-        pbar = bar(len(todo), desc="runs", unit="run", disable=not progress)
-        try:
-            remaining = len(todo)
+        remaining = len(todo)
+        with bar(len(todo), desc="runs", unit="run", disable=not progress) as pbar:
             pbar.set_postfix_str(f"running {min(slots, remaining)}", refresh=True)
             for fut in as_completed(futures):
                 run = by_key[fut.key]
@@ -378,28 +389,20 @@ def _run_all(sweep, todo, out, rows, workers, scheduler, progress, everything, b
                     result = fut.result()
                 except Exception as exc:  # e.g. KilledWorker after repeated worker deaths
                     result = {"status": "failed", "error": f"{type(exc).__name__}: {exc}", "files": {}}
-                summary = _save_run(out / "runs" / run.run, run, result)
-                rows[run.run] = _row(run, summary)
+                rows[run.run] = _row(run, _save_run(out / "runs" / run.run, run, result))
                 counts[result["status"]] += 1
                 remaining -= 1
                 pbar.set_postfix_str(", ".join(f"{k} {n}" for k, n in counts.items() if n)
                                      + f", running {min(slots, remaining)}", refresh=False)
                 pbar.update(1)
                 fut.release()
-        except KeyboardInterrupt:
-            client.cancel(futures)
-            pbar.close()
-            import sys
-
-            print(f"taichi-fish: interrupted; {len(rows)} of {len(sweep.runs)} runs finished are in "
-                  f"{out}/runs.csv; continue with --resume", file=sys.stderr)
-            return EXIT_SIGINT
-        pbar.close()
+    except KeyboardInterrupt:
+        client.cancel(futures)
+        raise
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
-    return EXIT_OK
 
 
 def load(out: str | os.PathLike):
