@@ -139,6 +139,7 @@ def test_dask_scheduler_and_worker_subprocesses(local_sweep, tmp_path):
                 p.kill()
 
 
+@pytest.mark.filterwarnings("ignore:Port 8787 is already in use")
 def test_worker_killed_mid_run_restarts_the_run(tmp_path):
     from distributed import Client, LocalCluster
 

@@ -18,8 +18,11 @@ from __future__ import annotations
 import copy
 import itertools
 import json
+import logging
 import os
 import shutil
+import signal
+import threading
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -271,14 +274,23 @@ def _connect(workers: int | None, scheduler: str | None):
     # Only the loopback interface: a local sweep opens no port to the network.
     import warnings
 
-    with warnings.catch_warnings():  # the scheduler's HTTP port moves on when 8787 is taken
-        warnings.filterwarnings("ignore", message="Port 8787 is already in use")
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                               dashboard_address=None, worker_dashboard_address=None)
+    # Ctrl-C is the client's to handle (cancel, write runs.csv, shut the cluster down): worker
+    # processes inherit an ignored SIGINT (TaichiWorker keeps it so for restarted ones).
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+    try:
+        with warnings.catch_warnings():  # the scheduler's HTTP port moves on when 8787 is taken
+            warnings.filterwarnings("ignore", message="Port 8787 is already in use")
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                   dashboard_address=None, worker_dashboard_address=None,
+                                   silence_logs=logging.ERROR)  # the progress bar says what happens
+    finally:
+        if main:
+            signal.signal(signal.SIGINT, old)
     return Client(cluster), cluster
 
 
-def _register_plugin(client: Any, threads: int | None) -> None:
+def _register_plugin(client: Any, threads: int | None, local: bool) -> None:
     from distributed.comm import get_address_host
 
     per_host: dict[str, int] = {}
@@ -287,7 +299,7 @@ def _register_plugin(client: Any, threads: int | None) -> None:
         per_host[host] = per_host.get(host, 0) + n
     from .sweep_worker import TaichiWorker
 
-    plugin = TaichiWorker(threads, per_host)
+    plugin = TaichiWorker(threads, per_host, ignore_sigint=local)
     if hasattr(client, "register_plugin"):
         client.register_plugin(plugin)
     else:  # pragma: no cover - distributed < 2023.9
@@ -371,7 +383,7 @@ def _run_all(todo: list[Run], out: Path, rows: dict[str, dict[str, Any]], worker
     try:
         if threads is None and cluster is not None:
             threads = max(1, (os.cpu_count() or 1) // max(1, len(cluster.workers)))
-        _register_plugin(client, threads)
+        _register_plugin(client, threads, local=cluster is not None)
         slots = max(1, sum(client.nthreads().values()))
         by_key = {}
         for run in todo:  # in grid order; the scheduler starts them first come, first served

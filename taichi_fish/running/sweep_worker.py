@@ -9,7 +9,9 @@ from __future__ import annotations
 import copy
 import json
 import os
+import signal
 import tempfile
+import threading
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -24,13 +26,16 @@ class TaichiWorker(WorkerPlugin):
 
     ``threads``: the count for every worker; ``None``: this host's cores divided by the
     threads of the sweep's workers on it (``per_host``, seen when the sweep started).
+    ``ignore_sigint``: the workers of the sweep's own local cluster leave Ctrl-C to the client.
     """
 
     name = "taichi-fish"
 
-    def __init__(self, threads: int | None = None, per_host: Mapping[str, int] | None = None):
+    def __init__(self, threads: int | None = None, per_host: Mapping[str, int] | None = None,
+                 ignore_sigint: bool = False):
         self.threads = threads
         self.per_host = dict(per_host or {})
+        self.ignore_sigint = ignore_sigint
 
     def setup(self, worker: Any) -> None:
         from distributed.comm import get_address_host
@@ -42,6 +47,8 @@ class TaichiWorker(WorkerPlugin):
             host = get_address_host(worker.address)
             threads = max(1, (os.cpu_count() or 1) // max(1, self.per_host.get(host, worker.state.nthreads)))
         backend.limit_cpu_threads(threads)
+        if self.ignore_sigint and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def run_on_worker(cfg: Mapping[str, Any], everything: bool = False) -> dict[str, Any]:
