@@ -23,6 +23,7 @@ import os
 import shutil
 import signal
 import threading
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -271,9 +272,6 @@ def _connect(workers: int | None, scheduler: str | None):
         return client, None
     cores = os.cpu_count() or 1
     n = workers or cores
-    # Only the loopback interface: a local sweep opens no port to the network.
-    import warnings
-
     # Ctrl-C is the client's to handle (cancel, write runs.csv, shut the cluster down): worker
     # processes inherit an ignored SIGINT (TaichiWorker keeps it so for restarted ones).
     main = threading.current_thread() is threading.main_thread()
@@ -281,9 +279,11 @@ def _connect(workers: int | None, scheduler: str | None):
     try:
         with warnings.catch_warnings():  # the scheduler's HTTP port moves on when 8787 is taken
             warnings.filterwarnings("ignore", message="Port 8787 is already in use")
+            # loopback only: a local sweep opens no port to the network; the progress bar, not
+            # Dask's log, says what happens
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                    dashboard_address=None, worker_dashboard_address=None,
-                                   silence_logs=logging.ERROR)  # the progress bar says what happens
+                                   silence_logs=logging.ERROR)
     finally:
         if main:
             signal.signal(signal.SIGINT, old)
