@@ -24,9 +24,11 @@ def test_run_writes_outputs(tiny_config, tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["run", str(tiny_config), "--out", str(out), "--quiet"]) == 0
     header = (out / "trajectory.csv").read_text().splitlines()[0]
-    assert header == "t,x,y,theta,zeta_y,U,V,Omega,n_vortices"
+    assert header == "t,x,y,theta,zeta_y,U,V,Omega,n_vortices,Fx,Fy,torque,power"
     data = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
-    assert data.shape == (51, 9)
+    assert data.shape == (51, 13)
+    diag = (out / "diagnostics.csv").read_text().splitlines()[0]
+    assert diag == "t,momentum_residual,shed_impulse_x,shed_impulse_y,shed_angular_impulse"
     assert data[-1, 0] == pytest.approx(0.05)
     wake = np.load(out / "wake.npz")
     assert set(wake.files) == {"x", "y", "gamma", "t_shed"}
@@ -34,9 +36,11 @@ def test_run_writes_outputs(tiny_config, tmp_path, capsys):
     with open(out / "config.toml", "rb") as f:
         resolved = tomllib.load(f)
     assert resolved["gait"]["beta"] == 0.1 and resolved["foil"]["mu"] == 0.74  # defaults filled
-    assert (out / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for png in ("trajectory.png", "forces.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_shed"] == 10 and summary["max_momentum_residual"] < 1e-12
+    assert np.isfinite([summary["work"], summary["mean_power"], summary["energy_per_distance"]]).all()
     assert not list(out.glob(".*tmp*"))  # no temporary files left behind
 
 

@@ -82,3 +82,26 @@ def plot_trajectory(result, path: str | os.PathLike, field=None) -> None:
     fig.tight_layout()
     fig.savefig(path, format="png")
     plt.close(fig)
+
+
+def plot_forces(result, path: str | os.PathLike) -> None:
+    """Loads against time (model.loads): thrust (the fluid force along the heading e^{i theta}),
+    lateral force (along i e^{i theta}), torque about the centroid (CCW positive) and power
+    (body on fluid, positive when the swimmer spends energy)."""
+    tr = result.trajectory
+    t = tr["t"]
+    along = (tr["Fx"] + 1j * tr["Fy"]) * np.exp(-1j * tr["theta"])
+    panels = [(along.real, "thrust"), (along.imag, "lateral force"), (tr["torque"], "torque"),
+              (tr["power"], "power")]
+    fig, axes = plt.subplots(4, 1, figsize=(7, 7), dpi=110, sharex=True)
+    for ax, (y, label) in zip(axes, panels, strict=True):
+        ax.plot(t, y, "k-", lw=0.7)
+        ax.axhline(0.0, color="0.6", lw=0.5)
+        ax.set_ylabel(label)
+    axes[-1].set_xlabel("t")
+    g = result.config["gait"]
+    axes[0].set_title(f"loads from the surface pressure: {g['kind']} gait, a = {g['a']}, "
+                      f"omega = {g['omega']}")
+    fig.tight_layout()
+    fig.savefig(path, format="png")
+    plt.close(fig)

@@ -24,6 +24,7 @@ class Shed:
     Z: complex  # world-frame position
     edge_velocity: complex  # w'(zeta_te) after the shed (zero to rounding, both parts)
     q: np.ndarray  # (Omega, U, V) after the shed
+    q_before: np.ndarray | None = None  # (Omega, U, V) just before the shed
 
 
 def shed_vortex(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, Psi: float,
@@ -49,4 +50,4 @@ def shed_vortex(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, Psi: fl
     gamma_n = -np.imag(zeta_te * E0) / denom
     Z_n = z0 + np.exp(1j * theta) * shape.F(zeta_n)
     return Shed(float(gamma_n), complex(zeta_n), complex(Z_n), complex(E0 + gamma_n * E1),
-                q0 + gamma_n * q1)
+                q0 + gamma_n * q1, q0)

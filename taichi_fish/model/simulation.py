@@ -15,6 +15,7 @@ import numpy as np
 
 from .dynamics import Dynamics, Evaluation
 from .inputs import Gait, Pose
+from .loads import LoadRecorder
 from .shape import Shape
 from .shedding import shed_vortex
 
@@ -94,15 +95,17 @@ class Simulation:
     shedding off), ``placement`` (lambda of zeta_n = lambda (alpha - zeta_c)),
     ``record_every`` (steps between trajectory rows), ``merge`` ((distance, tolerance) of
     far-wake merging after each shed, see :mod:`taichi_fish.vortex_sums.wake_management`; None: off),
-    ``resolve_fraction`` (step refinement, see RESOLVE_FRACTION; None: that default, 0: off) and
-    ``refinement`` ("local" or "full", see REFINEMENTS).
+    ``resolve_fraction`` (step refinement, see RESOLVE_FRACTION; None: that default, 0: off),
+    ``refinement`` ("local" or "full", see REFINEMENTS) and ``forces`` (record the loads of
+    :mod:`taichi_fish.model.loads` in every row; diagnostics only, the trajectory is the same).
     """
 
     def __init__(self, dynamics: Dynamics, gait: Gait, dt: float = 0.001,
                  shed_interval: float | None = 0.005, placement: float = 1.5,
                  record_every: int = 1, state: SimState | None = None,
                  merge: tuple[float, float] | None = None,
-                 resolve_fraction: float | None = None, refinement: str = "local"):
+                 resolve_fraction: float | None = None, refinement: str = "local",
+                 forces: bool = False):
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"integrator.dt must be > 0, got {dt!r}")
         if refinement not in REFINEMENTS:
@@ -132,6 +135,8 @@ class Simulation:
         self._k1: tuple | None = None  # ((step, t), (k1, evaluation, pose)) of the current step
         #: radial step-refinement threshold (0: refine only on NaN/Inf)
         self.resolve_fraction = RESOLVE_FRACTION if resolve_fraction is None else float(resolve_fraction)
+        #: loads (force, torque, power, shed impulses) per row, or None (off)
+        self.loads = LoadRecorder(dynamics.cauchy_sum) if forces else None
 
     @property
     def t(self) -> float:
@@ -161,6 +166,7 @@ class Simulation:
         good = self.state.copy()
         n_rows = len(self.rows)
         counters = (self.max_residual, self.max_edge_velocity, self.n_merged)
+        pending = None if self.loads is None else self.loads.pending
         substeps, local = 1, False
         self._k1 = None
         while True:
@@ -188,6 +194,8 @@ class Simulation:
                 need, next_local = 2 * substeps, False
             self._restore(good, n_rows)
             self.max_residual, self.max_edge_velocity, self.n_merged = counters
+            if pending is not None:
+                self.loads.pending = pending
             if local and not next_local:
                 local = False  # the same substeps again, everything refined
                 continue
@@ -404,6 +412,8 @@ class Simulation:
         s.t_shed = np.append(s.t_shed, self.t)
         s.n_shed += 1
         self.max_edge_velocity = max(self.max_edge_velocity, abs(new.edge_velocity))
+        if self.loads is not None:
+            self.loads.on_shed(self.dyn.system(s.zeta_y), s.theta, new)
         if self.merge is not None:
             self._merge_far_wake()
 
@@ -443,6 +453,8 @@ class Simulation:
     def _record(self, pose: Pose, ev: Evaluation) -> None:
         s = self.state
         extra = self.gait.outputs(pose, s.ctrl)
+        if self.loads is not None:
+            extra.update(self.loads.columns(self.gait, pose, s.ctrl, s.gamma, ev))
         if self.extra_columns is None:
             self.extra_columns = list(extra)
         self.max_residual = max(self.max_residual, ev.residual)

@@ -40,6 +40,7 @@ def save(path: str | os.PathLike, sim: Simulation) -> Path:
             diagnostics=np.array([sim.max_residual, sim.max_edge_velocity]),
             refinement=np.array([sim.n_refined, sim.n_local, sim.n_merged]),
             extra_columns=json.dumps(sim.extra_columns),
+            shed_pending=sim.loads.pending if sim.loads is not None else np.zeros(3),
             dt=sim.dt,
         )
     return path
@@ -77,3 +78,5 @@ def restore(sim: Simulation, ckpt: dict[str, Any]) -> None:
     if "refinement" in ckpt:  # absent in checkpoints written before it was kept
         sim.n_refined, sim.n_local, sim.n_merged = (int(v) for v in ckpt["refinement"])
     sim.extra_columns = json.loads(str(ckpt["extra_columns"]))
+    if sim.loads is not None and "shed_pending" in ckpt:  # shed impulses not yet in a row
+        sim.loads.pending = ckpt["shed_pending"].astype(np.float64)

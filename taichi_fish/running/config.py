@@ -126,6 +126,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                               _nonneg, ">= 0"),
         "checkpoint_every": Key(1.0, float, "seconds between checkpoints for resume (0: only at the end)",
                                 _nonneg, ">= 0"),
+        "forces": Key(True, bool, "record the force, torque and power on the body from the surface "
+                      "pressure (trajectory columns Fx, Fy, torque, power; shed impulses in "
+                      "diagnostics.csv; forces.png)"),
     },
 }
 

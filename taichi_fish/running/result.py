@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..base.atomic_io import atomic_path, write_text
+from ..model.loads import SHED_COLUMNS, load_summary
 from ..model.simulation import BASE_COLUMNS
 from . import config as config_mod
 
@@ -20,7 +21,8 @@ class Result:
     """Time series (``trajectory``), final wake and diagnostics of a run.
 
     ``trajectory`` maps column names to arrays: t, x, y, theta, zeta_y, U, V, Omega,
-    n_vortices, residual (momentum balance), and the gait's extra columns.
+    n_vortices, residual (momentum balance), the loads (Fx, Fy world frame, torque about the
+    centroid, power; with ``[output] forces``), the shed impulses and the gait's extra columns.
     Wake: world positions ``wake_Z`` (complex), strengths ``wake_gamma`` and shedding times
     ``wake_t_shed`` of the vortices alive at the end.
     """
@@ -52,7 +54,7 @@ class Result:
 
     def summary(self) -> dict[str, Any]:
         t = self.trajectory
-        return {
+        out = {
             "status": self.status,
             "t_end": float(t["t"][-1]) if len(t["t"]) else 0.0,
             "final_pose": {"x": float(t["x"][-1]), "y": float(t["y"][-1]),
@@ -66,18 +68,23 @@ class Result:
             "max_edge_velocity_after_shed": self.max_edge_velocity,
             "wall_time_s": self.wall_time,
         }
+        if "power" in t:  # work, mean_power, energy_per_distance (model.loads)
+            out.update(load_summary(t, self.config["foil"]["r_c"], self.config["foil"]["mu"]))
+        return out
 
     def save(self, out_dir: str | os.PathLike, plot: bool = True) -> Path:
         """Write trajectory.csv, wake.npz, config.toml, summary.json (and trajectory.png)."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        cols = list(BASE_COLUMNS) + list(self.extra_columns)
+        cols = list(BASE_COLUMNS) + [c for c in self.extra_columns if c not in SHED_COLUMNS]
+        diag = ["t", "residual"] + [c for c in SHED_COLUMNS if c in self.trajectory]
         data = np.column_stack([self.trajectory[c] for c in cols]) if cols else np.zeros((0, 0))
         with atomic_path(out / "trajectory.csv") as tmp:
             np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
         with atomic_path(out / "diagnostics.csv") as tmp:
-            np.savetxt(tmp, np.column_stack([self.trajectory["t"], self.trajectory["residual"]]),
-                       delimiter=",", header="t,momentum_residual", comments="", fmt="%.10g")
+            np.savetxt(tmp, np.column_stack([self.trajectory[c] for c in diag]), delimiter=",",
+                       header=",".join(["t", "momentum_residual"] + diag[2:]), comments="",
+                       fmt="%.10g")
         with atomic_path(out / "wake.npz") as tmp, open(tmp, "wb") as f:
             np.savez_compressed(f, x=self.wake_Z.real, y=self.wake_Z.imag, gamma=self.wake_gamma,
                                 t_shed=self.wake_t_shed)
@@ -93,4 +100,9 @@ class Result:
                 field = field_from_config(self.config)
             with atomic_path(out / "trajectory.png") as tmp:
                 plot_trajectory(self, tmp, field)
+            if "power" in self.trajectory:
+                from ..flow.plotting import plot_forces
+
+                with atomic_path(out / "forces.png") as tmp:
+                    plot_forces(self, tmp)
         return out

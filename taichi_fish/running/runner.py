@@ -63,6 +63,7 @@ def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulat
         if cfg["wake"]["merge"] else None,
         resolve_fraction=cfg["integrator"]["resolve_fraction"],
         refinement=cfg["integrator"]["refinement"],
+        forces=cfg["output"]["forces"],
     )
     sim.config = cfg
     return sim

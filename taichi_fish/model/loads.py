@@ -1,0 +1,378 @@
+"""Force, torque and power of the fluid on the swimmer from the surface pressure (issue 12).
+
+The derivation is in ``docs/forces.md``; in short (MODEL.md sections 2-5, every symbol as there):
+
+* Pressure on the body from the unsteady Bernoulli equation of the inertial frame, written with
+  the circle-plane potential w(zeta, t) of MODEL.md section 3 at a boundary point that moves with
+  the surface (u_s = U + iV + i Omega z + (dF/dzeta_y) Psi, body-frame components):
+
+      p / rho = -Re(dw/dt|_zeta) + Re(W' u_s) - |W'|^2 / 2,       W' = w'(zeta) / F'(zeta)
+
+  (the constant p_inf drops out of the force, the torque and, the area being constant, the power).
+* dw/dt at fixed zeta needs the body accelerations (Omega, U, V)' from the differentiated momentum
+  balance of MODEL.md section 4, d/dt [T(zeta_y) q + p_v] = 0 (not from the output), Psi' from
+  the gait, the shape rates of the basis potentials and the vortex velocities zeta_k'.
+* The surface integrals (force i closed-int p dz, torque about the centroid, power
+  closed-int p u_s.n ds) run over the circle |zeta| = r_c by the trapezoidal rule on nodes placed
+  symmetrically about the trailing edge zeta_te. Between sheds the edge velocity w'(zeta_te) is
+  not zero and |W'|^2 dz has a simple pole there: the symmetric nodes give its principal value
+  exactly, and the half residue that a rounded edge adds (the edge suction force, as leading-edge
+  suction in thin-airfoil theory) is added in closed form:
+
+      F_s = -(rho pi / 2) conj( w'(zeta_te)^2 / F''(zeta_te) ),  acting at z_te.
+
+Frames: ``force`` is world-frame (Fx + i Fy), the force of the fluid on the body; ``torque`` is
+the fluid's torque about the body's centroid z0 + e^{i theta} z_cm, counter-clockwise positive;
+``power`` is the rate of work of the body on the fluid (positive when the swimmer spends energy).
+
+:func:`impulse_loads` gives the same force and torque from the rate of the fluid impulse
+(MODEL.md section 4, Lamb and vortex impulse), the independent cross-check of the tests.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .momentum import MomentumSystem, vortex_impulse
+from .shape import Shape
+
+#: Trajectory columns of the loads (world-frame force, torque about the centroid, power).
+LOAD_COLUMNS = ("Fx", "Fy", "torque", "power")
+#: Diagnostics columns: impulse the body received from the sheds since the previous row.
+SHED_COLUMNS = ("shed_impulse_x", "shed_impulse_y", "shed_angular_impulse")
+
+#: Fewest quadrature nodes on the circle; more when a vortex is close to the body (see
+#: :func:`node_count`), at most MAX_NODES.
+MIN_NODES = 256
+MAX_NODES = 16384
+#: Nodes per unit of r_c / gap: the trapezoidal error of a vortex at gap d from the circle
+#: falls like exp(-n d / r_c); 48 r_c / d nodes keep it below ~1e-10 of the vortex term.
+NODES_PER_GAP = 48.0
+
+#: Step of the 5-point central difference in zeta_y for the shape rates of closed forms.
+SHAPE_STEP = 1e-3
+
+CauchySum = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Loads:
+    """Loads at one instant. ``force``: world frame, fluid on body; ``torque``: about the
+    centroid, CCW positive; ``power``: body on fluid; ``suction``: the edge-suction part of
+    ``force`` (world frame, already included); ``dq``: (Omega, U, V, Psi)' used."""
+
+    force: complex
+    torque: float
+    power: float
+    suction: complex
+    dq: np.ndarray
+    n_nodes: int
+
+    def columns(self) -> dict[str, float]:
+        return {"Fx": self.force.real, "Fy": self.force.imag, "torque": self.torque,
+                "power": self.power}
+
+
+@dataclass(frozen=True)
+class Wake:
+    """Circle-plane vortex positions ``zeta``, strengths ``gamma`` and circle-plane velocities
+    ``zeta_dot`` (MODEL.md section 5), with the body-frame positions ``z`` and velocities
+    ``z_dot`` (world-frame velocity, body-frame components, relative to the body-frame origin
+    and axes)."""
+
+    zeta: np.ndarray
+    gamma: np.ndarray
+    zeta_dot: np.ndarray
+    z: np.ndarray
+    z_dot: np.ndarray
+
+
+class ShapeRates:
+    """Shape derivatives d/dzeta_y of the closed forms at one camber, by a 5-point central
+    difference in zeta_y (error ~ SHAPE_STEP^4, i.e. ~1e-12 relative): the balance matrix
+    T = [I | b] of MODEL.md section 4 and the basis potentials at given points."""
+
+    def __init__(self, system: MomentumSystem):
+        self.system = system
+        sh = system.shape
+        # keep |zeta_y +- 2h| < r_c (the shape is only defined there)
+        self.h = min(SHAPE_STEP, 0.25 * (sh.r_c - abs(sh.zeta_y)))
+        self._offsets = (-2, -1, 1, 2)
+        self._weights = np.array([1.0, -8.0, 8.0, -1.0]) / (12.0 * self.h)
+        rho, rho_b = system.rho, system.body.m_b / sh.area
+        self.systems = [MomentumSystem(Shape(sh.zeta_y + k * self.h, sh.r_c, sh.mu), rho, rho_b)
+                        for k in self._offsets]
+
+    def _diff(self, values: list) -> np.ndarray:
+        return sum(w * v for w, v in zip(self._weights, values, strict=True))
+
+    @property
+    def total(self) -> np.ndarray:
+        """dT/dzeta_y, T = [I | b] (3 x 4, rows A, Px, Py; columns Omega, U, V, Psi)."""
+        return self._diff([np.column_stack([s.I, s.b]) for s in self.systems])
+
+    @property
+    def added_mass(self) -> np.ndarray:
+        """dM/dzeta_y (4 x 4, fluid only)."""
+        return self._diff([s.M for s in self.systems])
+
+    def basis_values(self, zeta: np.ndarray) -> np.ndarray:
+        """d w_j / d zeta_y at fixed zeta (rows Omega, U, V, s; w_Omega with its constant)."""
+        return self._diff([np.array([s.w_Omega(zeta), s.w_U(zeta), s.w_V(zeta), s.w_s(zeta)])
+                           for s in self.systems])
+
+
+def total_matrix(system: MomentumSystem) -> np.ndarray:
+    """T = [I | b]: fluid (potential part) plus body impulse over (Omega, U, V, Psi)."""
+    return np.column_stack([system.I, system.b])
+
+
+def wake_rates(shape: Shape, theta: float, q: np.ndarray, zeta: np.ndarray, gamma: np.ndarray,
+               dZ: np.ndarray) -> Wake:
+    """Body-frame and circle-plane vortex velocities from world-frame dZ_k/dt (MODEL.md 5).
+
+    z_dot = e^{-i theta} dZ - (U + iV) - i Omega z;  zeta_dot = (z_dot - dF/dzeta_y Psi) / F'.
+    """
+    Omega, U, V, Psi = q
+    z = shape.F(zeta)
+    z_dot = np.exp(-1j * theta) * dZ - complex(U, V) - 1j * Omega * z
+    zeta_dot = (z_dot - shape.dF_dzeta_y(zeta) * Psi) / shape.dF(zeta)
+    return Wake(zeta, gamma, zeta_dot, z, z_dot)
+
+
+def vortex_impulse_rate(system: MomentumSystem, rates: ShapeRates, wake: Wake,
+                        Psi: float) -> tuple[float, complex]:
+    """d/dt of (A_v, P_v) of MODEL.md section 4 (body frame, about the body-frame origin).
+
+    P_v = 2 pi i rho sum gamma (zeta - r_c^2/conj zeta) ->
+        2 pi i rho sum gamma (zeta' + r_c^2 conj(zeta') / conj(zeta)^2);
+    A_v = rho sum gamma [2 pi Im w_Omega(zeta) + pi |z|^2] ->
+        rho sum gamma [2 pi Im(w_Omega'(zeta) zeta' + dw_Omega/dzeta_y Psi) + 2 pi Re(conj(z) z')].
+    """
+    if wake.zeta.size == 0:
+        return 0.0, 0j
+    rho, r2 = system.rho, system.shape.r_c**2
+    g, zeta, zd = wake.gamma, wake.zeta, wake.zeta_dot
+    dP = 2j * np.pi * rho * np.sum(g * (zd + r2 * np.conj(zd) / np.conj(zeta) ** 2))
+    dwO = system.w_Omega.derivative(zeta) * zd + rates.basis_values(zeta)[0] * Psi
+    dA = rho * np.sum(g * (2 * np.pi * np.imag(dwO) + 2 * np.pi * np.real(np.conj(wake.z) * wake.z_dot)))
+    return float(dA), complex(dP)
+
+
+def body_acceleration(system: MomentumSystem, rates: ShapeRates, q: np.ndarray, dPsi: float,
+                      wake: Wake) -> np.ndarray:
+    """(Omega, U, V, Psi)' from the differentiated balance of MODEL.md section 4.
+
+    T(zeta_y) q + p_v = 0 at all times between sheds, so
+    I (Omega, U, V)' = -(dT/dzeta_y Psi q + b Psi' + p_v'), p_v = (A_v, Re P_v, Im P_v).
+    """
+    Psi = q[3]
+    dA, dP = vortex_impulse_rate(system, rates, wake, Psi)
+    rhs = -(rates.total @ q * Psi + system.b * dPsi + np.array([dA, dP.real, dP.imag]))
+    return np.append(np.linalg.solve(system.I, rhs), dPsi)
+
+
+def node_count(shape: Shape, zeta: np.ndarray) -> int:
+    """Quadrature nodes for a wake: MIN_NODES, more (powers of 2) if a vortex is near the body."""
+    if zeta.size == 0:
+        return MIN_NODES
+    gap = float(np.min(np.abs(zeta))) - shape.r_c
+    need = NODES_PER_GAP * shape.r_c / max(gap, 1e-12)
+    n = MIN_NODES
+    while n < need and n < MAX_NODES:
+        n *= 2
+    return n
+
+
+def _direct_cauchy(targets: np.ndarray, sources: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    return (weights[None, :] / (targets[:, None] - sources[None, :])).sum(axis=1)
+
+
+def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.ndarray,
+                   wake: Wake, rates: ShapeRates | None = None, n_nodes: int | None = None,
+                   cauchy_sum: CauchySum | None = None) -> Loads:
+    """Force, torque and power from the surface pressure for given body motion.
+
+    ``q`` = (Omega, U, V, Psi) and its rate ``dq`` (body frame; any kinematics, e.g. prescribed);
+    ``wake`` carries the vortices with their velocities. The loads hold for the true flow only
+    when the vortices move freely (MODEL.md section 5); with ``dq`` from :func:`body_acceleration`
+    they are the loads of the simulated swimmer. ``cauchy_sum(targets, sources, weights)`` sums
+    the vortex terms on the nodes (default: numpy, direct).
+    """
+    sh = system.shape
+    rho, r_c = system.rho, sh.r_c
+    rates = ShapeRates(system) if rates is None else rates
+    Omega, U, V, Psi = (float(x) for x in q)
+    n = node_count(sh, wake.zeta) if n_nodes is None else int(n_nodes)
+    zeta_te = sh.zeta_te
+    # nodes symmetric about the trailing edge: the pole of |W'|^2 dz there sums to its PV
+    dth = 2.0 * np.pi / n
+    th = np.angle(zeta_te) + (np.arange(n) + 0.5) * dth
+    zeta = r_c * np.exp(1j * th)
+    body = system.body_potential(Omega, U, V, Psi)
+    wp = body.derivative(zeta)
+    wte = complex(body.derivative(zeta_te))
+    ws = (system.w_Omega, system.w_U, system.w_V, system.w_s)
+    basis_vals = np.array([w(zeta) for w in ws])
+    # dw/dt at fixed zeta: coefficient rates, shape rates of the basis, moving vortices
+    wt = dq @ basis_vals + Psi * (q @ rates.basis_values(zeta))
+    if wake.zeta.size:
+        image = r_c**2 / np.conj(wake.zeta)
+        image_dot = -r_c**2 * np.conj(wake.zeta_dot) / np.conj(wake.zeta) ** 2
+        sources = np.concatenate([wake.zeta, image])
+        ig = 1j * wake.gamma
+        summed = cauchy_sum or _direct_cauchy
+        vel = summed(np.append(zeta, zeta_te), sources, np.concatenate([ig, -ig]))
+        wp = wp + vel[:-1]
+        wte += complex(vel[-1])
+        wt = wt + summed(zeta, sources, np.concatenate([-ig * wake.zeta_dot, ig * image_dot]))
+    dF = sh.dF(zeta)
+    z = sh.F(zeta)
+    Wp = wp / dF
+    u_s = complex(U, V) + 1j * Omega * z + sh.dF_dzeta_y(zeta) * Psi
+    p = rho * (-wt.real + (Wp * u_s).real - 0.5 * np.abs(Wp) ** 2)
+    dz = 1j * zeta * dF * dth
+    z_cm = sh.z_cm
+    force = 1j * np.sum(p * dz)
+    torque = float(np.sum(p * np.real(np.conj(z - z_cm) * dz)))
+    power = float(np.sum(p * np.imag(np.conj(u_s) * dz)))
+    # edge suction: the half residue of -(i rho/2) conj(W'^2 dz) at the cusp, acting at z_te
+    suction = -0.5 * rho * np.pi * np.conj(wte**2 / sh.d2F(zeta_te))
+    u_te = complex(U, V) + 1j * Omega * sh.z_te + sh.dF_dzeta_y(zeta_te) * Psi
+    force += suction
+    torque += float(np.imag(np.conj(sh.z_te - z_cm) * suction))
+    power -= float(np.real(suction * np.conj(u_te)))
+    rot = np.exp(1j * theta)
+    return Loads(complex(rot * force), torque, power, complex(rot * suction), np.asarray(dq), n)
+
+
+def impulse_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.ndarray, wake: Wake,
+                  rates: ShapeRates | None = None) -> tuple[complex, float]:
+    """World-frame force and torque about the centroid from the rate of the fluid impulse
+    (MODEL.md section 4): F = -d/dt (P_f + P_v) in the world frame and the matching moment,
+
+        F = -e^{i theta} (P' + i Omega P),
+        torque = -A' - Im(conj(U + iV) P) + Im(conj(z_cm) (P' + i Omega P)),
+
+    with P = P_f + P_v, A = A_f + A_v (body frame, about the body-frame origin). Valid for any
+    body motion when the vortices move freely (the cross-check of :func:`pressure_loads`).
+    """
+    rates = ShapeRates(system) if rates is None else rates
+    M, dM = system.M, rates.added_mass
+    Omega, U, V, Psi = q
+    _, P_v = vortex_impulse(system, wake.zeta, wake.gamma)
+    dA_v, dP_v = vortex_impulse_rate(system, rates, wake, Psi)
+    P = complex(M[1] @ q, M[2] @ q) + P_v
+    dP = complex(M[1] @ dq + Psi * (dM[1] @ q), M[2] @ dq + Psi * (dM[2] @ q)) + dP_v
+    dA = float(M[0] @ dq + Psi * (dM[0] @ q)) + dA_v
+    rate_w = dP + 1j * Omega * P  # body-frame components of the world-frame rate
+    force = -np.exp(1j * theta) * rate_w
+    torque = -dA - np.imag(np.conj(complex(U, V)) * P) + np.imag(np.conj(system.shape.z_cm) * rate_w)
+    return complex(force), float(torque)
+
+
+def shed_impulse(system: MomentumSystem, theta: float, q_before: np.ndarray, q_after: np.ndarray,
+                 gamma_n: float, zeta_n: complex) -> tuple[complex, float]:
+    """Impulse the body receives at a shed (MODEL.md section 6), from the fluid side.
+
+    Minus the jump of the fluid impulse: the potential part M (Omega, U, V) changes with the body
+    velocities, the wake gains the new vortex's impulse gamma_n (A_n, P_n). Returns the world-frame
+    linear impulse and the angular impulse about the centroid (CCW positive).
+    """
+    M = system.M
+    dq = np.asarray(q_after, dtype=np.float64)[:3] - np.asarray(q_before, dtype=np.float64)[:3]
+    A_n, P_n = vortex_impulse(system, np.array([zeta_n]), np.array([1.0]))
+    dP_fluid = complex(M[1, :3] @ dq, M[2, :3] @ dq) + gamma_n * P_n
+    dA_fluid = float(M[0, :3] @ dq) + gamma_n * A_n
+    angular = -dA_fluid + float(np.imag(np.conj(system.shape.z_cm) * dP_fluid))
+    return complex(-np.exp(1j * theta) * dP_fluid), angular
+
+
+#: Time step of the central difference of the gait's Psi along the state (Psi' is an input rate).
+GAIT_STEP = 1e-6
+
+
+def input_rate(gait, pose, ctrl: np.ndarray, q: np.ndarray) -> float:
+    """Psi' = dPsi/dt along the motion: a central difference of ``gait.rates`` in time with the
+    pose, camber and controller state moved by their own rates (a gait that reads the pose, e.g.
+    extremum seeking, changes Psi through them). Nothing of the gait is modified."""
+    from .inputs import Pose
+
+    Omega, U, V, Psi = (float(x) for x in q)
+    _, dctrl = gait.rates(pose, ctrl)
+    dz0 = np.exp(1j * pose.theta) * complex(U, V)
+    h = GAIT_STEP
+    out = []
+    for s in (h, -h):
+        moved = Pose(pose.t + s, pose.theta + s * Omega, pose.z0 + s * dz0, pose.zeta_y + s * Psi)
+        out.append(gait.rates(moved, ctrl + s * np.asarray(dctrl, dtype=np.float64))[0])
+    return float((out[0] - out[1]) / (2.0 * h))
+
+
+class LoadRecorder:
+    """What a :class:`~taichi_fish.model.simulation.Simulation` calls to record the loads.
+
+    :meth:`columns` gives the LOAD_COLUMNS of one recorded evaluation and the SHED_COLUMNS:
+    the impulse of the sheds since the previous row (``pending``; world frame, angular about
+    the centroid), which :meth:`on_shed` accumulates. The trajectory never depends on it.
+    """
+
+    def __init__(self, cauchy_sum: CauchySum | None = None):
+        self.cauchy_sum = cauchy_sum
+        self.pending = np.zeros(3)
+
+    def _sum(self, targets: np.ndarray, sources: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        if self.cauchy_sum is not None:
+            return self.cauchy_sum(targets, sources, weights)
+        if targets.size * sources.size < 200_000:
+            return _direct_cauchy(targets, sources, weights)
+        from ..vortex_sums.summation import cauchy_sum
+
+        return cauchy_sum(targets, sources, weights, method="direct")
+
+    def loads(self, gait, pose, ctrl: np.ndarray, gamma: np.ndarray, ev) -> Loads:
+        """Loads of one evaluation ``ev`` (:class:`~taichi_fish.model.dynamics.Evaluation` with
+        all vortices as targets) at ``pose`` with controller state ``ctrl``."""
+        system = ev.system
+        q = np.append(ev.q, ev.Psi)
+        wake = wake_rates(system.shape, pose.theta, q, ev.zeta, gamma, ev.dZ)
+        rates = ShapeRates(system)
+        dq = body_acceleration(system, rates, q, input_rate(gait, pose, ctrl, q), wake)
+        return pressure_loads(system, pose.theta, q, dq, wake, rates, cauchy_sum=self._sum)
+
+    def columns(self, gait, pose, ctrl: np.ndarray, gamma: np.ndarray, ev) -> dict[str, float]:
+        out = self.loads(gait, pose, ctrl, gamma, ev).columns()
+        out.update(zip(SHED_COLUMNS, (float(v) for v in self.pending), strict=True))
+        self.pending = np.zeros(3)
+        return out
+
+    def on_shed(self, system: MomentumSystem, theta: float, shed) -> None:
+        """Add the impulse of a shed (:class:`~taichi_fish.model.shedding.Shed`) to ``pending``."""
+        J, L = shed_impulse(system, theta, shed.q_before, shed.q, shed.gamma, shed.zeta)
+        self.pending = self.pending + np.array([J.real, J.imag, L])
+
+
+def centroid_path(trajectory: dict[str, np.ndarray], r_c: float, mu: float) -> np.ndarray:
+    """World-frame centroid X_cm = z0 + e^{i theta} z_cm(zeta_y) of every row (MODEL.md 2)."""
+    from .shape import Shape
+
+    zeta_y = trajectory["zeta_y"]
+    z_cm = np.array([Shape(float(z), r_c, mu).z_cm for z in zeta_y], dtype=np.complex128)
+    return trajectory["x"] + 1j * trajectory["y"] + np.exp(1j * trajectory["theta"]) * z_cm
+
+
+def load_summary(trajectory: dict[str, np.ndarray], r_c: float, mu: float) -> dict[str, float]:
+    """``work`` (trapezoidal integral of ``power`` over the rows), ``mean_power`` (work over the
+    recorded time span) and ``energy_per_distance`` (work over the path length of the centroid,
+    the sum of |X_cm(t_{i+1}) - X_cm(t_i)| over the rows). The impulsive exchanges at sheds are
+    not in ``work`` (they are the shed impulses of diagnostics.csv)."""
+    t, power = trajectory["t"], trajectory["power"]
+    if t.size < 2:
+        return {"work": 0.0, "mean_power": 0.0, "energy_per_distance": float("nan")}
+    work = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
+    path = float(np.sum(np.abs(np.diff(centroid_path(trajectory, r_c, mu)))))
+    return {"work": work, "mean_power": work / float(t[-1] - t[0]),
+            "energy_per_distance": work / path if path > 0 else float("nan")}
