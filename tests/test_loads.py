@@ -1,0 +1,189 @@
+"""Loads from the surface pressure (issue 12, docs/forces.md) against independent computations:
+the rate of the fluid impulse, d'Alembert, the fluid's kinetic energy, Newton on the simulated
+trajectory, and the momentum jump across a shed."""
+
+import numpy as np
+import pytest
+
+from taichi_fish.model import loads as ld
+from taichi_fish.model.dynamics import Dynamics
+from taichi_fish.model.momentum import MomentumSystem
+from taichi_fish.model.shape import Shape
+from taichi_fish.model.simulation import BASE_COLUMNS, Simulation
+from taichi_fish.running.runner import build
+from taichi_fish.steering.gaits import SinusoidalGait
+
+
+def free_velocity(system, q, zeta, gamma):
+    """dZ/dt (world frame, theta = 0) of free vortices for body motion q, straight from MODEL.md
+    section 5 (pair loops in numpy: an independent implementation of the Routh velocity)."""
+    sh = system.shape
+    image = sh.r_c**2 / np.conj(zeta)
+    body = system.body_potential(*q)
+    out = np.empty(zeta.size, complex)
+    for k in range(zeta.size):
+        w = body.derivative(zeta[k]) - np.sum(1j * gamma / (zeta[k] - image))
+        others = np.arange(zeta.size) != k
+        w += np.sum(1j * gamma[others] / (zeta[k] - zeta[others]))
+        uv = w / sh.dF(zeta[k]) - 0.5j * gamma[k] * sh.d2F(zeta[k]) / sh.dF(zeta[k]) ** 2
+        out[k] = np.conj(uv)
+    return out
+
+
+def no_wake():
+    e = np.zeros(0, complex)
+    return ld.Wake(e, np.zeros(0), e, e, e)
+
+
+@pytest.mark.parametrize("zeta_y, n_vortices, gap", [(0.0, 0, 1.0), (0.2, 0, 1.0), (-0.15, 4, 0.3),
+                                                     (0.1, 3, 0.02)])
+def test_pressure_force_equals_impulse_rate(rng, zeta_y, n_vortices, gap):
+    """Any body motion (q, q'), free vortices: i closed-int p dz = -d/dt (P_f + P_v), and the
+    moments agree; a vortex 0.02 r_c from the body exercises the node refinement."""
+    system = MomentumSystem(Shape(zeta_y))
+    q, dq = rng.normal(size=4), rng.normal(size=4)
+    radius = 1.0 + gap + np.append(0.0, 2 * rng.random(n_vortices - 1)) if n_vortices else []
+    zeta = radius * np.exp(2j * np.pi * rng.random(n_vortices))
+    gamma = rng.normal(size=n_vortices)
+    theta = 0.7
+    dZ = np.exp(1j * theta) * free_velocity(system, q, zeta, gamma)
+    wake = ld.wake_rates(system.shape, theta, q, zeta, gamma, dZ)
+    loads = ld.pressure_loads(system, theta, q, dq, wake)
+    force, torque = ld.impulse_loads(system, theta, q, dq, wake)
+    scale = 1.0 + abs(force)
+    assert abs(loads.force - force) < 1e-9 * scale
+    assert abs(loads.torque - torque) < 1e-9 * (1.0 + abs(torque))
+    assert abs(loads.suction) > 1e-3 * scale  # the edge term matters: without it this fails
+    if gap < 0.05:
+        assert loads.n_nodes > ld.MIN_NODES
+
+
+def test_dalembert_rigid_foil():
+    """Rigid foil (Psi = 0), no vortices: steady translation feels no force (only the Munk
+    moment); an accelerating one feels minus its added mass times the acceleration."""
+    system = MomentumSystem(Shape(0.25))
+    M = system.M
+    for U, V in [(1.0, 0.0), (0.6, -0.8)]:
+        q = np.array([0.0, U, V, 0.0])
+        loads = ld.pressure_loads(system, 0.3, q, np.zeros(4), no_wake())
+        assert abs(loads.force) < 1e-11
+        P = complex(M[1] @ q, M[2] @ q)
+        assert loads.torque == pytest.approx(-np.imag(np.conj(complex(U, V)) * P), abs=1e-11)
+    a = np.array([0.0, 0.8, 0.3, 0.0])  # (Omega, U, V, Psi)' from rest
+    theta = -0.4
+    loads = ld.pressure_loads(system, theta, np.zeros(4), a, no_wake())
+    expected = -np.exp(1j * theta) * complex(M[1] @ a, M[2] @ a)
+    assert abs(loads.force - expected) < 1e-11
+    assert abs(loads.force) > 0.1
+
+
+def test_power_is_rate_of_fluid_kinetic_energy(rng):
+    """No vortices, any motion of the deforming foil: closed-int p u_s.n ds = d/dt (q^T M q / 2),
+    the rate taken by a central difference along (zeta_y + Psi t, q + q' t)."""
+    for zeta_y in (0.0, 0.3):
+        q, dq = rng.normal(size=4), rng.normal(size=4)
+        loads = ld.pressure_loads(MomentumSystem(Shape(zeta_y)), 0.0, q, dq, no_wake())
+        h = 1e-4
+
+        def energy(s, q=q, dq=dq, zeta_y=zeta_y):
+            qs = q + s * dq
+            return 0.5 * qs @ MomentumSystem(Shape(zeta_y + s * q[3])).M @ qs
+
+        rate = (energy(-2 * h) - 8 * energy(-h) + 8 * energy(h) - energy(2 * h)) / (12 * h)
+        assert loads.power == pytest.approx(rate, rel=1e-9)
+
+
+def _run(dt, t_end=0.2, shed=0.01, **kw):
+    sim = Simulation(Dynamics(), SinusoidalGait(0.2, 15.0), dt=dt,
+                     shed_interval=shed, forces=True, **kw)
+    sim.run(t_end)
+    return sim, sim.trajectory()
+
+
+def _newton_errors(dt):
+    """Max |F - m_b a_cm| and |torque - d(I_cm Omega)/dt| between sheds, the accelerations by
+    central differences of the recorded trajectory inside each shed interval."""
+    sim, tr = _run(dt)
+    k = int(round(0.01 / dt))
+    X = ld.centroid_path(tr, 1.0, 0.74)
+    m_b = Shape(0.0).area
+    spin = np.array([Shape(z).I_cm() for z in tr["zeta_y"]]) * tr["Omega"]
+    F = tr["Fx"] + 1j * tr["Fy"]
+    i = np.arange(1, len(tr["t"]) - 1)
+    i = i[i % k != 0]  # positions are continuous across a shed, velocities are not
+    a_cm = (X[i + 1] - 2 * X[i] + X[i - 1]) / dt**2
+    j = i[(i + 1) % k != 0]  # the row at a shed holds the velocity after it
+    d_spin = (spin[j + 1] - spin[j - 1]) / (2 * dt)
+    return (np.max(np.abs(F[i] - m_b * a_cm)) / np.max(np.abs(F)),
+            np.max(np.abs(tr["torque"][j] - d_spin)) / np.max(np.abs(tr["torque"])))
+
+
+def test_newton_between_sheds():
+    """The pressure force moves the centroid as m_b a_cm and the pressure torque turns the body
+    as d(I_cm Omega)/dt, to the error of the differences, which falls as dt^2."""
+    coarse, fine = _newton_errors(2e-3), _newton_errors(1e-3)
+    for c, f in zip(coarse, fine, strict=True):
+        assert f < 1e-3
+        assert f < c / 3
+
+
+def test_shed_impulse_is_jump_of_body_momentum():
+    """The shed impulse (from the fluid side: -(M dq + gamma_n (P_n, A_n))) equals the jump of
+    the body's momentum m_b v_cm and spin I_cm Omega across the shed (from two evaluations)."""
+    sim = Simulation(Dynamics(), SinusoidalGait(0.2, 15.0), dt=1e-3, shed_interval=5e-3,
+                     forces=True)
+    dyn = sim.dyn
+    for m in range(1, 6):
+        while sim.state.step < 5 * m:
+            sim.step()  # the fifth step ends with a shed
+        s = sim.state
+        J = sim.loads.pending.copy()
+        Psi = 0.2 * 15.0 * np.cos(15.0 * sim.t)
+        after = dyn.evaluate(s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma)
+        before = dyn.evaluate(s.theta, s.z0, s.zeta_y, Psi, s.Z[:-1], s.gamma[:-1])
+        body = after.system.body
+        rot = np.exp(1j * s.theta)
+
+        def v_cm(ev, body=body, Psi=Psi):
+            return complex(ev.U, ev.V) + 1j * ev.Omega * body.z_cm + body.dz_cm * Psi
+
+        jump = rot * body.m_b * (v_cm(after) - v_cm(before))
+        assert abs(complex(J[0], J[1]) - jump) < 1e-10 * (1 + abs(jump))
+        assert J[2] == pytest.approx(body.I_cm * (after.Omega - before.Omega), abs=1e-10)
+        assert abs(jump) > 1e-4
+        sim.step()  # records the pending impulse in the next row
+        assert sim.trajectory()["shed_impulse_x"][-1] == J[0] and sim.loads.pending[0] == 0.0
+
+
+def test_energy_without_shedding():
+    """No shedding: int power dt equals the change of the fluid's kinetic energy q^T M q / 2 at
+    every instant (trapezoidal rule, O(dt^2)), so the work over a shape cycle is zero."""
+    omega = 15.0
+    period = 2 * np.pi / omega
+    sim, tr = _run(period / 200, t_end=period, shed=None)
+    q = np.column_stack([tr["Omega"], tr["U"], tr["V"], 0.2 * omega * np.cos(omega * tr["t"])])
+    T_f = np.array([0.5 * qi @ MomentumSystem(Shape(z)).M @ qi
+                    for qi, z in zip(q, tr["zeta_y"], strict=True)])
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (tr["power"][1:] + tr["power"][:-1])
+                                            * np.diff(tr["t"]))])
+    scale = np.max(np.abs(tr["power"])) * period
+    assert np.max(np.abs(work - (T_f - T_f[0]))) < 2e-4 * scale
+    assert abs(work[-1]) < 2e-4 * scale
+    assert np.max(np.abs(work)) > 0.05 * scale  # energy leaves the fluid and comes back
+
+
+def test_loads_do_not_change_the_trajectory():
+    """The loads are diagnostics: forward and source-seeking runs are bit for bit the same."""
+    for cfg in ({"gait": {"kind": "forward", "a": 0.2}, "run": {"t_end": 0.1}},
+                {"gait": {"kind": "source_seeking", "a": 0.3, "omega": 20.0},
+                 "controller": {"noise_std": 1e-3}, "integrator": {"dt": 5e-3},
+                 "run": {"t_end": 0.3}}):
+        runs = []
+        for forces in (False, True):
+            sim = build({**cfg, "output": {"forces": forces}})
+            sim.run(cfg["run"]["t_end"])
+            tr = sim.trajectory()
+            runs.append((np.column_stack([tr[c] for c in BASE_COLUMNS]), sim.state.Z.copy(),
+                         "power" in tr))
+        assert np.array_equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
+        assert (runs[0][2], runs[1][2]) == (False, True)
