@@ -187,3 +187,15 @@ def test_loads_do_not_change_the_trajectory():
                          "power" in tr))
         assert np.array_equal(runs[0][0], runs[1][0]) and np.array_equal(runs[0][1], runs[1][1])
         assert (runs[0][2], runs[1][2]) == (False, True)
+
+
+def test_node_sums_kernel_equals_numpy(rng):
+    """Above NUMPY_PAIRS the node sums run in the Taichi kernel: the same sums as numpy."""
+    t = np.exp(1j * (np.arange(101) + 0.5) * 2 * np.pi / 101)
+    s = (1.01 + 5 * rng.random(400)) * np.exp(2j * np.pi * rng.random(400))
+    a, b = rng.normal(size=(2, 400)) + 1j * rng.normal(size=(2, 400))
+    assert t.size * s.size > ld.NUMPY_PAIRS
+    inv = 1.0 / (t[:, None] - s[None, :])
+    got = ld.node_sums(t, s, a, b)
+    for g, ref in zip(got, (inv @ a, inv @ b), strict=True):
+        assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))

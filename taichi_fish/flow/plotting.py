@@ -84,11 +84,15 @@ def plot_trajectory(result, path: str | os.PathLike, field=None) -> None:
     plt.close(fig)
 
 
-def plot_forces(result, path: str | os.PathLike) -> None:
+def plot_forces(result, path: str | os.PathLike,
+                t_range: tuple[float, float] | None = None) -> None:
     """Loads against time (model.loads): thrust (the fluid force along the heading e^{i theta}),
     lateral force (along i e^{i theta}), torque about the centroid (CCW positive) and power
-    (body on fluid, positive when the swimmer spends energy)."""
+    (body on fluid, positive when the swimmer spends energy); ``t_range`` limits the rows."""
     tr = result.trajectory
+    if t_range is not None:
+        keep = (tr["t"] >= t_range[0]) & (tr["t"] <= t_range[1])
+        tr = {k: v[keep] for k, v in tr.items()}
     t = tr["t"]
     along = (tr["Fx"] + 1j * tr["Fy"]) * np.exp(-1j * tr["theta"])
     panels = [(along.real, "thrust"), (along.imag, "lateral force"), (tr["torque"], "torque"),

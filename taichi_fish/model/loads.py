@@ -31,7 +31,6 @@ the fluid's torque about the body's centroid z0 + e^{i theta} z_cm, counter-cloc
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,18 +43,17 @@ LOAD_COLUMNS = ("Fx", "Fy", "torque", "power")
 #: Diagnostics columns: impulse the body received from the sheds since the previous row.
 SHED_COLUMNS = ("shed_impulse_x", "shed_impulse_y", "shed_angular_impulse")
 
-#: Fewest quadrature nodes on the circle; more when a vortex is close to the body (see
-#: :func:`node_count`), at most MAX_NODES.
-MIN_NODES = 256
+#: Quadrature nodes on the circle (see :func:`node_count`): the trapezoidal error of a
+#: singularity at radius r_c R (R > 1 outside, R < 1 inside) falls like R^(-n) resp. R^n; the
+#: node count keeps every one below exp(-NODE_DIGITS) ~ 1e-13 of its term, between MIN_NODES
+#: and MAX_NODES (a multiple of 8).
+NODE_DIGITS = 30.0
+MIN_NODES = 64
 MAX_NODES = 16384
-#: Nodes per unit of r_c / gap: the trapezoidal error of a vortex at gap d from the circle
-#: falls like exp(-n d / r_c); 48 r_c / d nodes keep it below ~1e-10 of the vortex term.
-NODES_PER_GAP = 48.0
 
 #: Step of the 5-point central difference in zeta_y for the shape rates of closed forms.
 SHAPE_STEP = 1e-3
 
-CauchySum = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -119,15 +117,17 @@ class ShapeRates:
         """dM/dzeta_y (4 x 4, fluid only)."""
         return self._diff([s.M for s in self.systems])
 
-    def basis_values(self, zeta: np.ndarray) -> np.ndarray:
-        """d w_j / d zeta_y at fixed zeta (rows Omega, U, V, s; w_Omega with its constant)."""
-        return self._diff([np.array([s.w_Omega(zeta), s.w_U(zeta), s.w_V(zeta), s.w_s(zeta)])
+    def potential_values(self, q: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        """d/dzeta_y at fixed zeta of sum_j q_j w_j over (Omega, U, V, s).
+
+        The difference is taken of the values, not of the Laurent coefficients: those of w_s
+        grow like |zeta_c|^-3 and cancel on the circle, which their differences would not."""
+        return self._diff([s.body_potential(*q)(zeta) for s in self.systems])
+
+    def omega_values(self, zeta: np.ndarray) -> np.ndarray:
+        """d w_Omega / d zeta_y at fixed zeta (w_Omega has no log term: a/zeta + b/s + const)."""
+        return self._diff([s.w_Omega.a / zeta + s.w_Omega.b / (zeta + s.w_Omega.zeta_c) + s.w_Omega.const
                            for s in self.systems])
-
-
-def total_matrix(system: MomentumSystem) -> np.ndarray:
-    """T = [I | b]: fluid (potential part) plus body impulse over (Omega, U, V, Psi)."""
-    return np.column_stack([system.I, system.b])
 
 
 def wake_rates(shape: Shape, theta: float, q: np.ndarray, zeta: np.ndarray, gamma: np.ndarray,
@@ -157,7 +157,7 @@ def vortex_impulse_rate(system: MomentumSystem, rates: ShapeRates, wake: Wake,
     rho, r2 = system.rho, system.shape.r_c**2
     g, zeta, zd = wake.gamma, wake.zeta, wake.zeta_dot
     dP = 2j * np.pi * rho * np.sum(g * (zd + r2 * np.conj(zd) / np.conj(zeta) ** 2))
-    dwO = system.w_Omega.derivative(zeta) * zd + rates.basis_values(zeta)[0] * Psi
+    dwO = system.w_Omega.derivative(zeta) * zd + rates.omega_values(zeta) * Psi
     dA = rho * np.sum(g * (2 * np.pi * np.imag(dwO) + 2 * np.pi * np.real(np.conj(wake.z) * wake.z_dot)))
     return float(dA), complex(dP)
 
@@ -176,31 +176,49 @@ def body_acceleration(system: MomentumSystem, rates: ShapeRates, q: np.ndarray, 
 
 
 def node_count(shape: Shape, zeta: np.ndarray) -> int:
-    """Quadrature nodes for a wake: MIN_NODES, more (powers of 2) if a vortex is near the body."""
-    if zeta.size == 0:
-        return MIN_NODES
-    gap = float(np.min(np.abs(zeta))) - shape.r_c
-    need = NODES_PER_GAP * shape.r_c / max(gap, 1e-12)
-    n = MIN_NODES
-    while n < need and n < MAX_NODES:
-        n *= 2
-    return n
+    """Quadrature nodes for this shape and wake.
+
+    The integrands are analytic in an annulus about the circle except at the trailing-edge pole
+    (summed exactly by the symmetric nodes): the second zero of F' at -zeta_c - alpha inside
+    (radius 0.70 r_c at zeta_y = 0, 0.79 r_c at |zeta_y| = 0.5), and the nearest vortex and its
+    image. n >= NODE_DIGITS / |log R| for each, R the radius ratio.
+    """
+    ratio = abs(shape.zeta_c + shape.alpha) / shape.r_c
+    need = NODE_DIGITS / max(-np.log(ratio), 1e-9)
+    if zeta.size:
+        gap_ratio = float(np.min(np.abs(zeta))) / shape.r_c
+        need = max(need, NODE_DIGITS / max(np.log(gap_ratio), 1e-9))
+    return int(min(max(8 * np.ceil(need / 8), MIN_NODES), MAX_NODES))
 
 
-def _direct_cauchy(targets: np.ndarray, sources: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    return (weights[None, :] / (targets[:, None] - sources[None, :])).sum(axis=1)
+#: Up to this many target-source pairs the vortex sums on the nodes run in numpy, above in one
+#: Taichi kernel (``kernels.loads``); both are exact direct sums.
+NUMPY_PAIRS = 20_000
+
+
+def node_sums(targets: np.ndarray, sources: np.ndarray, a: np.ndarray,
+              b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sum_j a_j / (t_i - s_j), sum_j b_j / (t_i - s_j)) for every target t_i, exactly."""
+    if targets.size * sources.size <= NUMPY_PAIRS:
+        inv = 1.0 / (targets[:, None] - sources[None, :])
+        return inv @ a, inv @ b
+    from ..kernels.loads import node_sums as kernel
+
+    packed = np.array([sources.real, sources.imag, a.real, a.imag, b.real, b.imag])
+    out = np.empty((targets.size, 4))
+    kernel(np.column_stack([targets.real, targets.imag]), packed, out)
+    return out[:, 0] + 1j * out[:, 1], out[:, 2] + 1j * out[:, 3]
 
 
 def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.ndarray,
-                   wake: Wake, rates: ShapeRates | None = None, n_nodes: int | None = None,
-                   cauchy_sum: CauchySum | None = None) -> Loads:
+                   wake: Wake, rates: ShapeRates | None = None, n_nodes: int | None = None) -> Loads:
     """Force, torque and power from the surface pressure for given body motion.
 
     ``q`` = (Omega, U, V, Psi) and its rate ``dq`` (body frame; any kinematics, e.g. prescribed);
     ``wake`` carries the vortices with their velocities. The loads hold for the true flow only
     when the vortices move freely (MODEL.md section 5); with ``dq`` from :func:`body_acceleration`
-    they are the loads of the simulated swimmer. ``cauchy_sum(targets, sources, weights)`` sums
-    the vortex terms on the nodes (default: numpy, direct).
+    they are the loads of the simulated swimmer. The vortex terms on the nodes are summed
+    exactly (:func:`node_sums`).
     """
     sh = system.shape
     rho, r_c = system.rho, sh.r_c
@@ -215,20 +233,19 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
     body = system.body_potential(Omega, U, V, Psi)
     wp = body.derivative(zeta)
     wte = complex(body.derivative(zeta_te))
-    ws = (system.w_Omega, system.w_U, system.w_V, system.w_s)
-    basis_vals = np.array([w(zeta) for w in ws])
     # dw/dt at fixed zeta: coefficient rates, shape rates of the basis, moving vortices
-    wt = dq @ basis_vals + Psi * (q @ rates.basis_values(zeta))
+    wt = system.body_potential(*dq)(zeta) + Psi * rates.potential_values(q, zeta)
     if wake.zeta.size:
-        image = r_c**2 / np.conj(wake.zeta)
+        # w' = sum i gamma [1/(zeta - zeta_k) - 1/(zeta - image_k)]; at fixed zeta the vortex
+        # part moves with zeta_k' and image_k' = -r_c^2 conj(zeta_k') / conj(zeta_k)^2
         image_dot = -r_c**2 * np.conj(wake.zeta_dot) / np.conj(wake.zeta) ** 2
-        sources = np.concatenate([wake.zeta, image])
         ig = 1j * wake.gamma
-        summed = cauchy_sum or _direct_cauchy
-        vel = summed(np.append(zeta, zeta_te), sources, np.concatenate([ig, -ig]))
+        sources = np.concatenate([wake.zeta, r_c**2 / np.conj(wake.zeta)])
+        vel, rate = node_sums(np.append(zeta, zeta_te), sources, np.concatenate([ig, -ig]),
+                              np.concatenate([-ig * wake.zeta_dot, ig * image_dot]))
         wp = wp + vel[:-1]
         wte += complex(vel[-1])
-        wt = wt + summed(zeta, sources, np.concatenate([-ig * wake.zeta_dot, ig * image_dot]))
+        wt = wt + rate[:-1]
     dF = sh.dF(zeta)
     z = sh.F(zeta)
     Wp = wp / dF
@@ -320,18 +337,8 @@ class LoadRecorder:
     the centroid), which :meth:`on_shed` accumulates. The trajectory never depends on it.
     """
 
-    def __init__(self, cauchy_sum: CauchySum | None = None):
-        self.cauchy_sum = cauchy_sum
+    def __init__(self) -> None:
         self.pending = np.zeros(3)
-
-    def _sum(self, targets: np.ndarray, sources: np.ndarray, weights: np.ndarray) -> np.ndarray:
-        if self.cauchy_sum is not None:
-            return self.cauchy_sum(targets, sources, weights)
-        if targets.size * sources.size < 200_000:
-            return _direct_cauchy(targets, sources, weights)
-        from ..vortex_sums.summation import cauchy_sum
-
-        return cauchy_sum(targets, sources, weights, method="direct")
 
     def loads(self, gait, pose, ctrl: np.ndarray, gamma: np.ndarray, ev) -> Loads:
         """Loads of one evaluation ``ev`` (:class:`~taichi_fish.model.dynamics.Evaluation` with
@@ -341,7 +348,7 @@ class LoadRecorder:
         wake = wake_rates(system.shape, pose.theta, q, ev.zeta, gamma, ev.dZ)
         rates = ShapeRates(system)
         dq = body_acceleration(system, rates, q, input_rate(gait, pose, ctrl, q), wake)
-        return pressure_loads(system, pose.theta, q, dq, wake, rates, cauchy_sum=self._sum)
+        return pressure_loads(system, pose.theta, q, dq, wake, rates)
 
     def columns(self, gait, pose, ctrl: np.ndarray, gamma: np.ndarray, ev) -> dict[str, float]:
         out = self.loads(gait, pose, ctrl, gamma, ev).columns()

@@ -136,7 +136,7 @@ class Simulation:
         #: radial step-refinement threshold (0: refine only on NaN/Inf)
         self.resolve_fraction = RESOLVE_FRACTION if resolve_fraction is None else float(resolve_fraction)
         #: loads (force, torque, power, shed impulses) per row, or None (off)
-        self.loads = LoadRecorder(dynamics.cauchy_sum) if forces else None
+        self.loads = LoadRecorder() if forces else None
 
     @property
     def t(self) -> float:

@@ -1,0 +1,43 @@
+"""Vortex sums on the quadrature nodes of the surface pressure (taichi_fish.model.loads).
+
+For each node t_i: out[i] = sum_j (a_j, b_j) / (t_i - s_j), two weight sets over the same
+sources in one pass (the vortex part of w' and of dw/dt at fixed zeta, MODEL.md section 3).
+``sources`` packs the sources as rows (s_x, s_y, a_x, a_y, b_x, b_y), one column per source
+(contiguous along the sources); ``out`` has one row per node: (sum a re, sum a im, sum b re,
+sum b im). The nodes lie on the body circle, every source off it (no coincidences).
+"""
+
+import taichi as ti
+
+F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+
+
+@ti.func
+def _acc(acc: ti.math.vec4, tx: ti.f64, ty: ti.f64, sx: ti.f64, sy: ti.f64, ar: ti.f64, ai: ti.f64,
+         br: ti.f64, bi: ti.f64) -> ti.math.vec4:
+    dx = tx - sx
+    dy = ty - sy
+    v = 1.0 / (dx * dx + dy * dy)  # w / d = w conj(d) / |d|^2
+    return acc + v * ti.math.vec4(ar * dx + ai * dy, ai * dx - ar * dy, br * dx + bi * dy,
+                                  bi * dx - br * dy)
+
+
+@ti.kernel
+def node_sums(targets: F2, sources: F2, out: F2):
+    n_t = targets.shape[0]
+    # two nodes per iteration share each source load (as kernels.cauchy does with four)
+    for blk in range((n_t + 1) // 2):
+        i0 = 2 * blk
+        i1 = ti.min(i0 + 1, n_t - 1)
+        t0x, t0y = targets[i0, 0], targets[i0, 1]
+        t1x, t1y = targets[i1, 0], targets[i1, 1]
+        a0 = ti.math.vec4(0.0)
+        a1 = ti.math.vec4(0.0)
+        for j in range(sources.shape[1]):
+            sx, sy = sources[0, j], sources[1, j]
+            ar, ai, br, bi = sources[2, j], sources[3, j], sources[4, j], sources[5, j]
+            a0 = _acc(a0, t0x, t0y, sx, sy, ar, ai, br, bi)
+            a1 = _acc(a1, t1x, t1y, sx, sy, ar, ai, br, bi)
+        for k in ti.static(range(4)):
+            out[i0, k] = a0[k]
+            out[i1, k] = a1[k]
