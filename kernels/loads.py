@@ -25,19 +25,29 @@ def _acc(acc: ti.math.vec4, tx: ti.f64, ty: ti.f64, sx: ti.f64, sy: ti.f64, ar: 
 @ti.kernel
 def node_sums(targets: F2, sources: F2, out: F2):
     n_t = targets.shape[0]
-    # two nodes per iteration share each source load (as kernels.cauchy does with four)
-    for blk in range((n_t + 1) // 2):
-        i0 = 2 * blk
+    # four nodes per iteration share each source load (as kernels.cauchy does)
+    for blk in range((n_t + 3) // 4):
+        i0 = 4 * blk
         i1 = ti.min(i0 + 1, n_t - 1)
+        i2 = ti.min(i0 + 2, n_t - 1)
+        i3 = ti.min(i0 + 3, n_t - 1)
         t0x, t0y = targets[i0, 0], targets[i0, 1]
         t1x, t1y = targets[i1, 0], targets[i1, 1]
+        t2x, t2y = targets[i2, 0], targets[i2, 1]
+        t3x, t3y = targets[i3, 0], targets[i3, 1]
         a0 = ti.math.vec4(0.0)
         a1 = ti.math.vec4(0.0)
+        a2 = ti.math.vec4(0.0)
+        a3 = ti.math.vec4(0.0)
         for j in range(sources.shape[1]):
             sx, sy = sources[0, j], sources[1, j]
             ar, ai, br, bi = sources[2, j], sources[3, j], sources[4, j], sources[5, j]
             a0 = _acc(a0, t0x, t0y, sx, sy, ar, ai, br, bi)
             a1 = _acc(a1, t1x, t1y, sx, sy, ar, ai, br, bi)
+            a2 = _acc(a2, t2x, t2y, sx, sy, ar, ai, br, bi)
+            a3 = _acc(a3, t3x, t3y, sx, sy, ar, ai, br, bi)
         for k in ti.static(range(4)):
             out[i0, k] = a0[k]
             out[i1, k] = a1[k]
+            out[i2, k] = a2[k]
+            out[i3, k] = a3[k]
