@@ -199,3 +199,21 @@ def test_node_sums_kernel_equals_numpy(rng):
     got = ld.node_sums(t, s, a, b)
     for g, ref in zip(got, (inv @ a, inv @ b), strict=True):
         assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
+
+
+def test_body_inertia_does_not_depend_on_camber():
+    """I_cm is the same for every zeta_y (ShapeRates relies on it), and the closed-form shape rate
+    of the balance matrix T = [I | b] matches a central difference of MomentumSystem."""
+    for mu, r_c in [(0.3, 1.0), (0.74, 1.0), (0.9, 2.0)]:
+        inertia = [Shape(z * r_c, r_c, mu).I_cm() for z in (0.0, 0.2, -0.5, 0.8)]
+        assert np.ptp(inertia) < 1e-13 * inertia[0]
+    for zeta_y in (0.0, 0.3, -0.5):
+        system = MomentumSystem(Shape(zeta_y, 1.3, 0.6), 1.2, 2.5)
+        h = 1e-5
+
+        def T(z):
+            s = MomentumSystem(Shape(z, 1.3, 0.6), 1.2, 2.5)
+            return np.column_stack([s.I, s.b])
+
+        fd = (T(zeta_y + h) - T(zeta_y - h)) / (2 * h)
+        assert np.max(np.abs(ld.ShapeRates(system).total - fd)) < 1e-8 * np.max(np.abs(fd))

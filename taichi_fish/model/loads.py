@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .basis import added_mass, basis
 from .momentum import MomentumSystem, vortex_impulse
 from .shape import Shape
 
@@ -88,10 +89,25 @@ class Wake:
     z_dot: np.ndarray
 
 
+class _Fluid:
+    """The fluid part of a :class:`MomentumSystem` (basis potentials, added mass) at one camber."""
+
+    body_potential = MomentumSystem.body_potential
+
+    def __init__(self, shape: Shape, fluid_density: float):
+        ws = basis(shape)
+        self.w_Omega, self.w_U, self.w_V, self.w_s = ws
+        self.M = added_mass(shape, fluid_density, ws)
+
+
 class ShapeRates:
-    """Shape derivatives d/dzeta_y of the closed forms at one camber, by a 5-point central
-    difference in zeta_y (error ~ SHAPE_STEP^4, i.e. ~1e-12 relative): the balance matrix
-    T = [I | b] of MODEL.md section 4 and the basis potentials at given points."""
+    """Shape derivatives d/dzeta_y at one camber of the balance matrix T = [I | b] of MODEL.md
+    section 4 and of the basis potentials at given points.
+
+    The fluid parts by a 5-point central difference in zeta_y (error ~ SHAPE_STEP^4, ~1e-12
+    relative); the body part in closed form from z_cm(zeta_y) (MODEL.md section 2), with
+    dI_cm/dzeta_y = 0: the moment of inertia about the centroid is the same for every camber
+    (to rounding, for every mu and r_c; ``test_body_inertia_does_not_depend_on_camber``)."""
 
     def __init__(self, system: MomentumSystem):
         self.system = system
@@ -100,17 +116,34 @@ class ShapeRates:
         self.h = min(SHAPE_STEP, 0.25 * (sh.r_c - abs(sh.zeta_y)))
         self._offsets = (-2, -1, 1, 2)
         self._weights = np.array([1.0, -8.0, 8.0, -1.0]) / (12.0 * self.h)
-        rho, rho_b = system.rho, system.body.m_b / sh.area
-        self.systems = [MomentumSystem(Shape(sh.zeta_y + k * self.h, sh.r_c, sh.mu), rho, rho_b)
+        self.systems = [_Fluid(Shape(sh.zeta_y + k * self.h, sh.r_c, sh.mu), system.rho)
                         for k in self._offsets]
 
     def _diff(self, values: list) -> np.ndarray:
         return sum(w * v for w, v in zip(self._weights, values, strict=True))
 
     @property
+    def body_total(self) -> np.ndarray:
+        """d/dzeta_y of the body impulse map (rows A, Px, Py; columns Omega, U, V, Psi).
+
+        With e = d v_cm/d q = (i z_cm, 1, i, z_cm') and e' = (i z_cm', 0, 0, z_cm''):
+        rows P: m_b e'; row A: m_b Im(conj(z_cm') e + conj(z_cm) e')."""
+        sh, body = self.system.shape, self.system.body
+        k_x = (1.0 - sh.mu) / (1.0 + sh.mu)
+        d2zeta_c = -k_x * sh.r_c**2 / sh.c**3  # real: zeta_c = (k_x c, zeta_y), c'' = -r_c^2/c^3
+        d2z_cm = d2zeta_c * (1.0 + sh.mu**3) / (1.0 - sh.mu**2)
+        e = np.array([1j * body.z_cm, 1.0, 1j, body.dz_cm])
+        de = np.array([1j * body.dz_cm, 0.0, 0.0, d2z_cm])
+        out = np.empty((3, 4))
+        out[0] = body.m_b * np.imag(np.conj(body.dz_cm) * e + np.conj(body.z_cm) * de)
+        out[1] = body.m_b * de.real
+        out[2] = body.m_b * de.imag
+        return out
+
+    @property
     def total(self) -> np.ndarray:
         """dT/dzeta_y, T = [I | b] (3 x 4, rows A, Px, Py; columns Omega, U, V, Psi)."""
-        return self._diff([np.column_stack([s.I, s.b]) for s in self.systems])
+        return self.added_mass[:3] + self.body_total
 
     @property
     def added_mass(self) -> np.ndarray:
