@@ -176,10 +176,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.figure:
         figure(args.figure)
         print(f"figure: {args.figure}")
-    if args.json:
+    if args.json:  # the cost table and the study under their own keys (each run may do one)
         from _results import merge
 
-        merge("forces", data, args.json)
+        if "cost" in data:
+            merge("forces", {"cost": data["cost"]}, args.json)
+        study_part = {k: data[k] for k in ("study", "seeking") if k in data}
+        if study_part:
+            merge("forces_study", {**study_part, "t": args.t, "dt": args.dt}, args.json)
     return 0
 
 

@@ -27,7 +27,9 @@ def test_full_model_seeking_beats_open_loop():
     beta = es.trajectory["beta"]
     assert np.abs(beta).max() <= 0.1 + 1e-12  # saturation holds on the full model
     assert beta[-1] < 0  # target on the left: beta < 0 turns counter-clockwise
-    assert es.extra_columns == ["J", "xi", "beta", "sensor_x", "sensor_y", "distance"]
+    assert es.extra_columns == ["J", "xi", "beta", "sensor_x", "sensor_y", "distance",
+                                "Fx", "Fy", "torque", "power", "shed_impulse_x", "shed_impulse_y",
+                                "shed_angular_impulse"]  # the gait's columns, then the loads
 
 
 def test_controller_sees_only_J_at_the_nose():
