@@ -217,3 +217,29 @@ def test_body_inertia_does_not_depend_on_camber():
 
         fd = (T(zeta_y + h) - T(zeta_y - h)) / (2 * h)
         assert np.max(np.abs(ld.ShapeRates(system).total - fd)) < 1e-8 * np.max(np.abs(fd))
+
+
+def test_resume_keeps_the_shed_impulses(tmp_path):
+    """A run stopped right after a shed and resumed writes the same diagnostics (shed impulses)
+    and trajectory (loads) as an uninterrupted one, bit for bit."""
+    from taichi_fish.running.runner import execute, resume
+
+    cfg = {"gait": {"a": 0.2}, "run": {"t_end": 0.08},
+           "output": {"every": 0.005, "checkpoint_every": 0.0, "snapshot_every": 0.0}}
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert execute(build(cfg), a, progress=False, plot=False) == 0
+    sim = build(cfg)
+    orig = sim.step
+
+    def step():
+        orig()
+        if sim.state.step == 55:  # the step that ends with the shed at t = 0.055
+            sim.stop_requested = True
+
+    sim.step = step
+    assert execute(sim, b, progress=False, plot=False) == 130
+    again = resume(b)
+    assert again.loads.pending[0] != 0.0  # the shed impulse of the dropped final row
+    assert execute(again, b, progress=False, plot=False, resumed=True) == 0
+    for name in ("diagnostics.csv", "trajectory.csv"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name

@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 from ..base.atomic_io import atomic_path
-from ..model.simulation import SimState, Simulation
+from ..model.loads import SHED_COLUMNS
+from ..model.simulation import BASE_COLUMNS, SimState, Simulation
 
 FORMAT = 1
 NAME = "checkpoint.npz"
@@ -46,6 +47,15 @@ def save(path: str | os.PathLike, sim: Simulation) -> Path:
     return path
 
 
+def shed_columns(sim: Simulation, rows: list) -> np.ndarray:
+    """Sum of the shed-impulse columns (model.loads.SHED_COLUMNS) over ``rows``."""
+    names = list(BASE_COLUMNS) + ["residual"] + list(sim.extra_columns or [])
+    if not rows or not set(SHED_COLUMNS) <= set(names):
+        return np.zeros(3)
+    idx = [names.index(c) for c in SHED_COLUMNS]
+    return np.array([sum(float(r[i]) for r in rows) for i in idx])
+
+
 def load(path: str | os.PathLike) -> dict[str, Any]:
     """Read a checkpoint into a plain dict (see :func:`restore`)."""
     path = Path(path)
@@ -74,9 +84,11 @@ def restore(sim: Simulation, ckpt: dict[str, Any]) -> None:
     # continued run records that instant itself, exactly as an uninterrupted run would.
     t_now = sim.state.step * sim.dt
     sim.rows = [list(r) for r in ckpt["rows"] if r[0] < t_now - 0.5 * sim.dt]
+    dropped = [r for r in ckpt["rows"] if r[0] >= t_now - 0.5 * sim.dt]
     sim.max_residual, sim.max_edge_velocity = (float(v) for v in ckpt["diagnostics"])
     if "refinement" in ckpt:  # absent in checkpoints written before it was kept
         sim.n_refined, sim.n_local, sim.n_merged = (int(v) for v in ckpt["refinement"])
     sim.extra_columns = json.loads(str(ckpt["extra_columns"]))
     if sim.loads is not None and "shed_pending" in ckpt:  # shed impulses not yet in a row
-        sim.loads.pending = ckpt["shed_pending"].astype(np.float64)
+        # ... and those of a dropped final row: the continued run records them again
+        sim.loads.pending = ckpt["shed_pending"].astype(np.float64) + shed_columns(sim, dropped)
