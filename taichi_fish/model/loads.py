@@ -32,12 +32,18 @@ the fluid's torque about the body's centroid z0 + e^{i theta} z_cm, counter-cloc
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .basis import added_mass, basis
+from .inputs import Gait, Pose
 from .momentum import MomentumSystem, vortex_impulse
 from .shape import Shape
+
+if TYPE_CHECKING:
+    from .dynamics import Evaluation
+    from .shedding import Shed
 
 #: Trajectory columns of the loads (world-frame force, torque about the centroid, power).
 LOAD_COLUMNS = ("Fx", "Fy", "torque", "power")
@@ -54,7 +60,6 @@ MAX_NODES = 16384
 
 #: Step of the 5-point central difference in zeta_y for the shape rates of closed forms.
 SHAPE_STEP = 1e-3
-
 
 
 @dataclass(frozen=True)
@@ -159,8 +164,8 @@ class ShapeRates:
 
     def omega_values(self, zeta: np.ndarray) -> np.ndarray:
         """d w_Omega / d zeta_y at fixed zeta (w_Omega has no log term: a/zeta + b/s + const)."""
-        return self._diff([s.w_Omega.a / zeta + s.w_Omega.b / (zeta + s.w_Omega.zeta_c) + s.w_Omega.const
-                           for s in self.systems])
+        return self._diff([s.w_Omega.a / zeta + s.w_Omega.b / (zeta + s.w_Omega.zeta_c)
+                           + s.w_Omega.const for s in self.systems])
 
 
 def wake_rates(shape: Shape, theta: float, q: np.ndarray, zeta: np.ndarray, gamma: np.ndarray,
@@ -345,12 +350,10 @@ def shed_impulse(system: MomentumSystem, theta: float, q_before: np.ndarray, q_a
 GAIT_STEP = 1e-6
 
 
-def input_rate(gait, pose, ctrl: np.ndarray, q: np.ndarray) -> float:
+def input_rate(gait: Gait, pose: Pose, ctrl: np.ndarray, q: np.ndarray) -> float:
     """Psi' = dPsi/dt along the motion: a central difference of ``gait.rates`` in time with the
     pose, camber and controller state moved by their own rates (a gait that reads the pose, e.g.
     extremum seeking, changes Psi through them). Nothing of the gait is modified."""
-    from .inputs import Pose
-
     Omega, U, V, Psi = (float(x) for x in q)
     _, dctrl = gait.rates(pose, ctrl)
     dz0 = np.exp(1j * pose.theta) * complex(U, V)
@@ -373,7 +376,8 @@ class LoadRecorder:
     def __init__(self) -> None:
         self.pending = np.zeros(3)
 
-    def loads(self, gait, pose, ctrl: np.ndarray, gamma: np.ndarray, ev) -> Loads:
+    def loads(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
+              ev: Evaluation) -> Loads:
         """Loads of one evaluation ``ev`` (:class:`~taichi_fish.model.dynamics.Evaluation` with
         all vortices as targets) at ``pose`` with controller state ``ctrl``."""
         system = ev.system
@@ -383,13 +387,15 @@ class LoadRecorder:
         dq = body_acceleration(system, rates, q, input_rate(gait, pose, ctrl, q), wake)
         return pressure_loads(system, pose.theta, q, dq, wake, rates)
 
-    def columns(self, gait, pose, ctrl: np.ndarray, gamma: np.ndarray, ev) -> dict[str, float]:
+    def columns(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
+                ev: Evaluation) -> dict[str, float]:
+        """LOAD_COLUMNS of ``ev`` and SHED_COLUMNS (the pending shed impulses, then reset)."""
         out = self.loads(gait, pose, ctrl, gamma, ev).columns()
         out.update(zip(SHED_COLUMNS, (float(v) for v in self.pending), strict=True))
         self.pending = np.zeros(3)
         return out
 
-    def on_shed(self, system: MomentumSystem, theta: float, shed) -> None:
+    def on_shed(self, system: MomentumSystem, theta: float, shed: Shed) -> None:
         """Add the impulse of a shed (:class:`~taichi_fish.model.shedding.Shed`) to ``pending``."""
         J, L = shed_impulse(system, theta, shed.q_before, shed.q, shed.gamma, shed.zeta)
         self.pending = self.pending + np.array([J.real, J.imag, L])
@@ -397,8 +403,6 @@ class LoadRecorder:
 
 def centroid_path(trajectory: dict[str, np.ndarray], r_c: float, mu: float) -> np.ndarray:
     """World-frame centroid X_cm = z0 + e^{i theta} z_cm(zeta_y) of every row (MODEL.md 2)."""
-    from .shape import Shape
-
     zeta_y = trajectory["zeta_y"]
     z_cm = np.array([Shape(float(z), r_c, mu).z_cm for z in zeta_y], dtype=np.complex128)
     return trajectory["x"] + 1j * trajectory["y"] + np.exp(1j * trajectory["theta"]) * z_cm
