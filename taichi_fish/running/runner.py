@@ -80,6 +80,7 @@ def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulat
         resolve_fraction=cfg["integrator"]["resolve_fraction"],
         refinement=cfg["integrator"]["refinement"],
         state=start_state(cfg, gait),
+        forces=cfg["output"]["forces"],
     )
     sim.config = cfg
     return sim
