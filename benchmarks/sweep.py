@@ -12,6 +12,7 @@ them and runs.csv). ``--json`` merges the numbers into benchmarks/results.json (
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 import tempfile
@@ -37,8 +38,9 @@ def measure(workers: int, t_end: float, folder: Path, threads: int | None = None
 
     from taichi_fish.running.sweep import load, load_sweep, run_sweep
 
+    # quiet: a worker's heartbeat racing the shutdown logs a harmless error
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                           dashboard_address=None)
+                           dashboard_address=None, silence_logs=logging.CRITICAL)
     try:
         warm = load_sweep(_sweep_file(folder, 0.05, HEADINGS[:workers]))
         run_sweep(warm, folder / f"warm{workers}", scheduler=cluster.scheduler_address,
