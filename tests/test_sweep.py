@@ -103,9 +103,11 @@ def test_sweep_run_is_bit_identical_to_taichi_fish_run(local_sweep, tmp_path):
 def test_dask_scheduler_and_worker_subprocesses(local_sweep, tmp_path):
     """The same sweep on a `dask scheduler` + `dask worker` cluster gives the same files."""
     sweep_file, local_out, _ = local_sweep
-    dask = [str(Path(sys.executable).parent / "dask")]
+    def dask(command: str) -> list[str]:  # `dask scheduler` / `dask worker`, this interpreter's
+        return [sys.executable, "-m", f"distributed.cli.dask_{command}"]
+
     sched_file = tmp_path / "scheduler.json"
-    procs = [subprocess.Popen(dask + ["scheduler", "--host", "127.0.0.1", "--port", "0",
+    procs = [subprocess.Popen(dask("scheduler") + ["--host", "127.0.0.1", "--port", "0",
                                       "--no-dashboard", "--scheduler-file", str(sched_file)],
                               env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
@@ -114,7 +116,7 @@ def test_dask_scheduler_and_worker_subprocesses(local_sweep, tmp_path):
             time.sleep(0.2)
         assert sched_file.exists(), "dask scheduler did not start"
         assert json.loads(sched_file.read_text())["address"].startswith("tcp://127.0.0.1:")
-        procs.append(subprocess.Popen(dask + ["worker", "--scheduler-file", str(sched_file),
+        procs.append(subprocess.Popen(dask("worker") + ["--scheduler-file", str(sched_file),
                                               "--nthreads", "1", "--host", "127.0.0.1",
                                               "--no-dashboard", "--no-nanny"],
                                       env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
