@@ -121,9 +121,9 @@ def test_dask_scheduler_and_worker_subprocesses(local_sweep, tmp_path):
                                               "--no-dashboard", "--no-nanny"],
                                       env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         out = tmp_path / "out"
-        address = json.loads(sched_file.read_text())["address"]
+        # the scheduler file here; run_sweep(scheduler=<tcp address>) in the SIGKILL test
         code = subprocess.run([sys.executable, "-m", "taichi_fish.running.cli", "sweep", str(sweep_file),
-                               "--out", str(out), "--scheduler", address, "--quiet"],
+                               "--out", str(out), "--scheduler", str(sched_file), "--quiet"],
                               env=_env(), capture_output=True, text=True, timeout=240)
         assert code.returncode == 0, code.stderr
         for run in ("r0000", "r0001", "r0002", "r0003"):
