@@ -141,6 +141,12 @@ def test_dask_scheduler_and_worker_subprocesses(local_sweep, tmp_path):
                 p.kill()
 
 
+def _taichi_setup() -> tuple[int | None, str | None]:
+    from taichi_fish.base import backend
+
+    return backend._cpu_threads, backend.current_arch()
+
+
 @pytest.mark.filterwarnings("ignore:Port 8787 is already in use")
 def test_worker_killed_mid_run_restarts_the_run(tmp_path):
     from distributed import Client, LocalCluster
@@ -178,9 +184,15 @@ base = "{SEEKING}"
         code = run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address,
                          progress=False, plot=False)
         thread.join()
+        with Client(cluster.scheduler_address) as client:  # what each worker process set up
+            setup = client.run(_taichi_setup)
     finally:
         cluster.close()
     assert killed, "no worker was seen running a task"
+    # Taichi's CPU threads capped at cores / workers in every worker, the restarted one too
+    expected = max(1, (os.cpu_count() or 1) // 2)
+    assert len(setup) == 2 and {threads for threads, _ in setup.values()} == {expected}
+    assert "cpu" in {arch for _, arch in setup.values()}  # Taichi started once, in the process
     pid, keys = killed[0]
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)
