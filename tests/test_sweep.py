@@ -103,9 +103,11 @@ def test_sweep_run_is_bit_identical_to_taichi_fish_run(local_sweep, tmp_path):
 def test_dask_scheduler_and_worker_subprocesses(local_sweep, tmp_path):
     """The same sweep on a `dask scheduler` + `dask worker` cluster gives the same files."""
     sweep_file, local_out, _ = local_sweep
-    dask = [str(Path(sys.executable).parent / "dask")]
+    def dask(command: str) -> list[str]:  # `dask scheduler` / `dask worker`, this interpreter's
+        return [sys.executable, "-m", f"distributed.cli.dask_{command}"]
+
     sched_file = tmp_path / "scheduler.json"
-    procs = [subprocess.Popen(dask + ["scheduler", "--host", "127.0.0.1", "--port", "0",
+    procs = [subprocess.Popen(dask("scheduler") + ["--host", "127.0.0.1", "--port", "0",
                                       "--no-dashboard", "--scheduler-file", str(sched_file)],
                               env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
@@ -114,14 +116,14 @@ def test_dask_scheduler_and_worker_subprocesses(local_sweep, tmp_path):
             time.sleep(0.2)
         assert sched_file.exists(), "dask scheduler did not start"
         assert json.loads(sched_file.read_text())["address"].startswith("tcp://127.0.0.1:")
-        procs.append(subprocess.Popen(dask + ["worker", "--scheduler-file", str(sched_file),
+        procs.append(subprocess.Popen(dask("worker") + ["--scheduler-file", str(sched_file),
                                               "--nthreads", "1", "--host", "127.0.0.1",
                                               "--no-dashboard", "--no-nanny"],
                                       env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         out = tmp_path / "out"
-        address = json.loads(sched_file.read_text())["address"]
+        # the scheduler file here; run_sweep(scheduler=<tcp address>) in the SIGKILL test
         code = subprocess.run([sys.executable, "-m", "taichi_fish.running.cli", "sweep", str(sweep_file),
-                               "--out", str(out), "--scheduler", address, "--quiet"],
+                               "--out", str(out), "--scheduler", str(sched_file), "--quiet"],
                               env=_env(), capture_output=True, text=True, timeout=240)
         assert code.returncode == 0, code.stderr
         for run in ("r0000", "r0001", "r0002", "r0003"):
@@ -137,6 +139,12 @@ def test_dask_scheduler_and_worker_subprocesses(local_sweep, tmp_path):
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+def _taichi_setup() -> tuple[int | None, str | None]:
+    from taichi_fish.base import backend
+
+    return backend._cpu_threads, backend.current_arch()
 
 
 @pytest.mark.filterwarnings("ignore:Port 8787 is already in use")
@@ -176,9 +184,15 @@ base = "{SEEKING}"
         code = run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address,
                          progress=False, plot=False)
         thread.join()
+        with Client(cluster.scheduler_address) as client:  # what each worker process set up
+            setup = client.run(_taichi_setup)
     finally:
         cluster.close()
     assert killed, "no worker was seen running a task"
+    # Taichi's CPU threads capped at cores / workers in every worker, the restarted one too
+    expected = max(1, (os.cpu_count() or 1) // 2)
+    assert len(setup) == 2 and {threads for threads, _ in setup.values()} == {expected}
+    assert "cpu" in {arch for _, arch in setup.values()}  # Taichi started once, in the process
     pid, keys = killed[0]
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)
