@@ -170,8 +170,9 @@ def wake_velocity(wake: F2, pair: V2, vel: F1, dZ: V2, serial: ti.template()):
 
 
 @ti.kernel
-def edge_sum(wake: F2, t: vec2, out: V2):
-    """The vortex part of w'(t) at one point (the trailing edge, for the Kutta condition)."""
+def edge_sum(wake: F2, t: F1, out: V2):
+    """The vortex part of w'(t) at one point t = (t[0], t[1]) (the trailing edge, for the Kutta
+    condition). ``t`` is an array, not a vec2 argument: Taichi packs a vector argument in ~0.1 ms."""
     ti.loop_config(serialize=True)
     for _ in range(1):
-        out[0] = pair_sum(t, wake, 0.0)  # the edge sees the exact (unregularised) flow
+        out[0] = pair_sum(vec2(t[0], t[1]), wake, 0.0)  # the edge sees the exact (unregularised) flow

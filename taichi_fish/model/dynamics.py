@@ -8,14 +8,15 @@ velocity (N targets x 2N sources: vortices and images) and returns dZ/dt.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-import taichi as ti
 
 from ..base.arrays import as_vec2, from_vec2
+from ..base.launch import Launcher
 from .momentum import MomentumSystem
 from .shape import Shape
 
@@ -84,7 +85,6 @@ class Dynamics:
         from ..kernels import wake  # imported late: Taichi must be initialised first
 
         self._wake = wake
-        self._vec2 = ti.math.vec2
         self.r_c = r_c
         self.mu = mu
         self.rho = fluid_density
@@ -93,39 +93,103 @@ class Dynamics:
         if blob < 0 or (blob > 0 and cauchy_sum is not None):
             raise ValueError("wake.blob must be >= 0 and needs solver.summation = 'direct'")
         self.blob = float(blob)  # Krasny blob radius delta in the circle plane (0: point vortices)
+        # Host-path state (issue 15): prepared launches, parameter buffers filled in place, wake
+        # buffers reused while N stays the same, and the shape-only systems of recent cambers.
+        self._launch_geometry = Launcher(wake.wake_geometry)
+        self._launch_direct = Launcher(wake.wake_velocity_direct)
+        self._launch_subset = Launcher(wake.wake_velocity_direct_subset)
+        self._launch_velocity = Launcher(wake.wake_velocity)
+        self._launch_edge = Launcher(wake.edge_sum)
+        self._geo = np.empty(14)
+        self._vel = np.empty(12)
+        self._edge_t = np.empty(2)
+        self._edge_out = np.empty((1, 2))
+        self._n = -1  # the N the wake buffers below are sized for
+        self._Z = self._Zv = self._wake_buf = None
+        self._dZ_bufs: dict[int, np.ndarray] = {}  # (m, 2) velocity outputs by target count
+        self._shapes: dict = {}
+        self._systems: dict = {}
+
+    def shape(self, zeta_y: float) -> Shape:
+        """The :class:`Shape` at camber zeta_y, kept for the last few distinct cambers."""
+        key = _camber_key(zeta_y)
+        sh = self._shapes.get(key)
+        if sh is None:
+            sh = _remember(self._shapes, key, Shape(zeta_y, self.r_c, self.mu))
+        return sh
 
     def system(self, zeta_y: float) -> MomentumSystem:
-        """Shape-only quantities at camber zeta_y (computed once per evaluation)."""
-        return MomentumSystem(Shape(zeta_y, self.r_c, self.mu), self.rho, self.rho_b)
+        """Shape-only quantities at camber zeta_y (MODEL.md sections 2-4), computed once per
+        distinct zeta_y: a step's end state is also the next step's k1, the camber of a shed and
+        of the radial check, and a retried step repeats its first evaluations."""
+        key = _camber_key(zeta_y)
+        system = self._systems.get(key)
+        if system is None:
+            system = MomentumSystem(self.shape(zeta_y), self.rho, self.rho_b)
+            _remember(self._systems, key, system)
+        return system
+
+    def _buffers(self, n: int) -> None:
+        """Size the wake buffers for N = n vortices (reallocated only when N changes)."""
+        if n != self._n:
+            self._n = n
+            self._Z = np.empty(n, np.complex128)
+            self._Zv = self._Z.view(np.float64).reshape(n, 2)
+            self._wake_buf = np.empty((self._wake.WAKE_ROWS, n))
+            if len(self._dZ_bufs) > 8:
+                self._dZ_bufs.clear()
+
+    def _dZ_buffer(self, m: int) -> np.ndarray:
+        buf = self._dZ_bufs.get(m)
+        if buf is None:
+            buf = self._dZ_bufs[m] = np.empty((m, 2))
+        return buf
+
+    def _geometry(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
+                  gamma: np.ndarray) -> tuple[np.ndarray, float, complex]:
+        """:meth:`geometry` into the reused wake buffer (valid until the next evaluation)."""
+        n = Z.shape[0]
+        self._buffers(n)
+        wake = self._wake_buf
+        if n == 0:
+            return wake, 0.0, 0j
+        sh = system.shape
+        wO = system.w_Omega
+        self._geo[:] = (
+            z0.real, z0.imag, np.cos(theta), np.sin(theta), sh.zeta_c.real, sh.zeta_c.imag,
+            sh.alpha, sh.r_c, self.rho, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag,
+            wO.const.imag,
+        )
+        np.copyto(self._Z, Z)
+        if gamma.dtype != np.float64 or not gamma.flags.c_contiguous:
+            gamma = np.ascontiguousarray(gamma, dtype=np.float64)
+        self._launch_geometry(self._Zv, gamma, self._geo, wake, n < SERIAL_BELOW_GEOMETRY)
+        tot = wake[self._wake.IMP_A:].sum(axis=1)
+        return wake, float(tot[0]), complex(tot[1], tot[2])
 
     def geometry(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
                  gamma: np.ndarray) -> tuple[np.ndarray, float, complex]:
         """Kernel 1: the packed wake (rows zeta_k, image_k, gamma_k, impulse contributions, as
         named in ``kernels.wake``; one column per vortex) and the vortex impulse (A_v, P_v)."""
-        n = Z.shape[0]
-        sh = system.shape
-        wO = system.w_Omega
-        geo = np.array([
-            z0.real, z0.imag, np.cos(theta), np.sin(theta), sh.zeta_c.real, sh.zeta_c.imag,
-            sh.alpha, sh.r_c, self.rho, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag,
-            wO.const.imag,
-        ])
-        wake = np.empty((self._wake.WAKE_ROWS, n))
-        if n == 0:
-            return wake, 0.0, 0j
-        self._wake.wake_geometry(as_vec2(Z), gamma, geo, wake, n < SERIAL_BELOW_GEOMETRY)
-        tot = wake[self._wake.IMP_A:].sum(axis=1)
-        return wake, float(tot[0]), complex(tot[1], tot[2])
+        wake, A_v, P_v = self._geometry(system, theta, z0, Z, gamma)
+        return wake.copy(), A_v, P_v
 
-    def velocity_params(self, system: MomentumSystem, q: np.ndarray, Psi: float,
-                        theta: float) -> np.ndarray:
-        body = system.body_potential(q[0], q[1], q[2], Psi)
+    def _fill_velocity_params(self, out: np.ndarray, system: MomentumSystem, q: np.ndarray,
+                              Psi: float, theta: float) -> np.ndarray:
+        Omega, U, V = q.tolist()  # Python floats: the same products as numpy's, without its overhead
+        body = system.body_potential(Omega, U, V, Psi)
         sh = system.shape
-        return np.array([
+        out[:] = (
             body.a.real, body.a.imag, body.b.real, body.b.imag, body.d.real, body.d.imag,
             sh.zeta_c.real, sh.zeta_c.imag, sh.alpha, np.cos(theta), np.sin(theta),
             self.blob**2,
-        ])
+        )
+        return out
+
+    def velocity_params(self, system: MomentumSystem, q: np.ndarray, Psi: float,
+                        theta: float) -> np.ndarray:
+        """The ``vel`` parameters of ``kernels.wake`` (the body potential as one Laurent triple)."""
+        return self._fill_velocity_params(np.empty(12), system, q, Psi, theta)
 
     def evaluate(self, theta: float, z0: complex, zeta_y: float, Psi: float, Z: np.ndarray,
                  gamma: np.ndarray, targets: np.ndarray | None = None) -> Evaluation:
@@ -136,35 +200,56 @@ class Dynamics:
         body velocities are the same as with all targets.
         """
         system = self.system(zeta_y)
-        wake, A_v, P_v = self.geometry(system, theta, z0, Z, gamma)
+        wake, A_v, P_v = self._geometry(system, theta, z0, Z, gamma)
         q = system.solve(Psi, A_v, P_v)
         n = Z.shape[0]
         m = n if targets is None else targets.shape[0]
-        dZ = np.empty((m, 2))
-        if m:
-            vel = self.velocity_params(system, q, Psi, theta)
-            if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
-                serial = 2 * n * m < SERIAL_BELOW_PAIRS
-                if targets is None:
-                    self._wake.wake_velocity_direct(wake, vel, dZ, serial)
-                else:
-                    idx = np.asarray(targets, np.int32)
-                    self._wake.wake_velocity_direct_subset(wake, idx, vel, dZ, serial)
+        if not m:
+            return Evaluation(system, Psi, q, A_v, P_v, wake[0] + 1j * wake[1], np.empty(0, np.complex128))
+        dZ = self._dZ_buffer(m)
+        vel = self._fill_velocity_params(self._vel, system, q, Psi, theta)
+        if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
+            serial = 2 * n * m < SERIAL_BELOW_PAIRS
+            if targets is None:
+                self._launch_direct(wake, vel, dZ, serial)
             else:
-                zeta, sources, weights = cauchy_sources(wake)
-                own = wake if targets is None else np.ascontiguousarray(wake[:, targets])
-                pair = self.cauchy_sum(zeta if targets is None else zeta[targets], sources, weights)
-                self._wake.wake_velocity(own, as_vec2(pair), vel, dZ, m < SERIAL_BELOW_GEOMETRY)
+                idx = np.asarray(targets, np.int32)  # the same object while the near set holds
+                self._launch_subset(wake, idx, vel, dZ, serial)
+        else:
+            zeta, sources, weights = cauchy_sources(wake)
+            own = wake if targets is None else np.ascontiguousarray(wake[:, targets])
+            pair = self.cauchy_sum(zeta if targets is None else zeta[targets], sources, weights)
+            self._launch_velocity(own, as_vec2(pair), vel, dZ, m < SERIAL_BELOW_GEOMETRY)
         zeta = wake[0] + 1j * wake[1]
-        return Evaluation(system, Psi, q, A_v, P_v, zeta, from_vec2(dZ))
+        return Evaluation(system, Psi, q, A_v, P_v, zeta, from_vec2(dZ).copy())
 
     def edge_vortex_sum(self, zeta_te: complex, wake: np.ndarray) -> complex:
         """Vortex part of w'(zeta_te): sum_j i gamma_j [1/(zeta_te - zeta_j) - 1/(zeta_te - image_j)]."""
         if wake.shape[1] == 0:
             return 0j
-        out = np.empty((1, 2))
-        self._wake.edge_sum(wake, self._vec2(zeta_te.real, zeta_te.imag), out)
+        self._edge_t[:] = (zeta_te.real, zeta_te.imag)
+        out = self._edge_out
+        self._launch_edge(np.ascontiguousarray(wake), self._edge_t, out)
         return complex(out[0, 0], out[0, 1])
+
+
+#: Distinct cambers whose Shape / MomentumSystem a Dynamics keeps (a step visits 4 new ones).
+RECENT_CAMBERS = 8
+
+
+def _camber_key(zeta_y: float):
+    """Cache key of a camber: its float value, with the sign of a zero kept apart (a -0.0 gives
+    other zero signs in the complex coefficients, hence possibly other bits downstream)."""
+    zy = float(zeta_y)
+    return zy if zy != 0.0 else (zy, math.copysign(1.0, zy))
+
+
+def _remember(cache: dict, key, value):
+    """Insert into a first-in-first-out cache of RECENT_CAMBERS entries; returns ``value``."""
+    if len(cache) >= RECENT_CAMBERS:
+        del cache[next(iter(cache))]
+    cache[key] = value
+    return value
 
 
 def cauchy_sources(wake: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

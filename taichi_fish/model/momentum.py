@@ -55,6 +55,7 @@ class MomentumSystem:
         self.body = BodyMass.of(shape, body_density)
         # Fluid rows: A_f = M[Omega, :] q, P_f = M[U, :] q + i M[V, :] q.
         total = self.M[:3, :] + self.body.impulse_matrix()
+        total.flags.writeable = False  # a Dynamics shares one system per camber (read-only)
         self.I = total[:, :3]
         self.b = total[:, 3]
 

@@ -490,7 +490,7 @@ class Simulation:
 
 def circle_plane(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, Z: np.ndarray) -> np.ndarray:
     """Circle-plane positions zeta = F^-1(e^{-i theta} (Z - z0)) of world-frame vortices Z."""
-    return Shape(zeta_y, dyn.r_c, dyn.mu).F_inv(np.exp(-1j * theta) * (Z - z0))
+    return dyn.shape(zeta_y).F_inv(np.exp(-1j * theta) * (Z - z0))
 
 
 def radial_rate(shape: Shape, theta: float, z0: complex, zeta: np.ndarray, k: tuple) -> np.ndarray:
@@ -508,7 +508,7 @@ def radial_rate(shape: Shape, theta: float, z0: complex, zeta: np.ndarray, k: tu
 def world_position(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, zeta: np.ndarray) -> np.ndarray:
     """World-frame positions Z = z0 + e^{i theta} F(zeta) of circle-plane points (the inverse
     of :func:`circle_plane`)."""
-    return z0 + np.exp(1j * theta) * Shape(zeta_y, dyn.r_c, dyn.mu).F(zeta)
+    return z0 + np.exp(1j * theta) * dyn.shape(zeta_y).F(zeta)
 
 
 def _shifted(y: tuple, k: tuple, h: float) -> tuple:

@@ -1,0 +1,126 @@
+"""Kernel launches without Taichi's per-call argument parsing (issue 15, host overhead).
+
+A ``@ti.kernel`` call costs ~12 us plus ~9 us per numpy argument in Taichi's Python layer
+(type checks, template lookup, a fresh launch context) before the kernel runs; at small N that
+is most of a right-hand side. :class:`Launcher` compiles a kernel once per template instance
+through the public path, keeps its launch context, and re-points an array argument only when a
+different array object is passed (it holds a reference to each bound array, so an unchanged
+identity means an unchanged pointer and shape). A launch with unchanged arguments is then one
+C++ call (~2 us).
+
+The fast path uses Taichi 1.7 internals (``Kernel.compiled_kernels``, the launch context's
+setters); it is taken on the CPU arch only, where numpy arrays are used in place. Elsewhere (a
+GPU arch, which copies external arrays per launch through the public path) or if those
+internals are missing, a :class:`Launcher` calls the kernel the ordinary way. Either way the
+same compiled kernel runs, so results are bit-identical.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from . import backend
+
+
+class _Prepared:
+    """One template instance: the compiled kernel, its launch context and the bound arguments."""
+
+    __slots__ = ("prog", "data", "ctx", "bound", "slots")
+
+    def __init__(self, prog: Any, data: Any, ctx: Any, slots: list[tuple[int, int, Any]]):
+        self.prog = prog
+        self.data = data
+        self.ctx = ctx
+        self.slots = slots  # per non-template argument: (position in the call, element ndim, annotation)
+        self.bound: list[Any] = [None] * len(slots)
+
+
+class Launcher:
+    """``Launcher(kernel)(*args)`` runs ``kernel(*args)``, bit for bit, with less Python per call.
+
+    Array arguments must be C-contiguous numpy arrays of the annotated dtype and ndim (checked
+    when an array is first bound); scalar arguments are floats or ints; ``ti.template()``
+    arguments select the compiled instance as in Taichi.
+    """
+
+    def __init__(self, kernel: Any):
+        self.kernel = kernel
+        self._primal = getattr(kernel, "_primal", None)
+        self._instances: dict[tuple, _Prepared] = {}
+        fast = backend.current_arch() in ("cpu", "x64", "arm64") and self._primal is not None
+        self._templates: tuple[int, ...] = ()
+        if fast:
+            try:
+                self._templates = tuple(self._primal.template_slot_locations)
+            except AttributeError:
+                fast = False
+        self.fast = fast
+
+    def __call__(self, *args: Any) -> None:
+        if not self.fast:
+            self.kernel(*args)
+            return
+        key = tuple(args[i] for i in self._templates)
+        inst = self._instances.get(key)
+        if inst is None:
+            inst = self._instances[key] = self._prepare(args)
+        ctx, bound = inst.ctx, inst.bound
+        for j, (i, element_dim, anno) in enumerate(inst.slots):
+            v = args[i]
+            if v is bound[j]:
+                continue
+            if element_dim < 0:  # a scalar: cheap to set every time
+                if element_dim == -1:
+                    ctx.set_arg_float((j,), float(v))
+                else:
+                    ctx.set_arg_int((j,), int(v))
+                continue
+            _check_array(v, anno, element_dim)
+            shape = v.shape[: v.ndim - element_dim]
+            ctx.set_arg_external_array_with_shape((j,), int(v.ctypes.data), v.nbytes, shape, 0)
+            bound[j] = v  # the reference keeps the pointer valid
+        inst.prog.launch_kernel(inst.data, ctx)
+
+    def _prepare(self, args: tuple) -> _Prepared:
+        """Compile (or load) the template instance of ``args`` and make its launch context."""
+        from taichi.lang import impl
+        from taichi.types import ndarray_type, primitive_types
+
+        primal = self._primal
+        key = primal.ensure_compiled(*args)
+        t_kernel = primal.compiled_kernels[key]
+        prog = impl.get_runtime().prog
+        data = prog.compile_kernel(prog.config(), prog.get_device_caps(), t_kernel)
+        slots = []
+        for i, a in enumerate(primal.arguments):
+            if i in self._templates:
+                continue
+            anno = a.annotation
+            if isinstance(anno, ndarray_type.NdarrayType):
+                dt = anno.dtype
+                element_dim = 0 if dt is None or id(dt) in primitive_types.type_ids else dt.ndim
+            elif id(anno) in primitive_types.real_type_ids:
+                element_dim = -1
+            elif id(anno) in primitive_types.integer_type_ids:
+                element_dim = -2
+            else:
+                raise TypeError(f"Launcher: unsupported argument {a.name!r} of {primal.func.__name__}")
+            slots.append((i, element_dim, anno))
+        return _Prepared(prog, data, t_kernel.make_launch_context(), slots)
+
+
+def _check_array(v: Any, anno: Any, element_dim: int) -> None:
+    """The launch context takes a raw pointer: refuse anything but a C-contiguous array of the
+    annotated dtype and ndim (Taichi's own call would check or copy)."""
+    if not isinstance(v, np.ndarray) or not v.flags.c_contiguous:
+        raise TypeError("Launcher: array arguments must be C-contiguous numpy arrays")
+    dt = anno.dtype if element_dim == 0 else anno.dtype.dtype
+    want = {"f64": np.float64, "f32": np.float32, "i32": np.int32, "i64": np.int64}.get(dt.to_string())
+    if want is None or v.dtype != want:
+        raise TypeError(f"Launcher: array of dtype {v.dtype} where {dt.to_string()} is annotated")
+    if anno.ndim is not None and v.ndim - element_dim != anno.ndim:
+        raise TypeError(f"Launcher: array of ndim {v.ndim} where {anno.ndim} (+{element_dim}) is annotated")
+    if element_dim and v.shape[v.ndim - element_dim:] != tuple(anno.dtype.get_shape()):
+        raise TypeError(f"Launcher: element shape {v.shape[v.ndim - element_dim:]} does not match")

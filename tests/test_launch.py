@@ -1,0 +1,108 @@
+"""The prepared kernel launches and the shape caches of the host path (issue 15)."""
+
+import numpy as np
+import pytest
+
+from taichi_fish.base.launch import Launcher
+from taichi_fish.model.dynamics import RECENT_CAMBERS, Dynamics
+from taichi_fish.model.momentum import MomentumSystem
+from taichi_fish.model.shape import Shape
+
+
+def _wake_inputs(rng, n):
+    Z = rng.normal(0, 3, n) + 1j * rng.normal(0, 3, n) + 4.0
+    gamma = rng.normal(0, 0.2, n)
+    dyn = Dynamics()
+    system = dyn.system(0.15)
+    sh, wO = system.shape, system.w_Omega
+    geo = np.array([0.3, -0.2, np.cos(0.4), np.sin(0.4), sh.zeta_c.real, sh.zeta_c.imag, sh.alpha,
+                    sh.r_c, 1.0, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag, wO.const.imag])
+    return Z.view(np.float64).reshape(n, 2), gamma, geo
+
+
+def test_launcher_matches_the_public_call_bit_for_bit(rng):
+    from taichi_fish.kernels import wake
+
+    Zv, gamma, geo = _wake_inputs(rng, 57)
+    launch = Launcher(wake.wake_geometry)
+    assert launch.fast  # CPU: the prepared path is the one under test
+    for serial in (True, False):
+        ref, out = np.empty((8, 57)), np.empty((8, 57))
+        wake.wake_geometry(Zv, gamma, geo, ref, serial)
+        launch(Zv, gamma, geo, out, serial)
+        assert np.array_equal(ref, out)
+        # the bound parameter array is read again at each launch, not copied once
+        geo[0] += 0.25
+        wake.wake_geometry(Zv, gamma, geo, ref, serial)
+        launch(Zv, gamma, geo, out, serial)
+        assert np.array_equal(ref, out)
+
+
+def test_launcher_rebinds_a_new_array_of_another_length(rng):
+    from taichi_fish.kernels import wake
+
+    launch = Launcher(wake.wake_geometry)
+    for n in (5, 40, 5):
+        Zv, gamma, geo = _wake_inputs(rng, n)
+        ref, out = np.empty((8, n)), np.empty((8, n))
+        wake.wake_geometry(Zv, gamma, geo, ref, True)
+        launch(Zv, gamma, geo, out, True)
+        assert np.array_equal(ref, out)
+
+
+def test_launcher_refuses_what_a_raw_pointer_cannot_take(rng):
+    from taichi_fish.kernels import wake
+
+    Zv, gamma, geo = _wake_inputs(rng, 8)
+    launch = Launcher(wake.wake_geometry)
+    out = np.empty((8, 8))
+    launch(Zv, gamma, geo, out, True)  # compiled; later calls bypass Taichi's own checks
+    with pytest.raises(TypeError, match="dtype"):
+        launch(Zv, gamma.astype(np.float32), geo, out, True)
+    with pytest.raises(TypeError, match="contiguous"):
+        launch(Zv, np.repeat(gamma, 2)[::2], geo, out, True)
+    with pytest.raises(TypeError, match="ndim"):
+        launch(Zv, gamma, geo, out.ravel(), True)
+
+
+def test_launcher_public_fallback(rng):
+    from taichi_fish.kernels import wake
+
+    Zv, gamma, geo = _wake_inputs(rng, 9)
+    launch = Launcher(wake.wake_geometry)
+    launch.fast = False  # what a GPU arch gets: Taichi's own call
+    ref, out = np.empty((8, 9)), np.empty((8, 9))
+    wake.wake_geometry(Zv, gamma, geo, ref, True)
+    launch(Zv, gamma, geo, out, True)
+    assert np.array_equal(ref, out)
+
+
+def test_systems_are_kept_per_distinct_camber():
+    dyn = Dynamics()
+    a = dyn.system(0.1)
+    assert dyn.system(0.1) is a
+    assert dyn.shape(0.1) is a.shape
+    fresh = MomentumSystem(Shape(0.1))
+    assert np.array_equal(a.I, fresh.I) and np.array_equal(a.b, fresh.b)
+    assert dyn.system(-0.0) is not dyn.system(0.0)  # the sign of a zero camber is kept apart
+    for k in range(RECENT_CAMBERS):
+        dyn.system(0.2 + 1e-3 * k)
+    assert dyn.system(0.1) is not a  # evicted: the cache stays small
+    with pytest.raises(ValueError):
+        a.I[0, 0] = 1.0  # shared by every evaluation at that camber: read-only
+
+
+def test_evaluations_do_not_share_output_buffers(rng):
+    """The wake buffers are reused across evaluations; what an Evaluation returns is its own."""
+    dyn = Dynamics()
+    shape = dyn.shape(0.1)
+    zeta = rng.uniform(1.5, 4, 30) * np.exp(1j * rng.uniform(0, 2 * np.pi, 30))
+    Z, gamma = shape.F(zeta), rng.normal(0, 0.1, 30)
+    first = dyn.evaluate(0.2, 0j, 0.1, 0.5, Z, gamma)
+    dZ, zeta1 = first.dZ.copy(), first.zeta.copy()
+    dyn.evaluate(0.3, 1j, 0.12, -0.5, Z[::-1].copy(), gamma[::-1].copy())
+    assert np.array_equal(first.dZ, dZ) and np.array_equal(first.zeta, zeta1)
+    wake, _, _ = dyn.geometry(dyn.system(0.1), 0.2, 0j, Z, gamma)
+    dyn.evaluate(0.3, 1j, 0.12, -0.5, Z, gamma)
+    wake2, _, _ = dyn.geometry(dyn.system(0.1), 0.2, 0j, Z, gamma)
+    assert np.array_equal(wake, wake2)
