@@ -14,7 +14,7 @@ Order of motions everywhere: (Omega, U, V, Psi) = indices 0..3.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -23,9 +23,12 @@ from .shape import Shape
 MOTIONS = ("Omega", "U", "V", "Psi")
 
 
-@dataclass(frozen=True)
-class Laurent:
-    """w(zeta) = a/zeta + b/(zeta+zeta_c) + d log((zeta+zeta_c)/zeta), plus optional constant."""
+class Laurent(NamedTuple):
+    """w(zeta) = a/zeta + b/(zeta+zeta_c) + d log((zeta+zeta_c)/zeta), plus optional constant.
+
+    An immutable named tuple: five of them are made per camber, i.e. at every RK stage, and a
+    tuple is built several times faster than a frozen dataclass.
+    """
 
     a: complex
     b: complex

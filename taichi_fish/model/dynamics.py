@@ -155,8 +155,8 @@ class Dynamics:
             return wake, 0.0, 0j
         sh = system.shape
         wO = system.w_Omega
-        self._geo[:] = (
-            z0.real, z0.imag, np.cos(theta), np.sin(theta), sh.zeta_c.real, sh.zeta_c.imag,
+        self._geo[:] = (  # math.cos/sin: the same libm values as numpy's, 20x cheaper on a float
+            z0.real, z0.imag, math.cos(theta), math.sin(theta), sh.zeta_c.real, sh.zeta_c.imag,
             sh.alpha, sh.r_c, self.rho, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag,
             wO.const.imag,
         )
@@ -181,7 +181,7 @@ class Dynamics:
         sh = system.shape
         out[:] = (
             body.a.real, body.a.imag, body.b.real, body.b.imag, body.d.real, body.d.imag,
-            sh.zeta_c.real, sh.zeta_c.imag, sh.alpha, np.cos(theta), np.sin(theta),
+            sh.zeta_c.real, sh.zeta_c.imag, sh.alpha, math.cos(theta), math.sin(theta),
             self.blob**2,
         )
         return out

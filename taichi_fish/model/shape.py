@@ -6,6 +6,7 @@ computes it once per evaluation. Coordinates: ``zeta`` is the circle plane, ``z`
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -14,9 +15,9 @@ import numpy as np
 
 def check_foil(r_c: float, mu: float) -> None:
     """Raise ValueError unless 0 < mu < 1 and r_c > 0 (MODEL.md section 2, valid input)."""
-    if not (np.isfinite(r_c) and r_c > 0):
+    if not (math.isfinite(r_c) and r_c > 0):
         raise ValueError(f"foil.r_c must be > 0, got {r_c!r}")
-    if not (np.isfinite(mu) and 0.0 < mu < 1.0):
+    if not (math.isfinite(mu) and 0.0 < mu < 1.0):
         raise ValueError(f"foil.mu must be in (0, 1), got {mu!r}")
 
 
@@ -46,20 +47,20 @@ class Shape:
     def __post_init__(self) -> None:
         check_foil(self.r_c, self.mu)
         zy = float(self.zeta_y)
-        if not (np.isfinite(zy) and abs(zy) < self.r_c):
+        if not (math.isfinite(zy) and abs(zy) < self.r_c):
             raise ValueError(f"zeta_y must satisfy |zeta_y| < r_c = {self.r_c}, got {zy!r}")
         mu, r_c = self.mu, self.r_c
         k_x = (1.0 - mu) / (1.0 + mu)
         k_a = 2.0 * mu / (1.0 + mu)
-        c = np.sqrt(r_c * r_c - zy * zy)
+        c = math.sqrt(r_c * r_c - zy * zy)  # correctly rounded, as np.sqrt
         dc = -zy / c  # c'(zeta_y)
-        s = object.__setattr__
-        s(self, "c", float(c))
-        s(self, "zeta_x", float(k_x * c))
-        s(self, "alpha", float(-k_a * c))
-        s(self, "zeta_c", complex(k_x * c, zy))
-        s(self, "dzeta_c", complex(k_x * dc, 1.0))
-        s(self, "dalpha", float(-k_a * dc))
+        d = self.__dict__  # frozen: the derived fields are filled directly (once per camber)
+        d["c"] = c
+        d["zeta_x"] = k_x * c
+        d["alpha"] = -k_a * c
+        d["zeta_c"] = complex(k_x * c, zy)
+        d["dzeta_c"] = complex(k_x * dc, 1.0)
+        d["dalpha"] = -k_a * dc
 
     # --- the map -------------------------------------------------------------------------
     def F(self, zeta):
@@ -113,7 +114,7 @@ class Shape:
     @property
     def area(self) -> float:
         """A = pi r_c^2 (1 - mu^2), the same for every zeta_y."""
-        return float(np.pi * self.r_c**2 * (1.0 - self.mu**2))
+        return math.pi * self.r_c**2 * (1.0 - self.mu**2)
 
     @property
     def z_cm(self) -> complex:

@@ -8,6 +8,7 @@ removed with their images and counted.
 
 from __future__ import annotations
 
+import cmath
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -149,7 +150,7 @@ class Simulation:
         pose = Pose(t, theta, z0, zeta_y)
         Psi, dctrl = self.gait.rates(pose, ctrl)
         ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma, targets)
-        dz0 = np.exp(1j * theta) * complex(ev.U, ev.V)
+        dz0 = cmath.exp(1j * theta) * complex(ev.U, ev.V)  # as np.exp, without numpy's scalar cost
         return (ev.Omega, dz0, Psi, np.asarray(dctrl, dtype=np.float64), ev.dZ), ev, pose
 
     def step(self) -> None:
@@ -499,9 +500,14 @@ def radial_rate(shape: Shape, theta: float, z0: complex, zeta: np.ndarray, k: tu
     zdot = e^{-i theta}(dZ - dz0) - i Omega z, then dzeta/dt = (zdot - dF/dzeta_y Psi)/F'(zeta)."""
     Omega, dz0, Psi, _, dZ = k
     rot = np.exp(-1j * theta)
-    z = shape.F(zeta)
+    # shape.F, shape.dF and shape.dF_dzeta_y with zeta + zeta_c formed once (the same operations)
+    s = zeta + shape.zeta_c
+    a2 = shape.alpha**2
+    z = s + a2 / s
+    dF = 1.0 - a2 / s**2
+    dF_dzeta_y = dF * shape.dzeta_c + 2.0 * shape.alpha / s * shape.dalpha
     zdot = rot * (dZ - dz0) - 1j * Omega * z
-    zeta_dot = (zdot - shape.dF_dzeta_y(zeta) * Psi) / shape.dF(zeta)
+    zeta_dot = (zdot - dF_dzeta_y * Psi) / dF
     return (np.conj(zeta) * zeta_dot).real / np.abs(zeta)
 
 

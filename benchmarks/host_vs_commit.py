@@ -1,0 +1,229 @@
+"""Host-path timings of this checkout against an earlier commit, in one run (issue 15).
+
+Exports REV with ``git archive`` into a temporary folder (``kernels/`` linked in as
+``taichi_fish/kernels``, as the package installs it), then alternates the two codes, one
+subprocess each per round, so that both see the same load on this shared machine:
+
+Times are per call (per RK stage for ``step``), wall clock and this process's CPU time; on a
+shared machine the CPU time is the steadier one (all these cases run their kernels serially).
+
+- ``stage N=...``: one right-hand side (``Dynamics.evaluate``) at N = 0, 10, 100 vortices, a new
+  camber at every call (as at every RK stage), best of 5 x 400 calls;
+- ``step N=100``: whole RK4 steps of a forward-gait ``Simulation`` holding 100 vortices
+  (shedding off), per RK stage: the evaluation plus the gait, the stage states and the radial
+  checks;
+- ``seeking 2 s``: the Fig. 4 source-seeking scenario, 2 s simulated at dt = 1e-3 (400 vortices
+  at the end), wall time of ``Simulation.run``;
+- ``near set N=4000``: one near-set evaluation of local refinement (all 4 000 vortices are
+  sources and enter the impulse, 80 near ones are targets), best of 5 x 40 calls.
+
+Prints the best time of each code over all rounds and the speed-up old/new. ``--identity`` also
+runs the scenarios (``taichi-fish run ... --t-end T``) with both codes and byte-compares
+trajectory.csv; where they differ it prints the largest pose difference (x, y, theta) instead.
+
+    python benchmarks/host_vs_commit.py --rev 6dd8aca [--repeat 3] [--identity [T]] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+SCENARIOS = ("forward", "turning", "source_seeking", "source_seeking_slow", "path_following")
+
+WORKER = r"""
+import json, sys, time
+import numpy as np
+from taichi_fish.base import backend
+backend.init("cpu")
+from taichi_fish.model.dynamics import Dynamics
+from taichi_fish.model.simulation import SimState, Simulation
+from taichi_fish.steering.gaits import SinusoidalGait
+
+root, cases = sys.argv[1], json.loads(sys.argv[2])
+out = {}
+rng = np.random.default_rng(0)
+
+
+def best(f, calls, rounds=5):
+    # (wall, cpu) seconds per call, each the best of `rounds`: on a shared machine the
+    # process's CPU time leaves out the time other processes hold the core
+    f()
+    b, c = float("inf"), float("inf")
+    for _ in range(rounds):
+        t0, c0 = time.perf_counter(), time.process_time()
+        for i in range(calls):
+            f(i)
+        b = min(b, (time.perf_counter() - t0) / calls)
+        c = min(c, (time.process_time() - c0) / calls)
+    return b, c
+
+
+def wake(dyn, n, r_lo=1.5, r_hi=4.0):
+    shape = dyn.system(0.1).shape
+    zeta = rng.uniform(r_lo, r_hi, n) * np.exp(1j * rng.uniform(0, 2 * np.pi, n))
+    return shape.F(zeta), rng.normal(0, 0.1, n)
+
+
+if "stage" in cases:
+    dyn = Dynamics()
+    for n in (0, 10, 100):
+        Z, gamma = wake(dyn, n)
+        out[f"stage N={n}"] = best(lambda i=0: dyn.evaluate(0.2, 0j, 0.1 + 1e-6 * i, 0.5, Z, gamma), 400)
+
+if "step" in cases:
+    dyn = Dynamics()
+    Z, gamma = wake(dyn, 100)
+    state = SimState(zeta_y=0.0, ctrl=np.zeros(0), Z=Z.astype(np.complex128), gamma=gamma,
+                     t_shed=np.zeros(100))
+    sim = Simulation(dyn, SinusoidalGait(0.3, 20.0), dt=1e-3, shed_interval=None, state=state,
+                     record_every=10)
+    for _ in range(20):
+        sim.step()
+    out["step N=100"] = best(lambda i=0: sim.step(), 50)
+    out["step N=100"] = [v / 4 for v in out["step N=100"]]  # per RK stage
+
+if "seeking" in cases:
+    from taichi_fish.running import config
+    from taichi_fish.running.runner import build
+    cfg = config.load(root + "/scenarios/source_seeking.toml")
+    cfg["run"]["t_end"] = 2.0
+    cfg["integrator"]["dt"] = 1e-3
+    sim = build(config.resolve(cfg))
+    t0, c0 = time.perf_counter(), time.process_time()
+    sim.run(2.0)
+    out["seeking 2 s"] = [time.perf_counter() - t0, time.process_time() - c0]
+    s = sim.state
+    out["seeking pose"] = [s.z0.real, s.z0.imag, s.theta, s.zeta_y, int(s.Z.size)]
+
+if "near" in cases:
+    dyn = Dynamics()
+    Z, gamma = wake(dyn, 4000, 1.05, 30.0)
+    zeta = dyn.system(0.1).shape.F_inv(Z)
+    near = np.flatnonzero(np.abs(zeta) < 2.0).astype(np.int32)[:80]
+    out["near set N=4000"] = best(lambda i=0: dyn.evaluate(0.2, 0j, 0.1 + 1e-6 * i, 0.5, Z, gamma, near), 40)
+    out["near targets"] = int(near.size)
+print(json.dumps(out))
+"""
+
+CASES = ("stage N=0", "stage N=10", "stage N=100", "step N=100", "seeking 2 s", "near set N=4000")
+
+
+def _env(pythonpath: str | None) -> dict[str, str]:
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    if pythonpath:
+        env["PYTHONPATH"] = pythonpath
+    return env
+
+
+def run_code(pythonpath: str | None, cases: list[str]) -> dict:
+    # run outside the checkout so that the repository's own taichi_fish is not on sys.path first
+    r = subprocess.run([sys.executable, "-c", WORKER, str(ROOT), json.dumps(cases)], capture_output=True,
+                       text=True, env=_env(pythonpath), cwd=tempfile.gettempdir())
+    if r.returncode:
+        raise RuntimeError(f"worker failed ({pythonpath or 'this checkout'}):\n{r.stderr[-3000:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def run_scenario(pythonpath: str | None, scenario: str, out: Path, t_end: float) -> None:
+    cmd = [sys.executable, "-c", "import sys; from taichi_fish.running.cli import main; sys.exit(main())",
+           "run", str(ROOT / "scenarios" / f"{scenario}.toml"), "--out", str(out), "--t-end", str(t_end),
+           "--quiet", "--no-plot", "--force"]
+    subprocess.run(cmd, env=_env(pythonpath), cwd=tempfile.gettempdir(), check=True, capture_output=True)
+
+
+def compare_trajectories(a: Path, b: Path) -> dict:
+    """Byte equality of two trajectory.csv files, else the largest pose difference."""
+    if a.read_bytes() == b.read_bytes():
+        return {"identical": True}
+    names = a.read_text().splitlines()[0].split(",")
+    ta, tb = (np.genfromtxt(p, delimiter=",", skip_header=1) for p in (a, b))
+    n = min(len(ta), len(tb))
+    cols = [names.index(c) for c in ("x", "y", "theta")]
+    d = np.abs(ta[:n, cols] - tb[:n, cols]).max(axis=1)
+    return {"identical": False, "max_pose_diff": float(d.max()), "t_of_max": float(ta[int(d.argmax()), 0]),
+            "pose_diff_at_end": float(d[-1])}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--rev", required=True, help="the earlier commit to compare against")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds of old/new (default 3)")
+    ap.add_argument("--cases", default="stage,step,seeking,near", help="subset of stage,step,seeking,near")
+    ap.add_argument("--identity", nargs="?", type=float, const=0.3, default=None, metavar="T",
+                    help="also byte-compare trajectory.csv of the scenarios run to T (default 0.3)")
+    ap.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None, metavar="PATH",
+                    help="merge results into PATH under 'host_vs_commit'")
+    args = ap.parse_args(argv)
+    cases = args.cases.split(",")
+    load0 = os.getloadavg()
+    with tempfile.TemporaryDirectory() as tmp:
+        old = Path(tmp) / "old"
+        old.mkdir()
+        archive = subprocess.run(["git", "archive", args.rev], cwd=ROOT, check=True, capture_output=True)
+        subprocess.run(["tar", "-x", "-C", str(old)], input=archive.stdout, check=True)
+        # kernels/ installs as taichi_fish.kernels: make the old tree importable the same way
+        (old / "taichi_fish" / "kernels").symlink_to(old / "kernels")
+        best: dict[str, dict[str, list[float]]] = {"old": {}, "new": {}}
+        poses: dict[str, list] = {}
+        for _ in range(args.repeat):
+            for tag, path in (("old", str(old)), ("new", None)):
+                res = run_code(path, cases)
+                poses[tag] = res.pop("seeking pose", None)
+                res.pop("near targets", None)
+                for k, v in res.items():
+                    prev = best[tag].get(k, [float("inf")] * 2)
+                    best[tag][k] = [min(a, b) for a, b in zip(v, prev, strict=True)]
+        rows = []
+        print(f"load average {load0[0]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end "
+              f"({os.cpu_count()} CPUs); best of {args.repeat} alternating rounds; "
+              "wall and process CPU time")
+        print(f"{'case':>18} {'old wall':>9} {'new wall':>9} {'speed-up':>8}   "
+              f"{'old cpu':>9} {'new cpu':>9} {'speed-up':>8}   (ms)")
+        for k in CASES:
+            if k not in best["new"]:
+                continue
+            (ow, oc), (nw, nc) = best["old"][k], best["new"][k]
+            rows.append({"case": k, "old_wall_s": ow, "new_wall_s": nw, "old_cpu_s": oc, "new_cpu_s": nc,
+                         "speedup_wall": ow / nw, "speedup_cpu": oc / nc})
+            print(f"{k:>18} {ow * 1e3:9.3f} {nw * 1e3:9.3f} {ow / nw:7.2f}x   "
+                  f"{oc * 1e3:9.3f} {nc * 1e3:9.3f} {oc / nc:7.2f}x")
+        if poses.get("new"):
+            same = poses["old"] == poses["new"]
+            print(f"seeking 2 s final pose (x, y, theta, zeta_y, N): old {poses['old']}\n"
+                  f"{'':29}new {poses['new']}  {'identical' if same else 'DIFFERENT'}")
+        identity = {}
+        if args.identity is not None:
+            print(f"\ntrajectory.csv at t_end = {args.identity}, old vs new:")
+            for s in SCENARIOS:
+                d = {}
+                for tag, path in (("old", str(old)), ("new", None)):
+                    d[tag] = Path(tmp) / f"{tag}_{s}"
+                    run_scenario(path, s, d[tag], args.identity)
+                cmp = compare_trajectories(d["old"] / "trajectory.csv", d["new"] / "trajectory.csv")
+                identity[s] = cmp
+                text = "bit-identical" if cmp["identical"] else (
+                    f"differs: max |pose diff| {cmp['max_pose_diff']:.3g} at t = {cmp['t_of_max']:.3g}, "
+                    f"{cmp['pose_diff_at_end']:.3g} at the end")
+                print(f"{s:>20}: {text}")
+    if args.json:
+        sys.path.insert(0, str(HERE))
+        from _results import merge
+
+        merge("host_vs_commit", {"rev": args.rev, "repeat": args.repeat, "load_start": load0[0],
+                                 "rows": rows, "seeking_pose": poses, "identity": identity}, args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
