@@ -15,7 +15,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..base.arrays import as_vec2, from_vec2
+from ..base.arrays import as_vec2
 from ..base.launch import Launcher
 from .momentum import MomentumSystem
 from .shape import Shape
@@ -139,11 +139,13 @@ class Dynamics:
             if len(self._dZ_bufs) > 8:
                 self._dZ_bufs.clear()
 
-    def _dZ_buffer(self, m: int) -> np.ndarray:
-        buf = self._dZ_bufs.get(m)
-        if buf is None:
-            buf = self._dZ_bufs[m] = np.empty((m, 2))
-        return buf
+    def _dZ_buffer(self, m: int) -> tuple[np.ndarray, np.ndarray]:
+        """The (m, 2) velocity output of the kernels and its complex view."""
+        bufs = self._dZ_bufs.get(m)
+        if bufs is None:
+            buf = np.empty((m, 2))
+            bufs = self._dZ_bufs[m] = (buf, buf.view(np.complex128).reshape(m))
+        return bufs
 
     def _geometry(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
                   gamma: np.ndarray) -> tuple[np.ndarray, float, complex]:
@@ -206,7 +208,7 @@ class Dynamics:
         m = n if targets is None else targets.shape[0]
         if not m:
             return Evaluation(system, Psi, q, A_v, P_v, wake[0] + 1j * wake[1], np.empty(0, np.complex128))
-        dZ = self._dZ_buffer(m)
+        dZ, dZ_complex = self._dZ_buffer(m)
         vel = self._fill_velocity_params(self._vel, system, q, Psi, theta)
         if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
             serial = 2 * n * m < SERIAL_BELOW_PAIRS
@@ -221,7 +223,7 @@ class Dynamics:
             pair = self.cauchy_sum(zeta if targets is None else zeta[targets], sources, weights)
             self._launch_velocity(own, as_vec2(pair), vel, dZ, m < SERIAL_BELOW_GEOMETRY)
         zeta = wake[0] + 1j * wake[1]
-        return Evaluation(system, Psi, q, A_v, P_v, zeta, from_vec2(dZ).copy())
+        return Evaluation(system, Psi, q, A_v, P_v, zeta, dZ_complex.copy())
 
     def edge_vortex_sum(self, zeta_te: complex, wake: np.ndarray) -> complex:
         """Vortex part of w'(zeta_te): sum_j i gamma_j [1/(zeta_te - zeta_j) - 1/(zeta_te - image_j)]."""

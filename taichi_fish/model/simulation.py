@@ -9,6 +9,7 @@ removed with their images and counted.
 from __future__ import annotations
 
 import cmath
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -134,6 +135,7 @@ class Simulation:
         self.n_local = 0  # of those, steps finished by local refinement (see REFINEMENTS)
         self.refinement = refinement
         self._k1: tuple | None = None  # ((step, t), (k1, evaluation, pose)) of the current step
+        self._zeta_memo: tuple | None = None  # the last _circle_plane: (pose, Z copy, zeta)
         #: radial step-refinement threshold (0: refine only on NaN/Inf)
         self.resolve_fraction = RESOLVE_FRACTION if resolve_fraction is None else float(resolve_fraction)
         #: loads (force, torque, power, shed impulses) per row, or None (off)
@@ -212,7 +214,7 @@ class Simulation:
 
     def _check_finite(self, t: float) -> None:
         s = self.state
-        if not (np.isfinite(s.theta) and np.isfinite(s.z0) and np.isfinite(s.zeta_y)
+        if not (math.isfinite(s.theta) and cmath.isfinite(s.z0) and math.isfinite(s.zeta_y)
                 and np.isfinite(s.ctrl).all()):
             raise SimulationFault("body pose or camber (theta, z0, zeta_y)", t, "non-finite value")
         if not (np.isfinite(s.Z).all() and np.isfinite(s.gamma).all()):
@@ -261,7 +263,7 @@ class Simulation:
         |zeta0| - r_c (0: no check)."""
         fraction = self.resolve_fraction
         if fraction > 0 and zeta0.size:
-            ratio = float(np.max(move / (fraction * (np.abs(zeta0) - self.dyn.r_c))))
+            ratio = float((move / (fraction * (np.abs(zeta0) - self.dyn.r_c))).max())
             if not ratio <= 1.0:  # also catches NaN
                 raise _Unresolved(ratio if np.isfinite(ratio) else MAX_SUBSTEPS)
 
@@ -434,9 +436,21 @@ class Simulation:
             self.n_merged += rep.n_before - rep.n_after
 
     def _circle_plane(self) -> np.ndarray:
-        """Circle-plane positions zeta_k of the current vortices (MODEL.md section 3)."""
+        """Circle-plane positions zeta_k of the current vortices (MODEL.md section 3), read-only.
+
+        The last result is kept with a copy of its inputs: a step ends and the next one begins
+        with the same state (the removal check of each), and comparing N positions is several
+        times cheaper than mapping them. Compared by value, so a state edited in place is seen.
+        """
         s = self.state
-        return circle_plane(self.dyn, s.theta, s.z0, s.zeta_y, s.Z)
+        memo = self._zeta_memo
+        if (memo is not None and memo[0] == (s.theta, s.z0, s.zeta_y)
+                and np.array_equal(memo[1], s.Z)):
+            return memo[2]
+        zeta = circle_plane(self.dyn, s.theta, s.z0, s.zeta_y, s.Z)
+        zeta.flags.writeable = False
+        self._zeta_memo = ((s.theta, s.z0, s.zeta_y), s.Z.copy(), zeta)
+        return zeta
 
     def _remove_touching(self, zeta: np.ndarray | None = None) -> None:
         """Remove vortices within TOUCH_DISTANCE of the circle (``zeta``: their circle-plane
@@ -491,7 +505,7 @@ class Simulation:
 
 def circle_plane(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, Z: np.ndarray) -> np.ndarray:
     """Circle-plane positions zeta = F^-1(e^{-i theta} (Z - z0)) of world-frame vortices Z."""
-    return dyn.shape(zeta_y).F_inv(np.exp(-1j * theta) * (Z - z0))
+    return dyn.shape(zeta_y).F_inv(cmath.exp(-1j * theta) * (Z - z0))
 
 
 def radial_rate(shape: Shape, theta: float, z0: complex, zeta: np.ndarray, k: tuple) -> np.ndarray:
@@ -518,14 +532,19 @@ def world_position(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, zeta
 
 
 def _shifted(y: tuple, k: tuple, h: float) -> tuple:
-    """The RK stage state y + h k (componentwise over the state tuple)."""
-    return tuple(yi + h * ki for yi, ki in zip(y, k, strict=True))
+    """The RK stage state y + h k (componentwise over the state tuple; an empty controller state,
+    as for open-loop gaits, is passed through: numpy's cost is per call, not per element)."""
+    return tuple(yi if _empty(yi) else yi + h * ki for yi, ki in zip(y, k, strict=True))
 
 
 def _rk4_combine(y: tuple, k1: tuple, k2: tuple, k3: tuple, k4: tuple, h: float) -> tuple:
     """y + h/6 (k1 + 2 k2 + 2 k3 + k4)."""
-    return tuple(yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d)
+    return tuple(yi if _empty(yi) else yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d)
                  for yi, a, b, c, d in zip(y, k1, k2, k3, k4, strict=True))
+
+
+def _empty(y) -> bool:
+    return type(y) is np.ndarray and y.size == 0
 
 
 def _quantity_of(exc: BaseException) -> str:

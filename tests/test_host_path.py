@@ -106,3 +106,21 @@ def test_evaluations_do_not_share_output_buffers(rng):
     dyn.evaluate(0.3, 1j, 0.12, -0.5, Z, gamma)
     wake2, _, _ = dyn.geometry(dyn.system(0.1), 0.2, 0j, Z, gamma)
     assert np.array_equal(wake, wake2)
+
+
+def test_circle_plane_memo_sees_a_state_edited_in_place(rng):
+    from taichi_fish.model.simulation import SimState, Simulation, circle_plane
+    from taichi_fish.steering.gaits import SinusoidalGait
+
+    dyn = Dynamics()
+    zeta = rng.uniform(1.5, 4, 20) * np.exp(1j * rng.uniform(0, 2 * np.pi, 20))
+    state = SimState(Z=dyn.shape(0.0).F(zeta), gamma=rng.normal(0, 0.1, 20), t_shed=np.zeros(20))
+    sim = Simulation(dyn, SinusoidalGait(0.3, 20.0), shed_interval=None, state=state)
+    first = sim._circle_plane()
+    assert sim._circle_plane() is first  # the same state: kept
+    assert not first.flags.writeable
+    sim.state.Z[3] += 0.5  # edited in place, as a user may
+    again = sim._circle_plane()
+    s = sim.state
+    assert np.array_equal(again, circle_plane(dyn, s.theta, s.z0, s.zeta_y, s.Z))
+    assert not np.array_equal(again, first)
