@@ -19,9 +19,10 @@ shared machine the CPU time is the steadier one (all these cases run their kerne
 
 Prints the best time of each code over all rounds and the speed-up old/new. ``--identity`` also
 runs the scenarios (``taichi-fish run ... --t-end T``) with both codes and byte-compares
-trajectory.csv; where they differ it prints the largest pose difference (x, y, theta) instead.
+trajectory.csv; where they differ it prints the largest pose difference (x, y, theta), and the
+same between the old code and the old code with every I_cm moved by one rounding unit.
 
-    python benchmarks/host_vs_commit.py --rev 6dd8aca [--repeat 3] [--identity [T]] [--json]
+    python benchmarks/host_vs_commit.py --rev 6dd8aca [--new-rev REV2] [--repeat 3] [--identity [T]] [--json]
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ if "stage" in cases:
 
 if "step" in cases:
     dyn = Dynamics()
-    Z, gamma = wake(dyn, 100)
+    Z, gamma = wake(dyn, 100, 2.0, 5.0)  # not so near the body that steps are refined
     state = SimState(zeta_y=0.0, ctrl=np.zeros(0), Z=Z.astype(np.complex128), gamma=gamma,
                      t_shed=np.zeros(100))
     sim = Simulation(dyn, SinusoidalGait(0.3, 20.0), dt=1e-3, shed_interval=None, state=state,
@@ -135,8 +136,21 @@ def run_code(pythonpath: str | None, cases: list[str]) -> dict:
     return json.loads(r.stdout.strip().splitlines()[-1])
 
 
-def run_scenario(pythonpath: str | None, scenario: str, out: Path, t_end: float) -> None:
-    cmd = [sys.executable, "-c", "import sys; from taichi_fish.running.cli import main; sys.exit(main())",
+#: The CLI, optionally with the body inertia I_cm of every shape moved by one rounding unit: the
+#: yardstick of how far rounding alone carries these runs apart.
+CLI = """import sys
+if PERTURB:
+    from taichi_fish.model import shape
+    exact = shape.Shape.I_cm
+    shape.Shape.I_cm = lambda self, rho_b=1.0: exact(self, rho_b) * (1.0 + 2.0**-52)
+from taichi_fish.running.cli import main
+sys.exit(main())
+"""
+
+
+def run_scenario(pythonpath: str | None, scenario: str, out: Path, t_end: float,
+                 perturb: bool = False) -> None:
+    cmd = [sys.executable, "-c", CLI.replace("PERTURB", str(perturb)),
            "run", str(ROOT / "scenarios" / f"{scenario}.toml"), "--out", str(out), "--t-end", str(t_end),
            "--quiet", "--no-plot", "--force"]
     subprocess.run(cmd, env=_env(pythonpath), cwd=tempfile.gettempdir(), check=True, capture_output=True)
@@ -155,9 +169,21 @@ def compare_trajectories(a: Path, b: Path) -> dict:
             "pose_diff_at_end": float(d[-1])}
 
 
+def export(rev: str, where: Path) -> Path:
+    """The tree of commit ``rev`` in folder ``where``, importable as the package installs it
+    (``kernels/`` linked in as ``taichi_fish/kernels``)."""
+    where.mkdir()
+    archive = subprocess.run(["git", "archive", rev], cwd=ROOT, check=True, capture_output=True)
+    subprocess.run(["tar", "-x", "-C", str(where)], input=archive.stdout, check=True)
+    (where / "taichi_fish" / "kernels").symlink_to(where / "kernels")
+    return where
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--rev", required=True, help="the earlier commit to compare against")
+    ap.add_argument("--new-rev", default=None,
+                    help="compare against this commit instead of the checkout (e.g. a bit-identical one)")
     ap.add_argument("--repeat", type=int, default=3, help="rounds of old/new (default 3)")
     ap.add_argument("--cases", default="stage,step,seeking,near", help="subset of stage,step,seeking,near")
     ap.add_argument("--identity", nargs="?", type=float, const=0.3, default=None, metavar="T",
@@ -168,16 +194,12 @@ def main(argv: list[str] | None = None) -> int:
     cases = args.cases.split(",")
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
-        old = Path(tmp) / "old"
-        old.mkdir()
-        archive = subprocess.run(["git", "archive", args.rev], cwd=ROOT, check=True, capture_output=True)
-        subprocess.run(["tar", "-x", "-C", str(old)], input=archive.stdout, check=True)
-        # kernels/ installs as taichi_fish.kernels: make the old tree importable the same way
-        (old / "taichi_fish" / "kernels").symlink_to(old / "kernels")
+        old = export(args.rev, Path(tmp) / "old")
+        new = str(export(args.new_rev, Path(tmp) / "new_tree")) if args.new_rev else None
         best: dict[str, dict[str, list[float]]] = {"old": {}, "new": {}}
         poses: dict[str, list] = {}
         for _ in range(args.repeat):
-            for tag, path in (("old", str(old)), ("new", None)):
+            for tag, path in (("old", str(old)), ("new", new)):
                 res = run_code(path, cases)
                 poses[tag] = res.pop("seeking pose", None)
                 res.pop("near targets", None)
@@ -204,24 +226,34 @@ def main(argv: list[str] | None = None) -> int:
                   f"{'':29}new {poses['new']}  {'identical' if same else 'DIFFERENT'}")
         identity = {}
         if args.identity is not None:
-            print(f"\ntrajectory.csv at t_end = {args.identity}, old vs new:")
+            print(f"\ntrajectory.csv at t_end = {args.identity}, old vs new (where they differ, also old"
+                  " vs old with I_cm x (1 + 2^-52): rounding's own spread):")
             for s in SCENARIOS:
                 d = {}
-                for tag, path in (("old", str(old)), ("new", None)):
+                for tag, path in (("old", str(old)), ("new", new)):
                     d[tag] = Path(tmp) / f"{tag}_{s}"
                     run_scenario(path, s, d[tag], args.identity)
                 cmp = compare_trajectories(d["old"] / "trajectory.csv", d["new"] / "trajectory.csv")
+                if cmp["identical"]:
+                    print(f"{s:>20}: bit-identical")
+                else:
+                    d["ulp"] = Path(tmp) / f"ulp_{s}"
+                    run_scenario(str(old), s, d["ulp"], args.identity, perturb=True)
+                    cmp["old_vs_old_1ulp"] = compare_trajectories(d["old"] / "trajectory.csv",
+                                                                  d["ulp"] / "trajectory.csv")
+                    u = cmp["old_vs_old_1ulp"]
+                    u_max, u_end = u.get("max_pose_diff", 0.0), u.get("pose_diff_at_end", 0.0)
+                    print(f"{s:>20}: differs: max |pose diff| {cmp['max_pose_diff']:.3g} at t = "
+                          f"{cmp['t_of_max']:.3g} ({cmp['pose_diff_at_end']:.3g} at the end); "
+                          f"old vs old+1ulp {u_max:.3g} ({u_end:.3g} at the end)")
                 identity[s] = cmp
-                text = "bit-identical" if cmp["identical"] else (
-                    f"differs: max |pose diff| {cmp['max_pose_diff']:.3g} at t = {cmp['t_of_max']:.3g}, "
-                    f"{cmp['pose_diff_at_end']:.3g} at the end")
-                print(f"{s:>20}: {text}")
     if args.json:
         sys.path.insert(0, str(HERE))
         from _results import merge
 
-        merge("host_vs_commit", {"rev": args.rev, "repeat": args.repeat, "load_start": load0[0],
-                                 "rows": rows, "seeking_pose": poses, "identity": identity}, args.json)
+        merge("host_vs_commit" + (f"_{args.new_rev}" if args.new_rev else ""),
+              {"rev": args.rev, "new_rev": args.new_rev or "checkout", "repeat": args.repeat,
+               "load_start": load0[0], "rows": rows, "seeking_pose": poses, "identity": identity}, args.json)
     return 0
 
 
