@@ -17,22 +17,57 @@ live in ``taichi_fish.kernels`` (the repository's ``kernels/``).
 
 from __future__ import annotations
 
+import importlib
+import importlib.abc
+import importlib.util
 import sys
+from typing import Any
 
 __version__ = "0.1.0"
 
+# The base layer first: it switches Taichi's start-up banner off before anything imports taichi.
 from .base.errors import ConfigError  # noqa: E402
-from .model.simulation import Simulation  # noqa: E402
-from .running.result import Result  # noqa: E402
-from .running.runner import build, run  # noqa: E402
-from .steering import fields, gaits  # noqa: E402
-from .vortex_sums import summation  # noqa: E402
+from .steering import fields, gaits  # noqa: E402  (neither imports taichi)
+
+# Everything that loads Taichi is imported on first use, so that ``taichi-fish --help`` or
+# ``config --defaults`` start without it: ``taichi_fish.run`` and friends resolve lazily.
+_LAZY = {"Simulation": ".model.simulation", "Result": ".running.result", "build": ".running.runner",
+         "run": ".running.runner", "summation": ".vortex_sums.summation"}
 
 # Public module paths kept from the flat layout: ``from taichi_fish.gaits import CallableGait``,
 # ``taichi_fish.fields.CallableField`` and ``taichi_fish.summation.cauchy_sum`` keep working.
-for _name, _module in {"gaits": gaits, "fields": fields, "summation": summation}.items():
-    sys.modules[f"{__name__}.{_name}"] = _module
-del _name, _module
+_ALIASES = {f"{__name__}.gaits": gaits.__name__, f"{__name__}.fields": fields.__name__,
+            f"{__name__}.summation": f"{__name__}.vortex_sums.summation"}
+
+
+class _AliasFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Imports ``taichi_fish.summation`` (a flat-layout name) as the layered module, on demand."""
+
+    def find_spec(self, name: str, path: Any = None, target: Any = None):
+        return importlib.util.spec_from_loader(name, self) if name in _ALIASES else None
+
+    def create_module(self, spec):
+        module = importlib.import_module(_ALIASES[spec.name])
+        self._own = (module.__spec__, module.__loader__)  # the import machinery overwrites them
+        return module
+
+    def exec_module(self, module) -> None:
+        module.__spec__, module.__loader__ = self._own
+
+
+sys.meta_path.insert(0, _AliasFinder())
+sys.modules[f"{__name__}.gaits"] = gaits
+sys.modules[f"{__name__}.fields"] = fields
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        module = importlib.import_module(_LAZY[name], __name__)
+        value = module if name == "summation" else getattr(module, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = ["ConfigError", "Result", "Simulation", "build", "fields", "gaits", "run", "summation",
            "__version__"]

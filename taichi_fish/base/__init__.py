@@ -4,3 +4,6 @@ writes (``atomic_io``) and the progress bar (``progress``).
 
 May import: numpy, taichi and the standard library only; every other layer may import it.
 """
+
+# First, so that Taichi's start-up banner is off before anything imports taichi (backend docstring).
+from . import backend  # noqa: F401

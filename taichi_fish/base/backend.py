@@ -1,13 +1,27 @@
-"""The one place Taichi is initialised.
+"""The one place Taichi is initialised, and the one place its start-up output is silenced.
 
 Every entry point (``Simulation``, the CLI, benchmarks, tests) calls :func:`init` before the
 first kernel launch. Taichi is started once per process with f64 as the default float type and
 the offline cache on, so kernels compiled in one run load from disk in the next.
+
+Taichi 1.7 prints two lines of its own to stdout: a version banner when ``taichi._lib.utils``
+is first imported (skipped when the environment variable ``ENABLE_TAICHI_HEADER_PRINT`` is
+false) and ``[Taichi] Starting on arch=...`` from ``ti.init`` (a plain ``print``). Importing this
+module sets that variable (unless the user set it), and this package's ``__init__`` imports the
+base layer before anything that imports taichi, so the banner never appears; :func:`init`
+swallows the second line. Taichi itself is imported only when :func:`init` or :func:`version`
+is called, so commands such as ``taichi-fish --help`` never load it. The version goes into
+``meta.json`` instead (:func:`version`).
 """
 
 from __future__ import annotations
 
-import taichi as ti
+import contextlib
+import io
+import os
+
+# Before any `import taichi` in this process (see the module docstring).
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 
 #: Arch names accepted in ``[run] arch``; each maps to a ``ti.<name>`` constant.
 ARCHS = ("cpu", "cuda", "vulkan", "metal", "opengl", "gpu", "x64", "arm64", "amdgpu")
@@ -16,7 +30,7 @@ _current_arch: str | None = None
 
 
 def init(arch: str = "cpu") -> str:
-    """Initialise Taichi once with ``arch`` (f64 default, offline cache on).
+    """Initialise Taichi once with ``arch`` (f64 default, offline cache on), silently.
 
     Calling again with the same arch is a no-op; asking for a different arch after Taichi has
     started raises, because Taichi cannot switch backends without dropping every field.
@@ -32,13 +46,18 @@ def init(arch: str = "cpu") -> str:
                 f"cannot switch to {arch!r} (start a new process)"
             )
         return _current_arch
-    ti.init(
-        arch=getattr(ti, arch),
-        default_fp=ti.f64,
-        default_ip=ti.i32,
-        offline_cache=True,
-        log_level=ti.WARN,
-    )
+    import taichi as ti
+
+    # ti.init prints "[Taichi] Starting on arch=..." with print(); warnings still reach stderr
+    # through Taichi's logger (log_level WARN).
+    with contextlib.redirect_stdout(io.StringIO()):
+        ti.init(
+            arch=getattr(ti, arch),
+            default_fp=ti.f64,
+            default_ip=ti.i32,
+            offline_cache=True,
+            log_level=ti.WARN,
+        )
     _current_arch = arch
     return arch
 
@@ -46,3 +65,15 @@ def init(arch: str = "cpu") -> str:
 def current_arch() -> str | None:
     """The arch Taichi was started with, or ``None`` before :func:`init`."""
     return _current_arch
+
+
+def version() -> str:
+    """Taichi's version, e.g. ``"1.7.4"`` (from the installed package's metadata: no import)."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("taichi")
+    except metadata.PackageNotFoundError:  # pragma: no cover - taichi not installed as a dist
+        import taichi as ti
+
+        return ".".join(map(str, ti.__version__))

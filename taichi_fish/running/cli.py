@@ -21,6 +21,17 @@ def _config_epilog() -> str:
     return "\n".join(lines)
 
 
+def _version_line() -> str:
+    """``taichi-fish X (taichi Y, numpy Z, python W)``: the versions Taichi's banner used to show."""
+    import platform
+    from importlib import metadata
+
+    from ..base.backend import version
+
+    return (f"taichi-fish {__version__} (taichi {version()}, numpy {metadata.version('numpy')}, "
+            f"python {platform.python_version()})")
+
+
 def _check_out_dir(out: Path, force: bool) -> None:
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} exists and is not a directory")
@@ -84,7 +95,7 @@ def make_parser() -> argparse.ArgumentParser:
         prog="taichi-fish",
         description="Joukowski-foil fish swimming by vortex shedding, steered by extremum seeking.",
     )
-    p.add_argument("--version", action="version", version=f"taichi-fish {__version__}")
+    p.add_argument("--version", action="version", version=_version_line())
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser(

@@ -95,7 +95,6 @@ def _meta(sim: Simulation, status: str, message: str = "") -> dict[str, Any]:
     import platform
 
     import numpy as np
-    import taichi as ti
 
     from .. import __version__
     from .config import dumps
@@ -104,7 +103,7 @@ def _meta(sim: Simulation, status: str, message: str = "") -> dict[str, Any]:
     return {
         "package": "taichi-fish", "version": __version__, "status": status, "message": message,
         "t": sim.t, "step": sim.state.step, "seed": cfg["controller"]["seed"],
-        "arch": cfg["run"]["arch"], "taichi": ".".join(map(str, ti.__version__)),
+        "arch": cfg["run"]["arch"], "taichi": backend.version(),
         "numpy": np.__version__, "python": platform.python_version(),
         "platform": platform.platform(), "config_toml": dumps(cfg), "config": cfg,
     }
