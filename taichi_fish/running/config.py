@@ -22,7 +22,7 @@ try:  # Python 3.11+
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
-from ..base.errors import ConfigError
+from ..base.errors import BadFileError, ConfigError
 
 
 @dataclass(frozen=True)
@@ -170,63 +170,99 @@ def resolve(user: Mapping[str, Any] | None = None, base_dir: str | os.PathLike |
             ) -> dict[str, dict[str, Any]]:
     """Fill defaults into ``user`` and validate everything; returns a new nested dict.
 
-    ``base_dir`` is where relative paths (``field.file``) are resolved from.
+    ``base_dir`` is where relative paths (``field.file``) are resolved from. Every problem is
+    collected first and raised together as one :class:`ConfigError` (``.problems``: one line
+    each), so a config with three mistakes is fixed in one go.
     """
-    cfg = defaults()
-    user = dict(user or {})
-    for section, values in user.items():
-        if section not in SCHEMA:
-            raise ConfigError(f"unknown section [{section}]; allowed: " + ", ".join(SCHEMA))
-        if not isinstance(values, Mapping):
-            raise ConfigError(f"[{section}] must be a table of keys, got {values!r}")
-        for name, value in values.items():
-            if name not in SCHEMA[section]:
-                raise ConfigError(f"unknown key {section}.{name}; allowed in [{section}]: "
-                                  + ", ".join(SCHEMA[section]))
-            cfg[section][name] = _coerce(section, name, SCHEMA[section][name], value)
-    _check_cross(cfg)
-    if cfg["field"]["file"] and base_dir is not None and not os.path.isabs(cfg["field"]["file"]):
-        cfg["field"]["file"] = str(Path(base_dir) / cfg["field"]["file"])
+    cfg, problems = validate(user, base_dir)
+    if problems:
+        raise ConfigError(problems=problems)
     return cfg
 
 
-def _check_cross(cfg: dict[str, dict[str, Any]]) -> None:
-    """Rules that tie keys together (MODEL.md section 2: |zeta_y| < r_c at all times)."""
+def validate(user: Mapping[str, Any] | None = None, base_dir: str | os.PathLike | None = None
+             ) -> tuple[dict[str, dict[str, Any]], list[str]]:
+    """(resolved config, every problem found), without raising: :func:`resolve` without the
+    raise, for callers that gather problems from several configs (e.g. a sweep file).
+
+    A key with a problem keeps its default in the returned config, and the rules that tie it to
+    other keys are skipped (they would only repeat the same mistake).
+    """
+    cfg = defaults()
+    problems: list[str] = []
+    bad: set[str] = set()
+    if not isinstance(user, Mapping) and user is not None:
+        return cfg, [f"a config must be a table of sections, got {type(user).__name__}"]
+    for section, values in dict(user or {}).items():
+        if section not in SCHEMA:
+            problems.append(f"unknown section [{section}]; allowed: " + ", ".join(SCHEMA))
+            continue
+        if not isinstance(values, Mapping):
+            problems.append(f"[{section}] must be a table of keys, got {values!r}")
+            bad.update(f"{section}.{k}" for k in SCHEMA[section])
+            continue
+        for name, value in values.items():
+            if name not in SCHEMA[section]:
+                problems.append(f"unknown key {section}.{name}; allowed in [{section}]: "
+                                + ", ".join(SCHEMA[section]))
+                continue
+            try:
+                cfg[section][name] = _coerce(section, name, SCHEMA[section][name], value)
+            except ConfigError as exc:
+                problems.append(str(exc))
+                bad.add(f"{section}.{name}")
+    problems += _check_cross(cfg, bad)
+    if cfg["field"]["file"] and base_dir is not None and not os.path.isabs(cfg["field"]["file"]):
+        cfg["field"]["file"] = str(Path(base_dir) / cfg["field"]["file"])
+    return cfg, problems
+
+
+def _check_cross(cfg: dict[str, dict[str, Any]], bad: set[str] = frozenset()) -> list[str]:
+    """Rules that tie keys together (MODEL.md section 2: |zeta_y| < r_c at all times); a rule
+    is skipped when one of its keys is already reported in ``bad``. Returns the problems."""
+    problems: list[str] = []
+
+    def ok(*keys: str) -> bool:
+        return not bad.intersection(keys)
+
     r_c = cfg["foil"]["r_c"]
     g = cfg["gait"]
-    if g["kind"] == "forward" and g["beta"] != 0.0:
-        raise ConfigError(f"gait.beta must be 0 for kind = 'forward' (use kind = 'turning'), "
-                          f"got {g['beta']}")
-    if g["kind"] in ("forward", "turning"):
+    if ok("gait.kind", "gait.beta") and g["kind"] == "forward" and g["beta"] != 0.0:
+        problems.append(f"gait.beta must be 0 for kind = 'forward' (use kind = 'turning'), "
+                        f"got {g['beta']}")
+    elif g["kind"] in ("forward", "turning"):
         reach = g["a"] + abs(g["beta"])
-        if not reach < r_c:
-            raise ConfigError(f"gait.a + |gait.beta| must be < foil.r_c = {r_c} so |zeta_y| < r_c, "
-                              f"got {reach}")
+        if ok("gait.kind", "gait.a", "gait.beta", "foil.r_c") and not reach < r_c:
+            problems.append(f"gait.a + |gait.beta| must be < foil.r_c = {r_c} so |zeta_y| < r_c, "
+                            f"got {reach}")
     else:
         reach = g["a"] + cfg["controller"]["beta_max"]
-        if not reach < r_c:
-            raise ConfigError(f"gait.a + controller.beta_max must be < foil.r_c = {r_c} so "
-                              f"|zeta_y| < r_c, got {reach}")
+        if ok("gait.kind", "gait.a", "controller.beta_max", "foil.r_c") and not reach < r_c:
+            problems.append(f"gait.a + controller.beta_max must be < foil.r_c = {r_c} so "
+                            f"|zeta_y| < r_c, got {reach}")
     dt = cfg["integrator"]["dt"]
-    if cfg["shedding"]["enabled"]:
+    if cfg["shedding"]["enabled"] and ok("shedding.enabled", "shedding.interval", "integrator.dt"):
         from ..model.simulation import shed_steps
 
         try:
             shed_steps(cfg["shedding"]["interval"], dt)
         except ValueError as exc:
-            raise ConfigError(str(exc)) from None
-    if cfg["wake"]["blob"] > 0 and cfg["solver"]["summation"] != "direct":
-        raise ConfigError("wake.blob > 0 needs solver.summation = 'direct' (the fast summation "
-                          "sums point vortices)")
-    if dt > cfg["run"]["t_end"]:
-        raise ConfigError(f"integrator.dt = {dt} must not exceed run.t_end = {cfg['run']['t_end']}")
-    if g["kind"] in ("source_seeking", "path_following") and cfg["field"]["kind"] == "grid":
-        if not cfg["field"]["file"]:
-            raise ConfigError("field.file must name a .npy file for field.kind = 'grid'")
+            problems.append(str(exc))
+    if (ok("wake.blob", "solver.summation") and cfg["wake"]["blob"] > 0
+            and cfg["solver"]["summation"] != "direct"):
+        problems.append("wake.blob > 0 needs solver.summation = 'direct' (the fast summation "
+                        "sums point vortices)")
+    if ok("integrator.dt", "run.t_end") and dt > cfg["run"]["t_end"]:
+        problems.append(f"integrator.dt = {dt} must not exceed run.t_end = {cfg['run']['t_end']}")
+    if (ok("gait.kind", "field.kind") and g["kind"] in ("source_seeking", "path_following")
+            and cfg["field"]["kind"] == "grid"):
+        if ok("field.file") and not cfg["field"]["file"]:
+            problems.append("field.file must name a .npy file for field.kind = 'grid'")
         ext = cfg["field"]["extent"]
-        if not (ext[0] < ext[1] and ext[2] < ext[3]):
-            raise ConfigError(f"field.extent must be [xmin, xmax, ymin, ymax] with xmin < xmax and "
-                              f"ymin < ymax, got {ext}")
+        if ok("field.extent") and not (ext[0] < ext[1] and ext[2] < ext[3]):
+            problems.append(f"field.extent must be [xmin, xmax, ymin, ymax] with xmin < xmax and "
+                            f"ymin < ymax, got {ext}")
+    return problems
 
 
 def load(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
@@ -235,11 +271,22 @@ def load(path: str | os.PathLike) -> dict[str, dict[str, Any]]:
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
     try:
-        with open(path, "rb") as f:
-            user = tomllib.load(f)
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise BadFileError(path, f"cannot be read ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise BadFileError(path, f"is not UTF-8 text (byte {exc.start}: {raw[exc.start:exc.start + 1]!r}); "
+                                 "save it as UTF-8") from None
+    try:
+        user = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path} is not valid TOML: {exc}") from None
-    return resolve(user, base_dir=path.parent)
+    cfg, problems = validate(user, base_dir=path.parent)
+    if problems:
+        raise ConfigError(problems=problems, where=path)
+    return cfg
 
 
 def _toml_value(v: Any) -> str:
