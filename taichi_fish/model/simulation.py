@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..base import faults
 from .dynamics import Dynamics, Evaluation
 from .inputs import Gait, Pose
 from .shape import Shape
@@ -119,7 +120,8 @@ class Simulation:
             state.zeta_y = float(zeta_y0)
             state.ctrl = np.asarray(ctrl0, dtype=np.float64)
         self.state = state
-        self.rows: list[list[float]] = []
+        self.rows: list[list[float]] = []  # recorded, not yet taken by an output writer
+        self.last_row_t: float | None = None  # time of the last row recorded (taken or not)
         self.extra_columns: list[str] | None = None
         self.max_residual = 0.0
         self.max_edge_velocity = 0.0
@@ -160,7 +162,7 @@ class Simulation:
         """
         good = self.state.copy()
         n_rows = len(self.rows)
-        counters = (self.max_residual, self.max_edge_velocity, self.n_merged)
+        counters = (self.max_residual, self.max_edge_velocity, self.n_merged, self.last_row_t)
         substeps, local = 1, False
         self._k1 = None
         while True:
@@ -169,6 +171,7 @@ class Simulation:
                     self._step_local(substeps)
                 else:
                     self._step(substeps)
+                faults.point("step")  # test hook: a hard kill mid-step (base/faults.py)
                 self._check_finite(good.step * self.dt)
                 self.n_local += local
                 return
@@ -187,7 +190,7 @@ class Simulation:
                 fault.__cause__ = exc
                 need, next_local = 2 * substeps, False
             self._restore(good, n_rows)
-            self.max_residual, self.max_edge_velocity, self.n_merged = counters
+            self.max_residual, self.max_edge_velocity, self.n_merged, self.last_row_t = counters
             if local and not next_local:
                 local = False  # the same substeps again, everything refined
                 continue
@@ -446,6 +449,7 @@ class Simulation:
         if self.extra_columns is None:
             self.extra_columns = list(extra)
         self.max_residual = max(self.max_residual, ev.residual)
+        self.last_row_t = pose.t
         self.rows.append(
             [pose.t, pose.z0.real, pose.z0.imag, pose.theta, pose.zeta_y, ev.U, ev.V, ev.Omega,
              float(s.Z.size), ev.residual] + [extra[k] for k in self.extra_columns]
@@ -466,7 +470,7 @@ class Simulation:
             self.step()
             if callback is not None:
                 callback(self)
-        if not self.rows or self.rows[-1][0] != self.t:
+        if self.last_row_t != self.t:
             self.record_now()
 
     def trajectory(self) -> dict[str, np.ndarray]:

@@ -1,11 +1,21 @@
 """Checkpoints: the complete state of a run in one ``.npz``, enough to continue bit for bit.
 
-Holds the :class:`~taichi_fish.model.simulation.SimState`, the trajectory rows recorded so far and the
-run diagnostics. The resolved config lives next to it (``config.toml``). Written atomically.
+Holds the :class:`~taichi_fish.model.simulation.SimState`, the run diagnostics and, for a run
+that streams its tables (:mod:`taichi_fish.running.outputs`), where ``trajectory.csv`` and
+``diagnostics.csv`` end (byte offset and row count), not the rows: its size depends on the
+number of vortices, not on the simulated time. Rows still in memory (``Simulation.rows``, a
+run without an output directory) are kept too. The resolved config lives next to it
+(``config.toml``).
+
+Written atomically (a kill mid-write leaves the previous checkpoint) and self-checking: a
+format version and a SHA-256 of every array, so a truncated, foreign, damaged or incompatible
+file is refused by :func:`load` with a :class:`~taichi_fish.base.errors.BadFileError` naming it.
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import os
 from pathlib import Path
@@ -13,56 +23,132 @@ from typing import Any
 
 import numpy as np
 
+from ..base import faults
 from ..base.atomic_io import atomic_path
+from ..base.errors import BadFileError, ConfigError
 from ..model.simulation import SimState, Simulation
 
-FORMAT = 1
+#: Version of the layout below; 1 held every trajectory row (before issue 13).
+FORMAT = 2
 NAME = "checkpoint.npz"
+MAGIC = "taichi-fish checkpoint"
+
+#: Every array a checkpoint holds: (dtype kind, number of dimensions).
+_LAYOUT = {
+    "step": ("i", 0), "pose": ("f", 1), "ctrl": ("f", 1), "Z": ("c", 1), "gamma": ("f", 1),
+    "t_shed": ("f", 1), "counts": ("i", 1), "rows": ("f", 2), "diagnostics": ("f", 1),
+    "refinement": ("i", 1), "extra_columns": ("U", 0), "dt": ("f", 0), "outputs": ("U", 0),
+}
 
 
-def save(path: str | os.PathLike, sim: Simulation) -> Path:
-    """Write ``sim``'s state, rows and diagnostics to ``path`` (atomically)."""
+def _digest(arrays: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for key in sorted(arrays):
+        a = np.ascontiguousarray(arrays[key])
+        h.update(f"{key}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def save(path: str | os.PathLike, sim: Simulation, outputs: dict[str, Any] | None = None) -> Path:
+    """Write ``sim``'s state and diagnostics to ``path`` (atomically).
+
+    ``outputs``: where the streamed tables end (``StreamedOutputs.position``), or None for a
+    run that keeps its rows in memory (they are stored instead).
+    """
     s = sim.state
     path = Path(path)
     rows = np.array(sim.rows, dtype=np.float64)
+    arrays = {
+        "step": np.asarray(s.step, dtype=np.int64),
+        "pose": np.array([s.theta, s.z0.real, s.z0.imag, s.zeta_y]),
+        "ctrl": np.asarray(s.ctrl, dtype=np.float64),
+        "Z": np.asarray(s.Z, dtype=np.complex128),
+        "gamma": np.asarray(s.gamma, dtype=np.float64),
+        "t_shed": np.asarray(s.t_shed, dtype=np.float64),
+        "counts": np.array([s.n_shed, s.n_removed], dtype=np.int64),
+        "rows": rows.reshape(len(sim.rows), -1) if rows.size else np.zeros((0, 0)),
+        "diagnostics": np.array([sim.max_residual, sim.max_edge_velocity]),
+        "refinement": np.array([sim.n_refined, sim.n_local, sim.n_merged], dtype=np.int64),
+        "extra_columns": np.asarray(json.dumps(sim.extra_columns)),
+        "dt": np.asarray(sim.dt),
+        "outputs": np.asarray(json.dumps(outputs if outputs is not None else {})),
+    }
+    buf = io.BytesIO()  # O(N): the state only
+    np.savez_compressed(buf, magic=np.asarray(MAGIC), format=np.asarray(FORMAT, dtype=np.int64),
+                        checksum=np.asarray(_digest(arrays)), **arrays)
+    data = buf.getbuffer()
     with atomic_path(path) as tmp, open(tmp, "wb") as f:
-        np.savez_compressed(
-            f,
-            format=FORMAT,
-            step=s.step,
-            pose=np.array([s.theta, s.z0.real, s.z0.imag, s.zeta_y]),
-            ctrl=s.ctrl,
-            Z=s.Z,
-            gamma=s.gamma,
-            t_shed=s.t_shed,
-            counts=np.array([s.n_shed, s.n_removed]),
-            rows=rows,
-            diagnostics=np.array([sim.max_residual, sim.max_edge_velocity]),
-            refinement=np.array([sim.n_refined, sim.n_local, sim.n_merged]),
-            extra_columns=json.dumps(sim.extra_columns),
-            dt=sim.dt,
-        )
+        half = len(data) // 2
+        f.write(data[:half])
+        f.flush()
+        faults.point("checkpoint", path)  # test hook: a kill or a full disk mid-write
+        f.write(data[half:])
     return path
 
 
 def load(path: str | os.PathLike) -> dict[str, Any]:
-    """Read a checkpoint into a plain dict (see :func:`restore`)."""
+    """Read and check a checkpoint into a plain dict (see :func:`restore`).
+
+    Raises :class:`BadFileError` naming the file for anything that is not an intact
+    checkpoint of this format: no zip, truncated, another program's ``.npz``, another format
+    version, a damaged array (checksum), a missing key or one of the wrong type.
+    """
     path = Path(path)
     if not path.is_file():
-        from ..base.errors import ConfigError
-
         raise ConfigError(f"no checkpoint at {path}: was the run started with "
                           f"[output] checkpoint_every > 0?")
-    with np.load(path, allow_pickle=False) as d:
-        return {k: d[k] for k in d.files}
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            if "magic" not in d.files or str(d["magic"]) != MAGIC:
+                raise BadFileError(path, "is not a taichi-fish checkpoint (an .npz of something else)")
+            version = int(d["format"])
+            if version != FORMAT:
+                raise BadFileError(path, f"is a checkpoint of format {version}; this taichi-fish "
+                                         f"(format {FORMAT}) cannot continue it: finish the run with "
+                                         "the version that wrote it (meta.json names it) or start it again")
+            missing = [k for k in (*_LAYOUT, "checksum") if k not in d.files]
+            if missing:
+                raise BadFileError(path, f"is missing {', '.join(missing)}: not a complete checkpoint")
+            ckpt = {k: d[k] for k in _LAYOUT}
+            checksum = str(d["checksum"])
+    except BadFileError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - zip, zlib, npy header: any failure means a broken file
+        raise BadFileError(path, f"cannot be read as a checkpoint, it is truncated or damaged "
+                                 f"({type(exc).__name__}: {exc})") from None
+    for key, (kind, ndim) in _LAYOUT.items():
+        a = ckpt[key]
+        if a.dtype.kind != kind or a.ndim != ndim:
+            raise BadFileError(path, f"holds {key} as {a.dtype} with {a.ndim} dimension(s), expected "
+                                     f"kind {kind!r} with {ndim}: not a checkpoint of this format")
+    if _digest(ckpt) != checksum:
+        raise BadFileError(path, "is damaged: its contents do not match its checksum")
+    try:
+        ckpt["extra_columns"] = json.loads(str(ckpt["extra_columns"]))
+        ckpt["outputs"] = json.loads(str(ckpt["outputs"]))
+    except ValueError as exc:
+        raise BadFileError(path, f"holds unreadable metadata ({exc})") from None
+    n = ckpt["Z"].size
+    if ckpt["gamma"].size != n or ckpt["t_shed"].size != n or ckpt["pose"].size != 4:
+        raise BadFileError(path, f"holds {n} vortex positions but {ckpt['gamma'].size} strengths and "
+                                 f"{ckpt['t_shed'].size} shedding times")
+    ckpt["path"] = path
+    return ckpt
 
 
-def restore(sim: Simulation, ckpt: dict[str, Any]) -> None:
-    """Put a loaded checkpoint into a freshly built simulation of the same config."""
-    if int(ckpt["format"]) != FORMAT:
-        raise ValueError(f"checkpoint format {int(ckpt['format'])} is not {FORMAT}")
+def restore(sim: Simulation, ckpt: dict[str, Any]) -> dict[str, Any]:
+    """Put a loaded checkpoint into a freshly built simulation of the same config.
+
+    Returns where the streamed tables end (empty for a run without them).
+    """
+    where = ckpt.get("path", "checkpoint")
     if float(ckpt["dt"]) != sim.dt:
-        raise ValueError(f"checkpoint dt {float(ckpt['dt'])} differs from the config's {sim.dt}")
+        raise BadFileError(where, f"was written with integrator.dt = {float(ckpt['dt'])}, but the "
+                                  f"run's config.toml has {sim.dt}")
+    if ckpt["ctrl"].shape != np.shape(sim.state.ctrl):
+        raise BadFileError(where, f"holds {ckpt['ctrl'].size} controller states, the config's gait "
+                                  f"has {np.size(sim.state.ctrl)}: config.toml was changed")
     theta, x, y, zeta_y = (float(v) for v in ckpt["pose"])
     n_shed, n_removed = (int(v) for v in ckpt["counts"])
     sim.state = SimState(int(ckpt["step"]), theta, complex(x, y), zeta_y,
@@ -73,7 +159,9 @@ def restore(sim: Simulation, ckpt: dict[str, Any]) -> None:
     # continued run records that instant itself, exactly as an uninterrupted run would.
     t_now = sim.state.step * sim.dt
     sim.rows = [list(r) for r in ckpt["rows"] if r[0] < t_now - 0.5 * sim.dt]
+    outputs = dict(ckpt["outputs"])
+    sim.last_row_t = sim.rows[-1][0] if sim.rows else outputs.get("last_row_t")
     sim.max_residual, sim.max_edge_velocity = (float(v) for v in ckpt["diagnostics"])
-    if "refinement" in ckpt:  # absent in checkpoints written before it was kept
-        sim.n_refined, sim.n_local, sim.n_merged = (int(v) for v in ckpt["refinement"])
-    sim.extra_columns = json.loads(str(ckpt["extra_columns"]))
+    sim.n_refined, sim.n_local, sim.n_merged = (int(v) for v in ckpt["refinement"])
+    sim.extra_columns = ckpt["extra_columns"]
+    return outputs

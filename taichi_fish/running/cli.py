@@ -60,6 +60,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     return code
 
 
+def _finished(out: Path) -> bool:
+    """The run in ``out`` wrote all its outputs (meta.json says complete). A run that reached
+    t_end but failed to write them (a full disk) is resumed to write them."""
+    import json
+
+    try:
+        return json.loads((out / "meta.json").read_text())["status"] == "complete"
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
 def cmd_resume(args: argparse.Namespace) -> int:
     from .runner import execute, resume
 
@@ -67,7 +78,8 @@ def cmd_resume(args: argparse.Namespace) -> int:
     if not (out / "config.toml").is_file():
         raise ConfigError(f"{out} is not a run directory (no config.toml)")
     sim = resume(out, args.t_end)
-    if sim.state.step >= int(round(sim.config["run"]["t_end"] / sim.dt)):
+    if (sim.state.step >= int(round(sim.config["run"]["t_end"] / sim.dt))
+            and _finished(out)):
         print(f"{out}: already at t = {sim.t:.6g} = run.t_end; pass --t-end to go further")
         return 0
     start = time.perf_counter()
@@ -104,7 +116,8 @@ def make_parser() -> argparse.ArgumentParser:
                     "summary.json, diagnostics.csv, meta.json, trajectory.png, checkpoint.npz "
                     "and snapshots/. Ctrl-C stops after the current step with valid outputs "
                     "and a checkpoint (taichi-fish resume DIR continues). Exit codes: 0 done, "
-                    "2 bad input, 3 numerical fault, 130/143 interrupted.",
+                    "2 bad input, 3 numerical fault, 4 an output could not be written (disk full), "
+                    "130/143 interrupted.",
         epilog=_config_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     r.add_argument("config", help="scenario TOML file (see scenarios/)")

@@ -67,30 +67,38 @@ class Result:
             "wall_time_s": self.wall_time,
         }
 
-    def save(self, out_dir: str | os.PathLike, plot: bool = True) -> Path:
-        """Write trajectory.csv, wake.npz, config.toml, summary.json (and trajectory.png)."""
+    def save(self, out_dir: str | os.PathLike, plot: bool = True, tables: bool = True) -> Path:
+        """Write trajectory.csv, diagnostics.csv, wake.npz, config.toml, summary.json (and
+        trajectory.png). ``tables=False`` leaves out the two CSV files (a run directory streams
+        them as it goes, :mod:`taichi_fish.running.outputs`)."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        cols = list(BASE_COLUMNS) + list(self.extra_columns)
-        data = np.column_stack([self.trajectory[c] for c in cols]) if cols else np.zeros((0, 0))
-        with atomic_path(out / "trajectory.csv") as tmp:
-            np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
-        with atomic_path(out / "diagnostics.csv") as tmp:
-            np.savetxt(tmp, np.column_stack([self.trajectory["t"], self.trajectory["residual"]]),
-                       delimiter=",", header="t,momentum_residual", comments="", fmt="%.10g")
+        if tables:
+            cols = list(BASE_COLUMNS) + list(self.extra_columns)
+            data = np.column_stack([self.trajectory[c] for c in cols]) if cols else np.zeros((0, 0))
+            with atomic_path(out / "trajectory.csv") as tmp:
+                np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+            with atomic_path(out / "diagnostics.csv") as tmp:
+                np.savetxt(tmp, np.column_stack([self.trajectory["t"], self.trajectory["residual"]]),
+                           delimiter=",", header="t,momentum_residual", comments="", fmt="%.10g")
         with atomic_path(out / "wake.npz") as tmp, open(tmp, "wb") as f:
             np.savez_compressed(f, x=self.wake_Z.real, y=self.wake_Z.imag, gamma=self.wake_gamma,
                                 t_shed=self.wake_t_shed)
         write_text(out / "config.toml", config_mod.dumps(self.config))
         write_text(out / "summary.json", json.dumps(self.summary(), indent=2) + "\n")
         if plot:
-            from ..flow.plotting import plot_trajectory
-
-            field = None
-            if self.config["gait"]["kind"] in ("source_seeking", "path_following"):
-                from ..steering.seeking import field_from_config
-
-                field = field_from_config(self.config)
-            with atomic_path(out / "trajectory.png") as tmp:
-                plot_trajectory(self, tmp, field)
+            self.save_plot(out)
         return out
+
+    def save_plot(self, out_dir: str | os.PathLike) -> None:
+        """Write trajectory.png (needs the t, x, y, theta, zeta_y columns of ``trajectory``)."""
+        out = Path(out_dir)
+        from ..flow.plotting import plot_trajectory
+
+        field = None
+        if self.config["gait"]["kind"] in ("source_seeking", "path_following"):
+            from ..steering.seeking import field_from_config
+
+            field = field_from_config(self.config)
+        with atomic_path(out / "trajectory.png") as tmp:
+            plot_trajectory(self, tmp, field)

@@ -5,7 +5,10 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ..base import backend
 from ..model.dynamics import Dynamics
@@ -68,10 +71,12 @@ def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulat
     return sim
 
 
-def result_of(sim: Simulation, wall_time: float = 0.0, status: str = "complete") -> Result:
+def result_of(sim: Simulation, wall_time: float = 0.0, status: str = "complete",
+              trajectory: dict[str, np.ndarray] | None = None) -> Result:
+    """The :class:`Result` of ``sim`` (``trajectory``: instead of the rows ``sim`` holds)."""
     s = sim.state
     return Result(
-        trajectory=sim.trajectory(),
+        trajectory=sim.trajectory() if trajectory is None else trajectory,
         wake_Z=s.Z.copy(),
         wake_gamma=s.gamma.copy(),
         wake_t_shed=s.t_shed.copy(),
@@ -88,7 +93,7 @@ def result_of(sim: Simulation, wall_time: float = 0.0, status: str = "complete")
     )
 
 
-EXIT_OK, EXIT_FAULT, EXIT_SIGINT, EXIT_SIGTERM = 0, 3, 130, 143
+EXIT_OK, EXIT_FAULT, EXIT_OUTPUT, EXIT_SIGINT, EXIT_SIGTERM = 0, 3, 4, 130, 143
 
 
 def _meta(sim: Simulation, status: str, message: str = "") -> dict[str, Any]:
@@ -113,78 +118,136 @@ def execute(sim: Simulation, out: str | os.PathLike, *, progress: bool = True, p
             resumed: bool = False) -> int:
     """Run ``sim`` to ``run.t_end`` writing everything a run directory holds; returns an exit code.
 
-    Snapshots and checkpoints are written as the run goes; SIGINT/SIGTERM end it after the
+    ``trajectory.csv`` and ``diagnostics.csv`` are appended as the run goes and flushed at each
+    checkpoint (:mod:`~taichi_fish.running.outputs`), so memory does not grow with simulated
+    time; snapshots and checkpoints are written as it goes. SIGINT/SIGTERM end it after the
     current step with a final checkpoint and valid outputs up to that time; a numerical fault
-    stops it with the last good state checkpointed. Nothing is half-written (atomic files).
+    stops it with the last good state checkpointed (exit 3); a write that fails (a full disk)
+    stops it at once with the previous checkpoint intact (exit 4). A hard kill loses at most
+    the steps since the last checkpoint: ``resumed=True`` (a ``sim`` from :func:`resume`)
+    truncates the tables back to it and continues. Nothing is half-written (atomic files).
     """
+    import sys
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if resumed:
+        _remove_stale_temporaries(out)
+    progress_at = {"checkpoint_t": sim.t if resumed else None}
+    try:
+        return _execute(sim, out, progress, plot, resumed, progress_at)
+    except OSError as exc:  # a full disk, a vanished directory: stop, keep the last checkpoint
+        import contextlib
+        import json
+
+        from ..base.atomic_io import write_text
+
+        t_ck = progress_at["checkpoint_t"]
+        kept = (f"the checkpoint at t = {t_ck:.6g} is intact; once the problem is fixed (free some "
+                f"space) continue with:\n    taichi-fish resume {out}") if t_ck is not None else \
+            "no checkpoint was written yet; run it again once the problem is fixed"
+        message = f"{exc.strerror or exc} while writing {exc.filename or out}"
+        print(f"taichi-fish: error: {message}; {kept}", file=sys.stderr)
+        with contextlib.suppress(OSError):
+            write_text(out / "meta.json", json.dumps(_meta(sim, "failed", message), indent=2) + "\n")
+        return EXIT_OUTPUT
+
+
+def _remove_stale_temporaries(out: Path) -> None:
+    """Delete the temporary files of atomic writes a killed run left behind."""
+    import contextlib
+
+    for d in (out, out / "snapshots"):
+        for p in d.glob(".*.tmp*"):
+            with contextlib.suppress(OSError):
+                p.unlink()
+
+
+def _execute(sim: Simulation, out, progress: bool, plot: bool, resumed: bool,
+             progress_at: dict[str, Any]) -> int:
     import json
     import signal
-    from pathlib import Path
+    import sys
+    from dataclasses import replace
 
     from ..base.atomic_io import write_text
     from ..base.progress import ProgressBar
     from ..flow.snapshots import SnapshotRecorder
-    from ..model.simulation import SimulationFault
+    from ..model.simulation import BASE_COLUMNS, SimulationFault
     from . import checkpoint
     from .config import dumps
+    from .outputs import StreamedOutputs, read_path
 
     cfg = sim.config
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     write_text(out / "config.toml", dumps(cfg))
     write_text(out / "meta.json", json.dumps(_meta(sim, "running"), indent=2) + "\n")
     snaps = SnapshotRecorder.from_seconds(out, cfg["output"]["snapshot_every"], sim.dt,
                                           clear_existing=not resumed)
-    if not resumed:
-        snaps(sim)
-    every = cfg["output"]["checkpoint_every"]
-    ckpt_steps = max(1, int(round(every / sim.dt))) if every > 0 else 0
-    t_end = cfg["run"]["t_end"]
-    bar = ProgressBar(t_end) if progress else None
-    received: list[int] = []
-
-    def on_signal(signum, frame) -> None:
-        received.append(signum)
-        sim.stop_requested = True
-
-    def after_step(s: Simulation) -> None:
-        snaps(s)
-        if ckpt_steps and s.state.step % ckpt_steps == 0:
-            checkpoint.save(out / checkpoint.NAME, s)
-        if bar is not None:
-            bar.update(s.t, s.state.Z.size, s.state.step)
-
-    old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    start = time.perf_counter()
-    status, message, code = "complete", "", EXIT_OK
+    positions = getattr(sim, "outputs_at", None) if resumed else None
+    tables = StreamedOutputs.reopen(out, positions) if positions else StreamedOutputs(out)
     try:
-        sim.run(t_end, after_step)
-    except SimulationFault as fault:
-        status, code = "failed", EXIT_FAULT
-        message = f"{fault}; the last good state (t = {sim.t:.6g}) is checkpointed"
+        def save_checkpoint(s: Simulation) -> None:
+            # tables first: a kill between the two leaves rows past the old checkpoint's
+            # offsets, which resume cuts off
+            tables.drain(s)
+            tables.flush()
+            checkpoint.save(out / checkpoint.NAME, s, tables.position(s.t, s.dt))
+            progress_at["checkpoint_t"] = s.t
+
+        if not resumed:
+            snaps(sim)
+        every = cfg["output"]["checkpoint_every"]
+        ckpt_steps = max(1, int(round(every / sim.dt))) if every > 0 else 0
+        t_end = cfg["run"]["t_end"]
+        bar = ProgressBar(t_end) if progress else None
+        received: list[int] = []
+
+        def on_signal(signum, frame) -> None:
+            received.append(signum)
+            sim.stop_requested = True
+
+        def after_step(s: Simulation) -> None:
+            tables.drain(s)
+            snaps(s)
+            if ckpt_steps and s.state.step % ckpt_steps == 0:
+                save_checkpoint(s)
+            if bar is not None:
+                bar.update(s.t, s.state.Z.size, s.state.step)
+
+        old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+        start = time.perf_counter()
+        status, message, code = "complete", "", EXIT_OK
+        try:
+            sim.run(t_end, after_step)
+        except SimulationFault as fault:
+            status, code = "failed", EXIT_FAULT
+            message = f"{fault}; the last good state (t = {sim.t:.6g}) is checkpointed"
+        finally:
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
+        if received:
+            status = "interrupted"
+            code = EXIT_SIGINT if received[0] == signal.SIGINT else EXIT_SIGTERM
+            message = f"stopped by signal {signal.Signals(received[0]).name} at t = {sim.t:.6g}"
+        elif status == "complete" and sim.state.step < int(round(t_end / sim.dt)):
+            status, code = "interrupted", EXIT_SIGINT
+            message = f"stopped on request at t = {sim.t:.6g}"
+        if status != "complete" and sim.last_row_t != sim.t:
+            sim.record_now()
+        if bar is not None:
+            bar.update(sim.t, sim.state.Z.size, sim.state.step, force=True)
+            bar.close()
+        save_checkpoint(sim)
+        snaps.finish(sim)
     finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler)
-    if received:
-        status = "interrupted"
-        code = EXIT_SIGINT if received[0] == signal.SIGINT else EXIT_SIGTERM
-        message = f"stopped by signal {signal.Signals(received[0]).name} at t = {sim.t:.6g}"
-    elif status == "complete" and sim.state.step < int(round(t_end / sim.dt)):
-        status, code = "interrupted", EXIT_SIGINT
-        message = f"stopped on request at t = {sim.t:.6g}"
-    if status != "complete" and (not sim.rows or sim.rows[-1][0] != sim.t):
-        sim.record_now()
-    if bar is not None:
-        bar.update(sim.t, sim.state.Z.size, sim.state.step, force=True)
-        bar.close()
-    checkpoint.save(out / checkpoint.NAME, sim)
-    snaps.finish(sim)
-    result = result_of(sim, time.perf_counter() - start, status)
-    result.save(out, plot=plot)
+        tables.close()
+    names = list(BASE_COLUMNS) + ["residual"] + list(sim.extra_columns or [])
+    result = result_of(sim, time.perf_counter() - start, status, tables.last_trajectory(names))
+    result.save(out, plot=False, tables=False)  # the tables are streamed
+    if plot:  # the one place the whole path is read back: five columns, at the end
+        replace(result, trajectory=read_path(out)).save_plot(out)
     write_text(out / "meta.json", json.dumps(_meta(sim, status, message), indent=2) + "\n")
     if status != "complete":
-        import sys
-
         print(f"taichi-fish: {message}", file=sys.stderr)
         print(f"taichi-fish: outputs up to t = {sim.t:.6g} are in {out}/; continue with:\n"
               f"    taichi-fish resume {out}", file=sys.stderr)
@@ -192,9 +255,11 @@ def execute(sim: Simulation, out: str | os.PathLike, *, progress: bool = True, p
 
 
 def resume(out: str | os.PathLike, t_end: float | None = None) -> Simulation:
-    """Rebuild the simulation of run directory ``out`` at its last checkpoint."""
-    from pathlib import Path
+    """Rebuild the simulation of run directory ``out`` at its last checkpoint.
 
+    The returned simulation carries ``outputs_at``, where the checkpoint says the streamed
+    tables end; :func:`execute` with ``resumed=True`` truncates them there and continues.
+    """
     from . import checkpoint
 
     out = Path(out)
@@ -203,13 +268,17 @@ def resume(out: str | os.PathLike, t_end: float | None = None) -> Simulation:
         cfg["run"]["t_end"] = t_end
         cfg = config_mod.resolve(cfg)
     sim = build(cfg)
-    checkpoint.restore(sim, checkpoint.load(out / checkpoint.NAME))
+    sim.outputs_at = checkpoint.restore(sim, checkpoint.load(out / checkpoint.NAME))
     return sim
 
 
 def run(config: ConfigLike | None = None, *, gait: Gait | None = None,
         callback: Callable[[Simulation], None] | None = None) -> Result:
-    """Run a whole config and return its :class:`Result` (nothing is written)."""
+    """Run a whole config and return its :class:`Result` (nothing is written).
+
+    The rows stay in memory (``Result.trajectory``), so memory grows with simulated time; a
+    long run is better written to a directory (:func:`execute`, ``taichi-fish run``), which
+    streams them to ``trajectory.csv``."""
     sim = build(config, gait)
     start = time.perf_counter()
     sim.run(sim.config["run"]["t_end"], callback)

@@ -1,0 +1,184 @@
+"""Streamed tables of a run: ``trajectory.csv`` and ``diagnostics.csv`` appended as it goes.
+
+A run's rows go straight to the files (buffered, flushed at every checkpoint), so they can be
+watched while the run goes and its memory does not grow with simulated time. A checkpoint
+stores, for each file, the byte offset and the row count where it ends (:meth:`position`);
+``resume`` truncates each file back to that point (:meth:`StreamedOutputs.reopen`) and appends
+from there, so rows written after the checkpoint by a run that was killed are dropped and
+written again, identically.
+
+The bytes are exactly those :meth:`Result.save <taichi_fish.running.result.Result.save>` writes
+with ``numpy.savetxt`` (``%.10g``, comma-separated, one header line, ``\\n``).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..base import faults
+from ..base.errors import BadFileError
+from ..model.simulation import BASE_COLUMNS, Simulation
+
+TRAJECTORY, DIAGNOSTICS = "trajectory.csv", "diagnostics.csv"
+DIAGNOSTICS_HEADER = "t,momentum_residual"
+FMT = "%.10g"
+RESIDUAL = len(BASE_COLUMNS)  # index of the residual in a Simulation row
+
+
+class OutputWriteError(OSError):
+    """Writing an output file failed (e.g. the disk is full); names the file."""
+
+    def __init__(self, path: Path, cause: OSError):
+        self.path = path
+        super().__init__(cause.errno, f"cannot write {path}: {cause.strerror or cause}")
+
+
+class Table:
+    """One CSV file opened for appending, with the offset and row count after every row.
+
+    The header is written with the first row (its columns are known only then). ``_before``
+    is where the file ended before its last row, for :meth:`position`.
+    """
+
+    def __init__(self, path: Path, offset: int = 0, rows: int = 0):
+        self.path = path
+        self.rows = rows
+        try:
+            self.file = open(path, "r+b" if offset else "wb")  # noqa: SIM115 - kept open
+            if offset:
+                self.file.truncate(offset)
+                self.file.seek(offset)
+        except OSError as exc:
+            raise OutputWriteError(path, exc) from exc
+        self.offset = offset
+        self._before = (offset, rows)
+
+    def write(self, header: str, row: Sequence[float]) -> None:
+        self._before = (self.offset, self.rows)
+        text = (f"{header}\n" if self.offset == 0 else "") + ",".join([FMT] * len(row)) % tuple(row) + "\n"
+        data = text.encode("ascii")
+        try:
+            self.file.write(data)
+        except OSError as exc:
+            raise OutputWriteError(self.path, exc) from exc
+        self.offset += len(data)
+        self.rows += 1
+
+    def flush(self) -> None:
+        try:
+            faults.point("table", self.path)
+            self.file.flush()
+        except OSError as exc:
+            raise OutputWriteError(self.path, exc) from exc
+
+    def close(self) -> None:
+        try:
+            self.file.close()
+        except OSError as exc:
+            raise OutputWriteError(self.path, exc) from exc
+
+
+class StreamedOutputs:
+    """``trajectory.csv`` and ``diagnostics.csv`` of run directory ``out``, written from the
+    rows a :class:`Simulation` records (:meth:`drain` moves them from ``sim.rows`` to the files).
+
+    Keeps only the last row (full precision) for the run's summary."""
+
+    def __init__(self, out: str | os.PathLike, positions: dict[str, Any] | None = None):
+        out = Path(out)
+        pos = positions or {}
+        self.tables = {name: Table(out / name, *pos.get(name, (0, 0))) for name in (TRAJECTORY, DIAGNOSTICS)}
+        self.last_row: list[float] | None = None
+        self.last_t: float | None = pos.get("last_row_t")
+        self._last_t_before = self.last_t
+
+    @classmethod
+    def reopen(cls, out: str | os.PathLike, positions: dict[str, Any]) -> StreamedOutputs:
+        """Continue the files of ``out`` from a checkpoint's :meth:`position` (truncating them
+        there); :class:`BadFileError` if a file no longer holds what the checkpoint says."""
+        out = Path(out)
+        for name in (TRAJECTORY, DIAGNOSTICS):
+            offset, rows = positions[name]
+            check_table(out / name, int(offset), int(rows))
+        return cls(out, positions)
+
+    def drain(self, sim: Simulation) -> None:
+        """Append the rows ``sim`` recorded since the last call and drop them from memory."""
+        if not sim.rows:
+            return
+        header = ",".join(list(BASE_COLUMNS) + list(sim.extra_columns or []))
+        traj, diag = self.tables[TRAJECTORY], self.tables[DIAGNOSTICS]
+        for row in sim.rows:
+            row = [float(v) for v in row]
+            traj.write(header, row[:RESIDUAL] + row[RESIDUAL + 1:])
+            diag.write(DIAGNOSTICS_HEADER, (row[0], row[RESIDUAL]))
+            self._last_t_before, self.last_t = self.last_t, row[0]
+            self.last_row = row
+        sim.rows.clear()
+
+    def flush(self) -> None:
+        for table in self.tables.values():
+            table.flush()
+
+    def position(self, t_now: float, dt: float) -> dict[str, Any]:
+        """Where each file ends for a checkpoint at ``t_now`` (flush first).
+
+        A row at ``t_now`` itself is left out: it is the final record of a run that stopped
+        there, and the continued run records that instant again exactly as an uninterrupted
+        run would (only the last row can be that late: rows are at distinct steps <= t_now).
+        """
+        late = self.last_t is not None and self.last_t >= t_now - 0.5 * dt
+        out: dict[str, Any] = {}
+        for name, table in self.tables.items():
+            out[name] = list(table._before) if late else [table.offset, table.rows]
+        out["last_row_t"] = self._last_t_before if late else self.last_t
+        return out
+
+    def last_trajectory(self, names: Sequence[str]) -> dict[str, np.ndarray]:
+        """The last row as one-element columns named ``names`` (the Simulation row layout)."""
+        row = self.last_row or []
+        return {name: np.array(row[i:i + 1], dtype=np.float64) for i, name in enumerate(names)}
+
+    def close(self) -> None:
+        for table in self.tables.values():
+            table.close()
+
+
+def check_table(path: Path, offset: int, rows: int) -> None:
+    """A streamed file must hold at least ``offset`` bytes, with ``rows`` + 1 lines (header and
+    rows) in them, the last one complete; otherwise it is not the file the checkpoint saw."""
+    if offset == 0:
+        return
+    if not path.is_file():
+        raise BadFileError(path, "is missing; the checkpoint expects its first "
+                                 f"{rows} rows ({offset} bytes), so the run cannot be resumed")
+    size = path.stat().st_size
+    if size < offset:
+        raise BadFileError(path, f"holds {size} bytes but the checkpoint expects at least {offset}: "
+                                 "it was cut short or replaced, so the run cannot be resumed")
+    lines, last = 0, b""
+    with open(path, "rb") as f:
+        left = offset
+        while left:
+            chunk = f.read(min(left, 1 << 20))
+            if not chunk:
+                break
+            lines += chunk.count(b"\n")
+            last = chunk[-1:]
+            left -= len(chunk)
+    if lines != rows + 1 or last != b"\n":
+        raise BadFileError(path, f"its first {offset} bytes hold {lines} lines, the checkpoint expects "
+                                 f"{rows + 1} (header and {rows} rows): it was edited or replaced, so "
+                                 "the run cannot be resumed")
+
+
+def read_path(out: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Columns t, x, y, theta, zeta_y of ``out/trajectory.csv`` (for the final plot)."""
+    names = ["t", "x", "y", "theta", "zeta_y"]
+    data = np.loadtxt(Path(out) / TRAJECTORY, delimiter=",", skiprows=1, usecols=range(5), ndmin=2)
+    return {name: data[:, i] for i, name in enumerate(names)}
