@@ -8,8 +8,9 @@ commas: the ``n``-th time the run reaches ``point`` (1-based), ``action`` happen
 
 Points: ``step`` (inside a time step, after its RK4 stages and before it is accepted),
 ``checkpoint`` (inside a checkpoint write, the temporary file half-written), ``snapshot``
-(inside a snapshot write, likewise) and ``table`` (flushing ``trajectory.csv`` /
-``diagnostics.csv`` at a checkpoint, before the bytes reach the file). Unset (the normal case)
+(inside a snapshot write, the temporary file written but not yet renamed) and ``table``
+(flushing ``trajectory.csv`` / ``diagnostics.csv`` at a checkpoint, before the bytes reach
+the file). Unset (the normal case)
 each point costs one dictionary lookup. Used by the durability tests; never set it otherwise.
 """
 

@@ -41,7 +41,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..base.atomic_io import atomic_path  # noqa: E402
-from ..base.errors import ConfigError  # noqa: E402
+from ..base.errors import BadFileError, ConfigError  # noqa: E402
 from ..model.shape import Shape  # noqa: E402
 from .plotting import draw_foil, foil_outline  # noqa: E402
 from .snapshots import Snapshot, snapshot_dir, snapshot_times  # noqa: E402
@@ -169,8 +169,7 @@ class RunInfo:
         cfg: dict[str, Any] = {}
         cfg_path = run_dir / "config.toml"
         if cfg_path.is_file():
-            with open(cfg_path, "rb") as f:
-                cfg = tomllib.load(f)
+            cfg = read_toml(cfg_path)
         return cls(run_dir, files, times, cfg, read_trajectory(run_dir / "trajectory.csv"))
 
     @property
@@ -212,6 +211,16 @@ class RunInfo:
                                   f"(t from {lo:g} to {hi:g}, {t.size} snapshots)")
             out.append(self.files[int(np.argmin(np.abs(t - ti)))])
         return out
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """A run's ``config.toml``; BadFileError naming it if it is not UTF-8 TOML."""
+    try:
+        return tomllib.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise BadFileError(path, f"is not UTF-8 text (byte {exc.start})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise BadFileError(path, f"is not valid TOML: {exc}") from None
 
 
 def read_trajectory(path: str | os.PathLike) -> dict[str, np.ndarray] | None:
@@ -591,8 +600,7 @@ def _init_backend(args: argparse.Namespace) -> None:
         cfg_path = Path(args.dir) / "config.toml"
         info_arch = "cpu"
         if cfg_path.is_file():
-            with open(cfg_path, "rb") as f:
-                info_arch = str(tomllib.load(f).get("run", {}).get("arch", "cpu"))
+            info_arch = str(read_toml(cfg_path).get("run", {}).get("arch", "cpu"))
     try:
         backend.init(info_arch)
     except ValueError as exc:

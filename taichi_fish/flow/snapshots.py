@@ -21,7 +21,9 @@ from typing import Any
 
 import numpy as np
 
+from ..base import faults
 from ..base.atomic_io import atomic_path
+from ..base.errors import BadFileError
 from ..model.inputs import Pose
 
 SNAPSHOT_DIR = "snapshots"
@@ -104,18 +106,45 @@ class Snapshot:
                 r_c=self.r_c, mu=self.mu, rho=self.rho, rho_b=self.rho_b, ctrl=self.ctrl,
                 n_shed=self.n_shed, n_removed=self.n_removed,
             )
+            faults.point("snapshot", path)  # test hook: a kill or a full disk before the rename
         return path
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> Snapshot:
-        """Read one snapshot file written by :meth:`save`."""
+        """Read one snapshot file written by :meth:`save`.
+
+        Raises :class:`~taichi_fish.base.errors.BadFileError` naming the file when it is not an
+        intact snapshot: no zip, truncated, damaged (zip CRC), a newer format, a missing key, a
+        value of the wrong kind or shape, or a non-finite value.
+        """
         path = Path(path)
-        with np.load(path, allow_pickle=False) as d:
-            version = int(d["version"])
-            if version > FORMAT_VERSION:
-                raise ValueError(f"{path}: snapshot format {version} is newer than this "
-                                 f"taichi-fish understands ({FORMAT_VERSION})")
-            f = {k: d[k] for k in d.files}
+        try:
+            with np.load(path, allow_pickle=False) as d:
+                missing = [k for k in _LAYOUT if k not in d.files]
+                if missing:
+                    raise BadFileError(path, f"is not a taichi-fish snapshot: it lacks {', '.join(missing)}")
+                version = int(d["version"])
+                if version > FORMAT_VERSION:
+                    raise BadFileError(path, f"is a snapshot of format {version}, newer than this "
+                                             f"taichi-fish understands ({FORMAT_VERSION})")
+                f = {k: d[k] for k in _LAYOUT}
+        except BadFileError:
+            raise
+        except FileNotFoundError:
+            raise BadFileError(path, "does not exist") from None
+        except Exception as exc:  # noqa: BLE001 - zip, zlib, npy header: any failure is a broken file
+            raise BadFileError(path, f"cannot be read as a snapshot, it is truncated or damaged "
+                                     f"({type(exc).__name__}: {exc})") from None
+        for key, ndim in _LAYOUT.items():
+            a = f[key]
+            if a.dtype.kind not in "biufc" or a.ndim != ndim:
+                raise BadFileError(path, f"holds {key} as {a.dtype} with {a.ndim} dimension(s), "
+                                         f"expected a number{' array' if ndim else ''}")
+            if not np.isfinite(a).all():
+                raise BadFileError(path, f"holds a non-finite value in {key}")
+        if f["Z"].size != f["gamma"].size or f["t_shed"].size != f["Z"].size:
+            raise BadFileError(path, f"holds {f['Z'].size} vortex positions but {f['gamma'].size} "
+                                     f"strengths and {f['t_shed'].size} shedding times")
         return cls(
             t=float(f["t"]), theta=float(f["theta"]), z0=complex(f["z0"]),
             zeta_y=float(f["zeta_y"]), Omega=float(f["Omega"]), U=float(f["U"]),
@@ -124,6 +153,12 @@ class Snapshot:
             rho_b=float(f["rho_b"]), step=int(f["step"]), ctrl=f["ctrl"],
             n_shed=int(f["n_shed"]), n_removed=int(f["n_removed"]), path=path,
         )
+
+
+#: Every key of a snapshot file and its number of dimensions.
+_LAYOUT = {"version": 0, "t": 0, "step": 0, "theta": 0, "z0": 0, "zeta_y": 0, "Omega": 0, "U": 0,
+           "V": 0, "Psi": 0, "Z": 1, "gamma": 1, "t_shed": 1, "r_c": 0, "mu": 0, "rho": 0,
+           "rho_b": 0, "ctrl": 1, "n_shed": 0, "n_removed": 0}
 
 
 def snapshot_dir(run_dir: str | os.PathLike) -> Path:
@@ -215,8 +250,14 @@ def snapshot_times(run_dir: str | os.PathLike) -> tuple[list[Path], np.ndarray]:
     files = snapshot_files(run_dir)
     times = np.empty(len(files))
     for i, p in enumerate(files):
-        with np.load(p, allow_pickle=False) as d:
-            times[i] = float(d["t"])
+        try:
+            with np.load(p, allow_pickle=False) as d:
+                times[i] = float(d["t"])
+        except Exception as exc:  # noqa: BLE001 - any failure is a broken file
+            raise BadFileError(p, f"cannot be read as a snapshot, it is truncated or damaged "
+                                  f"({type(exc).__name__}: {exc})") from None
+        if not np.isfinite(times[i]):
+            raise BadFileError(p, "holds a non-finite time t")
     return files, times
 
 

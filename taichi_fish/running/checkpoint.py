@@ -100,13 +100,16 @@ def load(path: str | os.PathLike) -> dict[str, Any]:
                           f"[output] checkpoint_every > 0?")
     try:
         with np.load(path, allow_pickle=False) as d:
-            if "magic" not in d.files or str(d["magic"]) != MAGIC:
-                raise BadFileError(path, "is not a taichi-fish checkpoint (an .npz of something else)")
-            version = int(d["format"])
+            foreign = BadFileError(path, "is not a taichi-fish checkpoint (an .npz of something else)")
+            if "format" not in d.files or ("magic" in d.files and str(d["magic"]) != MAGIC):
+                raise foreign
+            version = int(d["format"])  # before the magic: format 1 had none
             if version != FORMAT:
                 raise BadFileError(path, f"is a checkpoint of format {version}; this taichi-fish "
                                          f"(format {FORMAT}) cannot continue it: finish the run with "
                                          "the version that wrote it (meta.json names it) or start it again")
+            if "magic" not in d.files:
+                raise foreign
             missing = [k for k in (*_LAYOUT, "checksum") if k not in d.files]
             if missing:
                 raise BadFileError(path, f"is missing {', '.join(missing)}: not a complete checkpoint")

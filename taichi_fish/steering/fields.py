@@ -261,7 +261,12 @@ class GridField(Field):
             values = np.load(path, allow_pickle=False)
         except Exception as exc:  # noqa: BLE001 - report any load failure against the key
             raise ValueError(f"field.file: cannot read {path!r} as a .npy array ({exc})") from exc
-        self._init(values, extent, target, path)
+        try:
+            self._init(values, extent, target, path)
+        except ValueError as exc:
+            if not str(exc).startswith("field.file"):
+                raise
+            raise ValueError(f"{exc} (in {path!r})") from None  # name the file, not only the key
 
     @classmethod
     def from_array(
