@@ -55,3 +55,10 @@ def point(name: str, path: object = None) -> None:
     if action == "kill":
         os.kill(os.getpid(), signal.SIGKILL)
     raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), None if path is None else str(path))
+
+
+def reset() -> None:
+    """Forget the counts (tests that set the same plan twice in one process)."""
+    global _spec
+    _spec = None
+    _counts.clear()

@@ -269,6 +269,11 @@ def resume(out: str | os.PathLike, t_end: float | None = None) -> Simulation:
         cfg = config_mod.resolve(cfg)
     sim = build(cfg)
     sim.outputs_at = checkpoint.restore(sim, checkpoint.load(out / checkpoint.NAME))
+    if sim.state.step > 0:
+        # what the gait held at the end of the last step (a seeking gait's sample-and-hold
+        # noise, a function of the step): a record at the checkpoint instant, before any new
+        # step, then sees it exactly as the run that wrote the checkpoint did
+        sim.gait.begin_step(sim.state.step - 1)
     return sim
 
 
