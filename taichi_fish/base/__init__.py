@@ -1,6 +1,7 @@
 """Layer 0, shared plumbing: the one place Taichi is initialised (``backend``), the complex <->
 vec2 array layout kernels read (``arrays``), the input-error type (``errors``), atomic file
-writes (``atomic_io``) and the progress bar (``progress``).
+writes (``atomic_io``), the progress bar (``progress``) and test-only fault injection
+(``faults``).
 
 May import: numpy, taichi and the standard library only; every other layer may import it.
 """

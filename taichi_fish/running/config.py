@@ -2,8 +2,9 @@
 
 Every key has a type, a default, a range and a line of documentation in :data:`SCHEMA`; the
 CLI's ``config --defaults`` prints it. Validation happens before any work: unknown keys, wrong
-types and out-of-range values raise :class:`ConfigError` naming ``section.key`` and the allowed
-range. The resolved config (every default filled in) is written next to a run's results.
+types and out-of-range values raise :class:`ConfigError` naming ``section.key``, the value and
+the allowed range, every problem at once (one line each, ``ConfigError.problems``). The
+resolved config (every default filled in) is written next to a run's results.
 """
 
 from __future__ import annotations
