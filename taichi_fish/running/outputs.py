@@ -35,7 +35,7 @@ class OutputWriteError(OSError):
 
     def __init__(self, path: Path, cause: OSError):
         self.path = path
-        super().__init__(cause.errno, f"cannot write {path}: {cause.strerror or cause}")
+        super().__init__(cause.errno, cause.strerror or str(cause), str(path))
 
 
 class Table:
@@ -144,9 +144,14 @@ class StreamedOutputs:
         row = self.last_row or []
         return {name: np.array(row[i:i + 1], dtype=np.float64) for i, name in enumerate(names)}
 
-    def close(self) -> None:
+    def close(self, quiet: bool = False) -> None:
+        """Flush and close both files; ``quiet``: ignore a failure (another error is on its way)."""
         for table in self.tables.values():
-            table.close()
+            try:
+                table.close()
+            except OSError:
+                if not quiet:
+                    raise
 
 
 def check_table(path: Path, offset: int, rows: int) -> None:

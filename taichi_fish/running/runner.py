@@ -239,8 +239,10 @@ def _execute(sim: Simulation, out, progress: bool, plot: bool, resumed: bool,
             bar.close()
         save_checkpoint(sim)
         snaps.finish(sim)
-    finally:
-        tables.close()
+    except BaseException:
+        tables.close(quiet=True)  # keep the first error (a full disk fails the close too)
+        raise
+    tables.close()
     names = list(BASE_COLUMNS) + ["residual"] + list(sim.extra_columns or [])
     result = result_of(sim, time.perf_counter() - start, status, tables.last_trajectory(names))
     result.save(out, plot=False, tables=False)  # the tables are streamed
