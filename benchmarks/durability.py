@@ -11,7 +11,7 @@ before issue 13 every row stayed in memory and every checkpoint rewrote all of t
 The package imported is whichever ``taichi_fish`` is first on the path, so the same script
 measures an older checkout too: ``PYTHONPATH=/path/to/old/checkout python benchmarks/durability.py``.
 
-``--json`` merges the numbers into benchmarks/results.json under "durability".
+``--json`` merges the numbers into benchmarks/results.json under "durability" (``--key``).
 """
 
 from __future__ import annotations
@@ -33,10 +33,14 @@ def _status_kib(field: str) -> float:
     return float("nan")
 
 
-def measure(t_end: float, dt: float, checkpoint_every: float, merge_distance: float) -> list[dict]:
+def measure(t_end: float, dt: float, checkpoint_every: float, merge_distance: float,
+            shed_interval: float, live: bool = False) -> list[dict]:
+    """One row per checkpoint (see the module docstring); ``live``: print each as it comes.
+    ``shed_interval = 0``: no shedding (N = 0, the time dependence alone)."""
     from taichi_fish.running import checkpoint, runner
 
-    cfg = {"integrator": {"dt": dt}, "shedding": {"interval": 0.005},
+    cfg = {"integrator": {"dt": dt},
+           "shedding": {"interval": shed_interval} if shed_interval > 0 else {"enabled": False},
            "wake": {"merge": True, "merge_distance": merge_distance},
            "output": {"checkpoint_every": checkpoint_every, "snapshot_every": 0.0},
            "run": {"t_end": t_end}}
@@ -55,6 +59,8 @@ def measure(t_end: float, dt: float, checkpoint_every: float, merge_distance: fl
                          "checkpoint_ms": 1e3 * ck_s, "checkpoint_kib": Path(path).stat().st_size / 1024,
                          "trajectory_mib": traj.stat().st_size / 2**20 if traj.exists() else 0.0,
                          "wall_s": time.perf_counter() - start})
+            if live:
+                print(_line(rows[-1]), flush=True)
             return result
 
         checkpoint.save = timed
@@ -69,16 +75,19 @@ def measure(t_end: float, dt: float, checkpoint_every: float, merge_distance: fl
     return rows
 
 
+HEAD = (f"{'t [s]':>7} {'N':>6} {'rows held':>9} {'RSS MiB':>8} {'peak MiB':>8} {'ckpt ms':>8} "
+        f"{'ckpt KiB':>8} {'csv MiB':>8} {'wall s':>7}")
+
+
+def _line(r: dict) -> str:
+    return (f"{r['t']:7.1f} {r['N']:6d} {r['rows_in_memory']:9d} {r['rss_mib']:8.1f} "
+            f"{r['peak_mib']:8.1f} {r['checkpoint_ms']:8.2f} {r['checkpoint_kib']:8.1f} "
+            f"{r['trajectory_mib']:8.2f} {r['wall_s']:7.1f}")
+
+
 def table(rows: list[dict], every: int) -> str:
-    head = (f"{'t [s]':>7} {'N':>6} {'rows held':>9} {'RSS MiB':>8} {'peak MiB':>8} {'ckpt ms':>8} "
-            f"{'ckpt KiB':>8} {'csv MiB':>8} {'wall s':>7}")
-    lines = [head]
     picked = [r for i, r in enumerate(rows) if (i + 1) % every == 0 or i == len(rows) - 1]
-    for r in picked:
-        lines.append(f"{r['t']:7.1f} {r['N']:6d} {r['rows_in_memory']:9d} {r['rss_mib']:8.1f} "
-                     f"{r['peak_mib']:8.1f} {r['checkpoint_ms']:8.2f} {r['checkpoint_kib']:8.1f} "
-                     f"{r['trajectory_mib']:8.2f} {r['wall_s']:7.1f}")
-    return "\n".join(lines)
+    return "\n".join([HEAD] + [_line(r) for r in picked])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -87,18 +96,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dt", type=float, default=0.005, help="time step (default 5e-3, one step per shed)")
     p.add_argument("--checkpoint-every", type=float, default=5.0, help="simulated seconds (default 5)")
     p.add_argument("--merge-distance", type=float, default=20.0, help="wake.merge_distance (default 20)")
+    p.add_argument("--shed-interval", type=float, default=0.005,
+                   help="shedding.interval (default 0.005; 0: no shedding, N = 0)")
+    p.add_argument("--live", action="store_true", help="print every checkpoint as it is written")
     p.add_argument("--print-every", type=int, default=4, help="print every k-th checkpoint")
     p.add_argument("--json", action="store_true", help="merge into benchmarks/results.json")
+    p.add_argument("--key", default="durability", help="key in results.json (default durability)")
     args = p.parse_args(argv)
     import taichi_fish
 
-    rows = measure(args.t_end, args.dt, args.checkpoint_every, args.merge_distance)
     print(f"taichi_fish from {Path(taichi_fish.__file__).parent}")
+    if args.live:
+        print(HEAD, flush=True)
+    rows = measure(args.t_end, args.dt, args.checkpoint_every, args.merge_distance,
+                   args.shed_interval, args.live)
     print(table(rows, args.print_every))
     if args.json:
         from _results import merge
 
-        merge("durability", {"t_end": args.t_end, "dt": args.dt,
+        merge(args.key, {"t_end": args.t_end, "dt": args.dt, "shed_interval": args.shed_interval,
                              "checkpoint_every": args.checkpoint_every,
                              "merge_distance": args.merge_distance,
                              "package": str(Path(taichi_fish.__file__).parent), "checkpoints": rows})
