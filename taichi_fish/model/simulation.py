@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..base import faults
 from .dynamics import Dynamics, Evaluation
 from .inputs import Gait, Pose
 from .loads import LoadRecorder
@@ -124,7 +125,8 @@ class Simulation:
             state.zeta_y = float(zeta_y0)
             state.ctrl = np.asarray(ctrl0, dtype=np.float64)
         self.state = state
-        self.rows: list[list[float]] = []
+        self.rows: list[list[float]] = []  # recorded, not yet taken by an output writer
+        self.last_row_t: float | None = None  # time of the last row recorded (taken or not)
         self.extra_columns: list[str] | None = None
         self.max_residual = 0.0
         self.max_edge_velocity = 0.0
@@ -168,7 +170,7 @@ class Simulation:
         """
         good = self.state.copy()
         n_rows = len(self.rows)
-        counters = (self.max_residual, self.max_edge_velocity, self.n_merged)
+        counters = (self.max_residual, self.max_edge_velocity, self.n_merged, self.last_row_t)
         pending = None if self.loads is None else self.loads.pending
         substeps, local = 1, False
         self._k1 = None
@@ -178,6 +180,7 @@ class Simulation:
                     self._step_local(substeps)
                 else:
                     self._step(substeps)
+                faults.point("step")  # test hook: a hard kill mid-step (base/faults.py)
                 self._check_finite(good.step * self.dt)
                 self.n_local += local
                 return
@@ -196,7 +199,7 @@ class Simulation:
                 fault.__cause__ = exc
                 need, next_local = 2 * substeps, False
             self._restore(good, n_rows)
-            self.max_residual, self.max_edge_velocity, self.n_merged = counters
+            self.max_residual, self.max_edge_velocity, self.n_merged, self.last_row_t = counters
             if pending is not None:
                 self.loads.pending = pending
             if local and not next_local:
@@ -473,6 +476,7 @@ class Simulation:
         if self.extra_columns is None:
             self.extra_columns = list(extra)
         self.max_residual = max(self.max_residual, ev.residual)
+        self.last_row_t = pose.t
         self.rows.append(
             [pose.t, pose.z0.real, pose.z0.imag, pose.theta, pose.zeta_y, ev.U, ev.V, ev.Omega,
              float(s.Z.size), ev.residual] + [extra[k] for k in self.extra_columns]
@@ -493,7 +497,7 @@ class Simulation:
             self.step()
             if callback is not None:
                 callback(self)
-        if not self.rows or self.rows[-1][0] != self.t:
+        if self.last_row_t != self.t:
             self.record_now()
 
     def trajectory(self) -> dict[str, np.ndarray]:

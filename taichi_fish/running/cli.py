@@ -21,6 +21,17 @@ def _config_epilog() -> str:
     return "\n".join(lines)
 
 
+def _version_line() -> str:
+    """``taichi-fish X (taichi Y, numpy Z, python W)``: the versions Taichi's banner used to show."""
+    import platform
+    from importlib import metadata
+
+    from ..base.backend import version
+
+    return (f"taichi-fish {__version__} (taichi {version()}, numpy {metadata.version('numpy')}, "
+            f"python {platform.python_version()})")
+
+
 def _check_out_dir(out: Path, force: bool) -> None:
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {out} exists and is not a directory")
@@ -49,6 +60,17 @@ def cmd_run(args: argparse.Namespace) -> int:
     return code
 
 
+def _finished(out: Path) -> bool:
+    """The run in ``out`` wrote all its outputs (meta.json says complete). A run that reached
+    t_end but failed to write them (a full disk) is resumed to write them."""
+    import json
+
+    try:
+        return json.loads((out / "meta.json").read_text())["status"] == "complete"
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+
+
 def cmd_resume(args: argparse.Namespace) -> int:
     from .runner import execute, resume
 
@@ -56,7 +78,8 @@ def cmd_resume(args: argparse.Namespace) -> int:
     if not (out / "config.toml").is_file():
         raise ConfigError(f"{out} is not a run directory (no config.toml)")
     sim = resume(out, args.t_end)
-    if sim.state.step >= int(round(sim.config["run"]["t_end"] / sim.dt)):
+    if (sim.state.step >= int(round(sim.config["run"]["t_end"] / sim.dt))
+            and _finished(out)):
         print(f"{out}: already at t = {sim.t:.6g} = run.t_end; pass --t-end to go further")
         return 0
     start = time.perf_counter()
@@ -101,7 +124,7 @@ def make_parser() -> argparse.ArgumentParser:
         prog="taichi-fish",
         description="Joukowski-foil fish swimming by vortex shedding, steered by extremum seeking.",
     )
-    p.add_argument("--version", action="version", version=f"taichi-fish {__version__}")
+    p.add_argument("--version", action="version", version=_version_line())
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser(
@@ -110,7 +133,8 @@ def make_parser() -> argparse.ArgumentParser:
                     "summary.json, diagnostics.csv, meta.json, trajectory.png, checkpoint.npz "
                     "and snapshots/. Ctrl-C stops after the current step with valid outputs "
                     "and a checkpoint (taichi-fish resume DIR continues). Exit codes: 0 done, "
-                    "2 bad input, 3 numerical fault, 130/143 interrupted.",
+                    "2 bad input, 3 numerical fault, 4 an output could not be written (disk full), "
+                    "130/143 interrupted.",
         epilog=_config_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     r.add_argument("config", help="scenario TOML file (see scenarios/)")

@@ -41,6 +41,9 @@ class Result:
     wall_time: float = 0.0
     extra_columns: list[str] = field(default_factory=list)
     status: str = "complete"
+    #: A streamed run's row sums (``running.metrics.RowTotals``): summary.json takes the metrics
+    #: and the load summary from them, since ``trajectory`` then holds only the last row.
+    totals: Any = None
 
     def __getattr__(self, name: str) -> np.ndarray:
         traj = self.__dict__.get("trajectory", {})
@@ -70,43 +73,57 @@ class Result:
             "max_edge_velocity_after_shed": self.max_edge_velocity,
             "wall_time_s": self.wall_time,
         }
-        # The sweep metrics, same names as runs.csv columns (n_vortices, n_refined_steps agree).
+        # The sweep metrics, same names as runs.csv columns (n_vortices, n_refined_steps agree),
+        # and work, mean_power, energy_per_distance (model.loads): the same row-by-row sums
+        # whether the rows were streamed (totals) or are all here.
+        if self.totals is not None:
+            out.update(self.totals.summary(self.wake_Z.size, self.n_refined, self.wall_time))
+            return out
         out.update(run_metrics(t, self.wake_Z.size, self.n_refined, self.wall_time))
-        if "power" in t:  # work, mean_power, energy_per_distance (model.loads)
+        if "power" in t:
             out.update(load_summary(t, self.config["foil"]["r_c"], self.config["foil"]["mu"]))
         return out
 
-    def save(self, out_dir: str | os.PathLike, plot: bool = True) -> Path:
-        """Write trajectory.csv, wake.npz, config.toml, summary.json (and trajectory.png)."""
+    def save(self, out_dir: str | os.PathLike, plot: bool = True, tables: bool = True) -> Path:
+        """Write trajectory.csv, diagnostics.csv, wake.npz, config.toml, summary.json (and
+        trajectory.png). ``tables=False`` leaves out the two CSV files (a run directory streams
+        them as it goes, :mod:`taichi_fish.running.outputs`)."""
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        cols = list(BASE_COLUMNS) + [c for c in self.extra_columns if c not in SHED_COLUMNS]
-        diag = ["t", "residual"] + [c for c in SHED_COLUMNS if c in self.trajectory]
-        data = np.column_stack([self.trajectory[c] for c in cols]) if cols else np.zeros((0, 0))
-        with atomic_path(out / "trajectory.csv") as tmp:
-            np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
-        with atomic_path(out / "diagnostics.csv") as tmp:
-            np.savetxt(tmp, np.column_stack([self.trajectory[c] for c in diag]), delimiter=",",
-                       header=",".join(["t", "momentum_residual"] + diag[2:]), comments="",
-                       fmt="%.10g")
+        if tables:
+            cols = list(BASE_COLUMNS) + [c for c in self.extra_columns if c not in SHED_COLUMNS]
+            diag = ["t", "residual"] + [c for c in SHED_COLUMNS if c in self.trajectory]
+            data = np.column_stack([self.trajectory[c] for c in cols]) if cols else np.zeros((0, 0))
+            with atomic_path(out / "trajectory.csv") as tmp:
+                np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
+            with atomic_path(out / "diagnostics.csv") as tmp:
+                np.savetxt(tmp, np.column_stack([self.trajectory[c] for c in diag]), delimiter=",",
+                           header=",".join(["t", "momentum_residual"] + diag[2:]), comments="",
+                           fmt="%.10g")
         with atomic_path(out / "wake.npz") as tmp, open(tmp, "wb") as f:
             np.savez_compressed(f, x=self.wake_Z.real, y=self.wake_Z.imag, gamma=self.wake_gamma,
                                 t_shed=self.wake_t_shed)
         write_text(out / "config.toml", config_mod.dumps(self.config))
         write_text(out / "summary.json", json.dumps(self.summary(), indent=2) + "\n")
         if plot:
-            from ..flow.plotting import plot_trajectory
-
-            field = None
-            if self.config["gait"]["kind"] in ("source_seeking", "path_following"):
-                from ..steering.seeking import field_from_config
-
-                field = field_from_config(self.config)
-            with atomic_path(out / "trajectory.png") as tmp:
-                plot_trajectory(self, tmp, field)
-            if "power" in self.trajectory:
-                from ..flow.plotting import plot_forces
-
-                with atomic_path(out / "forces.png") as tmp:
-                    plot_forces(self, tmp)
+            self.save_plot(out)
         return out
+
+    def save_plot(self, out_dir: str | os.PathLike) -> None:
+        """Write trajectory.png (needs the t, x, y, theta, zeta_y columns of ``trajectory``) and,
+        when the loads were recorded, forces.png."""
+        out = Path(out_dir)
+        from ..flow.plotting import plot_trajectory
+
+        field = None
+        if self.config["gait"]["kind"] in ("source_seeking", "path_following"):
+            from ..steering.seeking import field_from_config
+
+            field = field_from_config(self.config)
+        with atomic_path(out / "trajectory.png") as tmp:
+            plot_trajectory(self, tmp, field)
+        if "power" in self.trajectory:
+            from ..flow.plotting import plot_forces
+
+            with atomic_path(out / "forces.png") as tmp:
+                plot_forces(self, tmp)
