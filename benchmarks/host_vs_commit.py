@@ -13,7 +13,8 @@ shared machine the CPU time is the steadier one (all these cases run their kerne
   (shedding off), per RK stage: the evaluation plus the gait, the stage states and the radial
   checks;
 - ``seeking 2 s``: the Fig. 4 source-seeking scenario, 2 s simulated at dt = 1e-3 (400 vortices
-  at the end), wall time of ``Simulation.run``;
+  at the end), wall time of ``Simulation.run``, with ``[output] forces = false`` where the code
+  has the loads (their cost is ``benchmarks/forces.py``'s);
 - ``near set N=4000``: one near-set evaluation of local refinement (all 4 000 vortices are
   sources and enter the impulse, 80 near ones are targets), best of 5 x 40 calls.
 
@@ -99,6 +100,8 @@ if "seeking" in cases:
     cfg = config.load(root + "/scenarios/source_seeking.toml")
     cfg["run"]["t_end"] = 2.0
     cfg["integrator"]["dt"] = 1e-3
+    if "forces" in cfg["output"]:  # the loads (issue 12) are a diagnostic the old code lacks
+        cfg["output"]["forces"] = False
     sim = build(config.resolve(cfg))
     t0, c0 = time.perf_counter(), time.process_time()
     sim.run(2.0)

@@ -23,7 +23,7 @@ import pytest
 import taichi_fish
 from taichi_fish.running import config as config_mod
 from taichi_fish.running.cli import main
-from taichi_fish.running.metrics import NAMES as METRICS
+from taichi_fish.running.metrics import TABLE_NAMES as METRICS
 from taichi_fish.running.sweep import load_sweep, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]

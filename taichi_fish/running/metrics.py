@@ -18,6 +18,12 @@ import numpy as np
 NAMES = ("final_distance", "min_distance", "t_first_within_2", "frac_within_2", "frac_within_4",
          "mean_speed", "path_length", "n_vortices", "n_refined_steps", "wall_s")
 
+#: The load summary (``model.loads.LoadTotals``; absent with ``[output] forces = false``).
+LOAD_NAMES = ("work", "mean_power", "energy_per_distance")
+
+#: The columns of a sweep's runs.csv after the swept keys and the status.
+TABLE_NAMES = NAMES + LOAD_NAMES
+
 #: The "near" radii of the fraction metrics (units of r_c: one body length is ~4).
 NEAR, CLOSE = 2.0, 4.0
 

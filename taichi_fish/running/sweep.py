@@ -32,7 +32,7 @@ from typing import Any
 from ..base.atomic_io import atomic_path, write_text
 from ..base.errors import ConfigError
 from . import config as config_mod
-from .metrics import NAMES as METRICS
+from .metrics import TABLE_NAMES as METRICS
 
 #: Top-level keys of a sweep file.
 SWEEP_KEYS = ("base", "set", "grid", "zip", "repeats")

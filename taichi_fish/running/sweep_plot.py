@@ -24,6 +24,8 @@ import numpy as np  # noqa: E402
 def _metrics(table) -> list[str]:
     if "frac_within_4" in table and table["frac_within_4"].notna().any():
         return ["frac_within_2", "frac_within_4"]
+    if "energy_per_distance" in table and table["energy_per_distance"].notna().any():
+        return ["energy_per_distance"]
     return ["mean_speed"]
 
 
