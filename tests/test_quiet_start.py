@@ -37,3 +37,26 @@ def test_a_run_prints_no_banner_and_version_names_taichi(tmp_path):
     assert r.stdout.startswith("complete:")
     v = _run(["--version"]).stdout
     assert "taichi-fish" in v and "taichi 1." in v
+
+
+def test_a_stale_offline_cache_lock_is_cleared(tmp_path) -> None:
+    """A ticache.lock left by a killed process must not switch Taichi's offline cache off."""
+    import os
+    import subprocess
+    import sys
+    import time
+
+    cache = tmp_path / "ticache"
+    cache.mkdir()
+    lock = cache / "ticache.lock"
+    lock.touch()
+    old = time.time() - 3600
+    os.utime(lock, (old, old))
+    code = ("from taichi_fish.base import backend; backend.init('cpu');"
+            "from taichi_fish import summation; import numpy as np;"
+            "z = np.array([1+1j, 2-1j]); summation.cauchy_sum(z, z, z, 'direct')")
+    env = dict(os.environ, TI_OFFLINE_CACHE_FILE_PATH=str(cache))
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "Lock" not in r.stderr
+    assert list(cache.glob("*.tic")), "the kernel was not written to the offline cache"

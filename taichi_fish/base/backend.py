@@ -61,6 +61,8 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
     extra = {"cpu_max_num_threads": int(cpu_threads)} if cpu_threads else {}
     import taichi as ti
 
+    _clear_stale_cache_lock(ti)
+
     # ti.init prints "[Taichi] Starting on arch=..." with print(); warnings still reach stderr
     # through Taichi's logger (log_level WARN).
     with contextlib.redirect_stdout(io.StringIO()):
@@ -74,6 +76,33 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
         )
     _current_arch = arch
     return arch
+
+
+#: A cache lock older than this is stale: Taichi holds it only while it reads or writes the
+#: offline cache (well under a second).
+STALE_LOCK_S = 60.0
+
+
+def _clear_stale_cache_lock(ti) -> None:
+    """Remove a ``ticache.lock`` that a killed process left behind.
+
+    Taichi creates the lock exclusively and, when it exists, gives up with a warning instead of
+    reading or writing the cache: one process killed (SIGKILL, out of memory) while it held the
+    lock would otherwise switch the offline cache off for every later run on the machine.
+    """
+    import contextlib
+    import time
+    from pathlib import Path
+
+    try:
+        cache = (os.environ.get("TI_OFFLINE_CACHE_FILE_PATH")
+                 or ti.lang.impl.default_cfg().offline_cache_file_path)
+        lock = Path(cache) / "ticache.lock"
+        if time.time() - lock.stat().st_mtime > STALE_LOCK_S:
+            with contextlib.suppress(FileNotFoundError):
+                lock.unlink()
+    except (OSError, AttributeError):  # no lock (the usual case), or another Taichi layout
+        pass
 
 
 def current_arch() -> str | None:
