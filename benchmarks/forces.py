@@ -9,7 +9,9 @@ The wake is a synthetic staggered street of N vortices 3-40 r_c behind the body 
 Study (``--study``): the forward gait over a small grid of (a, omega): mean power and energy per
 distance of the centroid over whole shape cycles after a start-up time, and (``--seeking``) the
 Fig. 4 source-seeking scenario. ``--figure PATH`` draws the loads over two forward-gait cycles.
-This should move onto a sweep file once the sweep feature (issue 11) lands.
+The (a, omega) study over whole runs, with realizations, is the sweep file
+``scenarios/sweeps/forward_power.toml`` (README "Forces, torque and power"); this one measures
+over whole cycles of a window instead.
 
     python benchmarks/forces.py                       # cost at N = 2000
     python benchmarks/forces.py --n 500 2000 --json   # merge into benchmarks/results.json
