@@ -201,6 +201,26 @@ def test_node_sums_kernel_equals_numpy(rng):
         assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
 
 
+@pytest.mark.parametrize("n", [1024, 4096])
+def test_circle_node_sums_equal_the_direct_sums(rng, n):
+    """Far sources summed on coarse nodes and interpolated by FFT (circle_node_sums) give the
+    direct sums on every node, with vortices 1e-3 r_c from the body among them."""
+    m = 600
+    zk = (1.3 + 20 * rng.random(m)) * np.exp(2j * np.pi * rng.random(m))
+    zk[:4] = (1.001 + 0.01 * rng.random(4)) * np.exp(2j * np.pi * rng.random(4))
+    zk[4:30] = (1.02 + 0.3 * rng.random(26)) * np.exp(2j * np.pi * rng.random(26))
+    s = np.concatenate([zk, 1.0 / np.conj(zk)])
+    a, b = rng.normal(size=(2, 2 * m)) + 1j * rng.normal(size=(2, 2 * m))
+    th0 = 2.7
+    nodes = np.exp(1j * (th0 + (np.arange(n) + 0.5) * 2 * np.pi / n))
+    ratio = np.maximum(np.abs(s), 1 / np.abs(s))
+    n_c = 2 * ld.NODE_DIGITS / np.log(ratio[ratio > ld.SPLIT_RADIUS].min())
+    assert n_c < n // 2  # the interpolated path, not the direct fallback
+    got = ld.circle_node_sums(n, th0, 1.0, s, a, b)
+    for g, ref in zip(got, ld.node_sums(nodes, s, a, b), strict=True):
+        assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
+
+
 def test_body_inertia_does_not_depend_on_camber():
     """I_cm is the same for every zeta_y (ShapeRates relies on it), and the closed-form shape rate
     of the balance matrix T = [I | b] matches a central difference of MomentumSystem."""

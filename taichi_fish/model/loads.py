@@ -249,6 +249,60 @@ def node_sums(targets: np.ndarray, sources: np.ndarray, a: np.ndarray,
     return out[:, 0] + 1j * out[:, 1], out[:, 2] + 1j * out[:, 3]
 
 
+#: Sources farther from the circle than this ratio (vortices beyond SPLIT_RADIUS r_c, images
+#: inside r_c / SPLIT_RADIUS) make a smooth function on the circle: :func:`circle_node_sums` sums
+#: them on a coarse node set and interpolates, so that only the vortices near the body are
+#: summed on all the nodes their closeness calls for.
+SPLIT_RADIUS = 1.25
+
+
+def circle_node_sums(n: int, th0: float, r_c: float, sources: np.ndarray, a: np.ndarray,
+                     b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`node_sums` at the n nodes zeta_m = r_c exp(i (th0 + (m + 1/2) 2 pi / n)).
+
+    The sources near the circle are summed on every node. The others give functions of the
+    angle that are analytic in the annulus r_c / SPLIT_RADIUS < |zeta| < SPLIT_RADIUS r_c, whose
+    Fourier coefficients fall like ratio^-|k| (ratio: that of their nearest source), so their
+    trigonometric interpolant from n_c = 2 NODE_DIGITS / ln(ratio) equispaced nodes (wave
+    numbers up to n_c / 2) is exact to ~exp(-NODE_DIGITS), the tolerance of :func:`node_count`:
+    they are summed on n_c nodes and interpolated by FFT. A close vortex
+    then costs n nodes x a few sources instead of n x 2N.
+    """
+    zeta = circle_nodes(n, th0, r_c)
+    ratio = np.abs(sources) / r_c
+    ratio = np.maximum(ratio, 1.0 / np.maximum(ratio, 1e-300))
+    far = ratio > SPLIT_RADIUS
+    n_c = 0
+    if far.any():
+        # interpolation must resolve wave numbers up to n_c / 2 (a quadrature only the mean)
+        need = 2.0 * NODE_DIGITS / np.log(float(ratio[far].min()))
+        n_c = int(max(8 * np.ceil(need / 8), MIN_NODES))
+    if not far.any() or n_c >= n // 2:
+        return node_sums(zeta, sources, a, b)
+    near = ~far
+    out_a, out_b = (np.zeros(n, dtype=np.complex128) for _ in range(2))
+    if near.any():
+        out_a, out_b = node_sums(zeta, sources[near], a[near], b[near])
+    fa, fb = node_sums(circle_nodes(n_c, th0, r_c), sources[far], a[far], b[far])
+    return out_a + upsample(fa, n), out_b + upsample(fb, n)
+
+
+def circle_nodes(n: int, th0: float, r_c: float) -> np.ndarray:
+    """The n quadrature nodes r_c exp(i (th0 + (m + 1/2) 2 pi / n)), symmetric about angle th0."""
+    return r_c * np.exp(1j * (th0 + (np.arange(n) + 0.5) * (2.0 * np.pi / n)))
+
+
+def upsample(f: np.ndarray, n: int) -> np.ndarray:
+    """Trigonometric interpolation of samples on ``circle_nodes(len(f), th0, r)`` to
+    ``circle_nodes(n, th0, r)`` (FFT, zero padding; exact for wave numbers below len(f) / 2)."""
+    n_c = f.size
+    k = np.fft.fftfreq(n_c, 1.0 / n_c)  # integer wave numbers
+    # samples -> coefficients of exp(i k (theta - th0)) -> values at the fine nodes
+    spec = np.zeros(n, dtype=np.complex128)
+    spec[k.astype(np.int64) % n] = np.fft.fft(f) * (np.exp(1j * k * (np.pi / n - np.pi / n_c)) * (n / n_c))
+    return np.fft.ifft(spec)
+
+
 def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.ndarray,
                    wake: Wake, rates: ShapeRates | None = None, n_nodes: int | None = None) -> Loads:
     """Force, torque and power from the surface pressure for given body motion.
@@ -267,24 +321,32 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
     zeta_te = sh.zeta_te
     # nodes symmetric about the trailing edge: the pole of |W'|^2 dz there sums to its PV
     dth = 2.0 * np.pi / n
-    th = np.angle(zeta_te) + (np.arange(n) + 0.5) * dth
-    zeta = r_c * np.exp(1j * th)
+    th0 = float(np.angle(zeta_te))
+    zeta = circle_nodes(n, th0, r_c)
     body = system.body_potential(Omega, U, V, Psi)
-    wp = body.derivative(zeta)
     wte = complex(body.derivative(zeta_te))
+    # The body's part of w' and dw/dt is smooth on the circle (its singularities sit inside,
+    # at most at the shape's node-count radius): when a close vortex calls for many nodes,
+    # evaluate it on twice the shape's own node count and interpolate (circle_node_sums).
+    n_b = 2 * node_count(sh, wake.zeta[:0])
+    zb = circle_nodes(n_b, th0, r_c) if n_b < n // 2 else zeta
     # dw/dt at fixed zeta: coefficient rates, shape rates of the basis, moving vortices
-    wt = system.body_potential(*dq)(zeta) + Psi * rates.potential_values(q, zeta)
+    wp = body.derivative(zb)
+    wt = system.body_potential(*dq)(zb) + Psi * rates.potential_values(q, zb)
+    if zb is not zeta:
+        wp, wt = upsample(wp, n), upsample(wt, n)
     if wake.zeta.size:
         # w' = sum i gamma [1/(zeta - zeta_k) - 1/(zeta - image_k)]; at fixed zeta the vortex
         # part moves with zeta_k' and image_k' = -r_c^2 conj(zeta_k') / conj(zeta_k)^2
         image_dot = -r_c**2 * np.conj(wake.zeta_dot) / np.conj(wake.zeta) ** 2
         ig = 1j * wake.gamma
         sources = np.concatenate([wake.zeta, r_c**2 / np.conj(wake.zeta)])
-        vel, rate = node_sums(np.append(zeta, zeta_te), sources, np.concatenate([ig, -ig]),
-                              np.concatenate([-ig * wake.zeta_dot, ig * image_dot]))
-        wp = wp + vel[:-1]
-        wte += complex(vel[-1])
-        wt = wt + rate[:-1]
+        wa = np.concatenate([ig, -ig])
+        wb = np.concatenate([-ig * wake.zeta_dot, ig * image_dot])
+        vel, rate = circle_node_sums(n, float(np.angle(zeta_te)), r_c, sources, wa, wb)
+        wp = wp + vel
+        wte += complex(node_sums(np.array([zeta_te]), sources, wa, wb)[0][0])
+        wt = wt + rate
     dF = sh.dF(zeta)
     z = sh.F(zeta)
     Wp = wp / dF
