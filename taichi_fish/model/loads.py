@@ -249,42 +249,39 @@ def node_sums(targets: np.ndarray, sources: np.ndarray, a: np.ndarray,
     return out[:, 0] + 1j * out[:, 1], out[:, 2] + 1j * out[:, 3]
 
 
-#: Sources farther from the circle than this ratio (vortices beyond SPLIT_RADIUS r_c, images
-#: inside r_c / SPLIT_RADIUS) make a smooth function on the circle: :func:`circle_node_sums` sums
-#: them on a coarse node set and interpolates, so that only the vortices near the body are
-#: summed on all the nodes their closeness calls for.
-SPLIT_RADIUS = 1.25
-
-
 def circle_node_sums(n: int, th0: float, r_c: float, sources: np.ndarray, a: np.ndarray,
                      b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`node_sums` at the n nodes zeta_m = r_c exp(i (th0 + (m + 1/2) 2 pi / n)).
 
-    The sources near the circle are summed on every node. The others give functions of the
-    angle that are analytic in the annulus r_c / SPLIT_RADIUS < |zeta| < SPLIT_RADIUS r_c, whose
-    Fourier coefficients fall like ratio^-|k| (ratio: that of their nearest source), so their
-    trigonometric interpolant from n_c = 2 NODE_DIGITS / ln(ratio) equispaced nodes (wave
-    numbers up to n_c / 2) is exact to ~exp(-NODE_DIGITS), the tolerance of :func:`node_count`:
-    they are summed on n_c nodes and interpolated by FFT. A close vortex
-    then costs n nodes x a few sources instead of n x 2N.
+    The term of a source at radius ratio R from the circle (R = |zeta_k| / r_c for a vortex,
+    r_c / |zeta_k| for an image) is analytic in an annulus of that ratio, so its Fourier
+    coefficients fall like R^-|k| and its trigonometric interpolant from 2 NODE_DIGITS / ln R
+    equispaced nodes (wave numbers up to half that) is exact to ~exp(-NODE_DIGITS), the
+    tolerance of :func:`node_count`. The sources are grouped by the node count they need
+    (MIN_NODES, twice that, ...), each group summed on its own nodes, and the groups' spectra
+    added and transformed back once: only the vortices closest to the body are summed on all n
+    nodes, so a close vortex costs n x a few sources instead of n x 2N.
     """
     zeta = circle_nodes(n, th0, r_c)
     ratio = np.abs(sources) / r_c
     ratio = np.maximum(ratio, 1.0 / np.maximum(ratio, 1e-300))
-    far = ratio > SPLIT_RADIUS
-    n_c = 0
-    if far.any():
-        # interpolation must resolve wave numbers up to n_c / 2 (a quadrature only the mean)
-        need = 2.0 * NODE_DIGITS / np.log(float(ratio[far].min()))
-        n_c = int(max(8 * np.ceil(need / 8), MIN_NODES))
-    if not far.any() or n_c >= n // 2:
-        return node_sums(zeta, sources, a, b)
-    near = ~far
+    need = 2.0 * NODE_DIGITS / np.maximum(np.log(ratio), 1e-300)
+    level = np.ceil(np.log2(np.maximum(need / MIN_NODES, 1.0))).astype(np.int64)
+    n_level = MIN_NODES * 2 ** level
+    fine = n_level > n // 2  # interpolating from more than n / 2 nodes gains nothing
     out_a, out_b = (np.zeros(n, dtype=np.complex128) for _ in range(2))
-    if near.any():
-        out_a, out_b = node_sums(zeta, sources[near], a[near], b[near])
-    fa, fb = node_sums(circle_nodes(n_c, th0, r_c), sources[far], a[far], b[far])
-    return out_a + upsample(fa, n), out_b + upsample(fb, n)
+    if fine.any():
+        out_a, out_b = node_sums(zeta, sources[fine], a[fine], b[fine])
+    if fine.all():
+        return out_a, out_b
+    spec_a, spec_b = (np.zeros(n, dtype=np.complex128) for _ in range(2))
+    for n_c in np.unique(n_level[~fine]):
+        sel = n_level == n_c
+        fa, fb = node_sums(circle_nodes(int(n_c), th0, r_c), sources[sel], a[sel], b[sel])
+        idx, phase = _spectrum_map(int(n_c), n)
+        spec_a[idx] += np.fft.fft(fa) * phase
+        spec_b[idx] += np.fft.fft(fb) * phase
+    return out_a + np.fft.ifft(spec_a), out_b + np.fft.ifft(spec_b)
 
 
 def circle_nodes(n: int, th0: float, r_c: float) -> np.ndarray:
@@ -292,14 +289,20 @@ def circle_nodes(n: int, th0: float, r_c: float) -> np.ndarray:
     return r_c * np.exp(1j * (th0 + (np.arange(n) + 0.5) * (2.0 * np.pi / n)))
 
 
+def _spectrum_map(n_c: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where the FFT of samples on ``circle_nodes(n_c, th0, r)`` goes in the spectrum of
+    ``circle_nodes(n, th0, r)``, and the factor that shifts it there (coefficients of
+    exp(i k (theta - th0)), scaled for numpy's inverse FFT of length n)."""
+    k = np.fft.fftfreq(n_c, 1.0 / n_c)  # integer wave numbers
+    return k.astype(np.int64) % n, np.exp(1j * k * (np.pi / n - np.pi / n_c)) * (n / n_c)
+
+
 def upsample(f: np.ndarray, n: int) -> np.ndarray:
     """Trigonometric interpolation of samples on ``circle_nodes(len(f), th0, r)`` to
     ``circle_nodes(n, th0, r)`` (FFT, zero padding; exact for wave numbers below len(f) / 2)."""
-    n_c = f.size
-    k = np.fft.fftfreq(n_c, 1.0 / n_c)  # integer wave numbers
-    # samples -> coefficients of exp(i k (theta - th0)) -> values at the fine nodes
+    idx, phase = _spectrum_map(f.size, n)
     spec = np.zeros(n, dtype=np.complex128)
-    spec[k.astype(np.int64) % n] = np.fft.fft(f) * (np.exp(1j * k * (np.pi / n - np.pi / n_c)) * (n / n_c))
+    spec[idx] = np.fft.fft(f) * phase
     return np.fft.ifft(spec)
 
 
