@@ -215,7 +215,7 @@ def test_circle_node_sums_equal_the_direct_sums(rng, n):
     nodes = np.exp(1j * (th0 + (np.arange(n) + 0.5) * 2 * np.pi / n))
     ratio = np.maximum(np.abs(s), 1 / np.abs(s))
     assert (2 * ld.NODE_DIGITS / np.log(ratio) < n // 4).mean() > 0.9  # most are interpolated
-    got = ld.circle_node_sums(n, th0, 1.0, s, a, b)
+    got = ld.circle_node_sums(ld.circle_nodes(n, th0, 1.0), th0, 1.0, s, a, b)
     for g, ref in zip(got, ld.node_sums(nodes, s, a, b), strict=True):
         assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
 

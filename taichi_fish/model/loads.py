@@ -249,9 +249,9 @@ def node_sums(targets: np.ndarray, sources: np.ndarray, a: np.ndarray,
     return out[:, 0] + 1j * out[:, 1], out[:, 2] + 1j * out[:, 3]
 
 
-def circle_node_sums(n: int, th0: float, r_c: float, sources: np.ndarray, a: np.ndarray,
+def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, sources: np.ndarray, a: np.ndarray,
                      b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`node_sums` at the n nodes zeta_m = r_c exp(i (th0 + (m + 1/2) 2 pi / n)).
+    """:func:`node_sums` at the nodes ``zeta = circle_nodes(n, th0, r_c)``.
 
     The term of a source at radius ratio R from the circle (R = |zeta_k| / r_c for a vortex,
     r_c / |zeta_k| for an image) is analytic in an annulus of that ratio, so its Fourier
@@ -262,7 +262,7 @@ def circle_node_sums(n: int, th0: float, r_c: float, sources: np.ndarray, a: np.
     added and transformed back once: only the vortices closest to the body are summed on all n
     nodes, so a close vortex costs n x a few sources instead of n x 2N.
     """
-    zeta = circle_nodes(n, th0, r_c)
+    n = zeta.size
     ratio = np.abs(sources) / r_c
     ratio = np.maximum(ratio, 1.0 / np.maximum(ratio, 1e-300))
     need = 2.0 * NODE_DIGITS / np.maximum(np.log(ratio), 1e-300)
@@ -346,7 +346,7 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
         sources = np.concatenate([wake.zeta, r_c**2 / np.conj(wake.zeta)])
         wa = np.concatenate([ig, -ig])
         wb = np.concatenate([-ig * wake.zeta_dot, ig * image_dot])
-        vel, rate = circle_node_sums(n, float(np.angle(zeta_te)), r_c, sources, wa, wb)
+        vel, rate = circle_node_sums(zeta, th0, r_c, sources, wa, wb)
         wp = wp + vel
         wte += complex(node_sums(np.array([zeta_te]), sources, wa, wb)[0][0])
         wt = wt + rate

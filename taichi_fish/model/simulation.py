@@ -500,9 +500,13 @@ class Simulation:
         if self.last_row_t != self.t:
             self.record_now()
 
+    def row_columns(self) -> list[str]:
+        """The names of a recorded row's entries: BASE_COLUMNS, 'residual', then the extras."""
+        return list(BASE_COLUMNS) + ["residual"] + list(self.extra_columns or [])
+
     def trajectory(self) -> dict[str, np.ndarray]:
-        """Recorded rows as named columns (BASE_COLUMNS, 'residual', then the gait's extras)."""
-        names = list(BASE_COLUMNS) + ["residual"] + list(self.extra_columns or [])
+        """Recorded rows as named columns (:meth:`row_columns`)."""
+        names = self.row_columns()
         data = np.array(self.rows, dtype=np.float64).reshape(-1, len(names))
         return {name: data[:, i] for i, name in enumerate(names)}
 

@@ -27,7 +27,7 @@ from ..base import faults
 from ..base.atomic_io import atomic_path
 from ..base.errors import BadFileError, ConfigError
 from ..model.loads import SHED_COLUMNS
-from ..model.simulation import BASE_COLUMNS, SimState, Simulation
+from ..model.simulation import SimState, Simulation
 
 #: Version of the layout below; 1 held every trajectory row (before issue 13).
 FORMAT = 2
@@ -106,7 +106,7 @@ def _shed_pending(sim: Simulation, late_rows: list | None) -> np.ndarray:
 
 def shed_columns(sim: Simulation, rows: list) -> np.ndarray:
     """Sum of the shed-impulse columns (model.loads.SHED_COLUMNS) over ``rows``."""
-    names = list(BASE_COLUMNS) + ["residual"] + list(sim.extra_columns or [])
+    names = sim.row_columns()
     if not rows or not set(SHED_COLUMNS) <= set(names):
         return np.zeros(3)
     idx = [names.index(c) for c in SHED_COLUMNS]

@@ -23,13 +23,25 @@ import numpy as np
 from ..base import faults
 from ..base.errors import BadFileError
 from ..model.loads import SHED_COLUMNS
-from ..model.simulation import BASE_COLUMNS, Simulation
+from ..model.simulation import Simulation
 from .metrics import RowTotals
 
 TRAJECTORY, DIAGNOSTICS = "trajectory.csv", "diagnostics.csv"
 DIAGNOSTICS_HEADER = "t,momentum_residual"
 FMT = "%.10g"
-RESIDUAL = len(BASE_COLUMNS)  # index of the residual in a Simulation row
+
+
+def table_columns(names: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Which columns of a row (``names``) go to trajectory.csv and which to diagnostics.csv:
+    the residual and the shed impulses (``model.loads.SHED_COLUMNS``) are diagnostics, ``t``
+    leads both; everything else is the trajectory."""
+    traj = [n for n in names if n != "residual" and n not in SHED_COLUMNS]
+    return traj, ["t", "residual"] + [c for c in SHED_COLUMNS if c in names]
+
+
+def table_headers(traj: Sequence[str], diag: Sequence[str]) -> tuple[str, str]:
+    """The header lines of the two tables (the residual is named momentum_residual there)."""
+    return ",".join(traj), ",".join([DIAGNOSTICS_HEADER] + list(diag[2:]))
 
 
 class OutputWriteError(OSError):
@@ -122,17 +134,16 @@ class StreamedOutputs:
         diagnostics.csv, everything else to trajectory.csv."""
         if not sim.rows:
             return
-        names = list(BASE_COLUMNS) + ["residual"] + list(sim.extra_columns or [])
+        names = sim.row_columns()
         self.totals_for(sim)
-        traj_ix = [i for i, n in enumerate(names) if n != "residual" and n not in SHED_COLUMNS]
-        diag_ix = [RESIDUAL] + [names.index(c) for c in SHED_COLUMNS if c in names]
-        traj_header = ",".join(names[i] for i in traj_ix)
-        diag_header = ",".join([DIAGNOSTICS_HEADER] + [c for c in SHED_COLUMNS if c in names])
+        traj_cols, diag_cols = table_columns(names)
+        traj_ix, diag_ix = ([names.index(c) for c in cols] for cols in (traj_cols, diag_cols))
+        traj_header, diag_header = table_headers(traj_cols, diag_cols)
         traj, diag = self.tables[TRAJECTORY], self.tables[DIAGNOSTICS]
         for row in sim.rows:
             row = [float(v) for v in row]
             traj.write(traj_header, [row[i] for i in traj_ix])
-            diag.write(diag_header, [row[0]] + [row[i] for i in diag_ix])
+            diag.write(diag_header, [row[i] for i in diag_ix])
             self._last_t_before, self.last_t = self.last_t, row[0]
             self._totals_before = self.totals.state()
             self.totals.add(row)
@@ -143,7 +154,7 @@ class StreamedOutputs:
         """The row sums (made on first use, with ``sim``'s columns; a resumed run's continue
         from the checkpoint's)."""
         if self.totals is None:
-            names = list(BASE_COLUMNS) + ["residual"] + list(sim.extra_columns or [])
+            names = sim.row_columns()
             foil = sim.config["foil"]
             self.totals = RowTotals(names, foil["r_c"], foil["mu"])
             if self._totals_state:
@@ -161,7 +172,7 @@ class StreamedOutputs:
         there, and the continued run records that instant again exactly as an uninterrupted
         run would (only the last row can be that late: rows are at distinct steps <= t_now).
         """
-        late = self.last_t is not None and self.last_t >= t_now - 0.5 * dt
+        late = self._late(t_now, dt)
         out: dict[str, Any] = {}
         for name, table in self.tables.items():
             out[name] = list(table._before) if late else [table.offset, table.rows]
@@ -172,8 +183,11 @@ class StreamedOutputs:
     def late_rows(self, t_now: float, dt: float) -> list[list[float]]:
         """The row at ``t_now`` that :meth:`position` leaves out (none or one): the continued run
         records it again."""
-        late = self.last_t is not None and self.last_t >= t_now - 0.5 * dt
-        return [self.last_row] if late and self.last_row is not None else []
+        return [self.last_row] if self._late(t_now, dt) and self.last_row is not None else []
+
+    def _late(self, t_now: float, dt: float) -> bool:
+        """Whether the last row written is at the instant ``t_now`` itself."""
+        return self.last_t is not None and self.last_t >= t_now - 0.5 * dt
 
     def last_trajectory(self, names: Sequence[str]) -> dict[str, np.ndarray]:
         """The last row as one-element columns named ``names`` (the Simulation row layout)."""

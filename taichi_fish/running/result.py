@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..base.atomic_io import atomic_path, write_text
-from ..model.loads import SHED_COLUMNS, load_summary
+from ..model.loads import load_summary
 from ..model.simulation import BASE_COLUMNS
 from . import config as config_mod
 
@@ -91,15 +91,15 @@ class Result:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         if tables:
-            cols = list(BASE_COLUMNS) + [c for c in self.extra_columns if c not in SHED_COLUMNS]
-            diag = ["t", "residual"] + [c for c in SHED_COLUMNS if c in self.trajectory]
-            data = np.column_stack([self.trajectory[c] for c in cols]) if cols else np.zeros((0, 0))
-            with atomic_path(out / "trajectory.csv") as tmp:
-                np.savetxt(tmp, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
-            with atomic_path(out / "diagnostics.csv") as tmp:
-                np.savetxt(tmp, np.column_stack([self.trajectory[c] for c in diag]), delimiter=",",
-                           header=",".join(["t", "momentum_residual"] + diag[2:]), comments="",
-                           fmt="%.10g")
+            from .outputs import FMT, table_columns, table_headers
+
+            cols, diag = table_columns(list(BASE_COLUMNS) + ["residual"] + list(self.extra_columns))
+            headers = table_headers(cols, diag)
+            for name, columns, header in (("trajectory.csv", cols, headers[0]),
+                                          ("diagnostics.csv", diag, headers[1])):
+                data = np.column_stack([self.trajectory[c] for c in columns])
+                with atomic_path(out / name) as tmp:
+                    np.savetxt(tmp, data, delimiter=",", header=header, comments="", fmt=FMT)
         with atomic_path(out / "wake.npz") as tmp, open(tmp, "wb") as f:
             np.savez_compressed(f, x=self.wake_Z.real, y=self.wake_Z.imag, gamma=self.wake_gamma,
                                 t_shed=self.wake_t_shed)

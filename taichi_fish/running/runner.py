@@ -189,7 +189,7 @@ def _execute(sim: Simulation, out, progress: bool, plot: bool, resumed: bool,
     from ..base.atomic_io import write_text
     from ..base.progress import ProgressBar
     from ..flow.snapshots import SnapshotRecorder
-    from ..model.simulation import BASE_COLUMNS, SimulationFault
+    from ..model.simulation import SimulationFault
     from . import checkpoint
     from .config import dumps
     from .outputs import StreamedOutputs, read_path
@@ -264,7 +264,7 @@ def _execute(sim: Simulation, out, progress: bool, plot: bool, resumed: bool,
         tables.close(quiet=True)  # keep the first error (a full disk fails the close too)
         raise
     tables.close()
-    names = list(BASE_COLUMNS) + ["residual"] + list(sim.extra_columns or [])
+    names = sim.row_columns()
     result = result_of(sim, time.perf_counter() - start, status, tables.last_trajectory(names))
     result.totals = tables.totals_for(sim)  # summary.json's sums, accumulated as rows were written
     result.save(out, plot=False, tables=False)  # the tables are streamed
