@@ -467,11 +467,16 @@ class LoadRecorder:
         self.pending = self.pending + np.array([J.real, J.imag, L])
 
 
+def centroid(x: float, y: float, theta: float, zeta_y: float, r_c: float, mu: float) -> complex:
+    """World-frame centroid X_cm = z0 + e^{i theta} z_cm(zeta_y) of one pose (MODEL.md 2)."""
+    return complex(x, y) + cmath.exp(1j * theta) * Shape(zeta_y, r_c, mu).z_cm
+
+
 def centroid_path(trajectory: dict[str, np.ndarray], r_c: float, mu: float) -> np.ndarray:
-    """World-frame centroid X_cm = z0 + e^{i theta} z_cm(zeta_y) of every row (MODEL.md 2)."""
-    zeta_y = trajectory["zeta_y"]
-    z_cm = np.array([Shape(float(z), r_c, mu).z_cm for z in zeta_y], dtype=np.complex128)
-    return trajectory["x"] + 1j * trajectory["y"] + np.exp(1j * trajectory["theta"]) * z_cm
+    """:func:`centroid` of every row of ``trajectory``."""
+    rows = zip(*(np.asarray(trajectory[c], dtype=float).tolist() for c in ("x", "y", "theta", "zeta_y")),
+               strict=True)
+    return np.array([centroid(*row, r_c, mu) for row in rows], dtype=np.complex128)
 
 
 class LoadTotals:
@@ -490,7 +495,7 @@ class LoadTotals:
 
     def add(self, t: float, x: float, y: float, theta: float, zeta_y: float, power: float) -> None:
         """One row: trapezoid of power since the previous row, and the centroid's step."""
-        cm = complex(x, y) + cmath.exp(1j * theta) * Shape(zeta_y, self.r_c, self.mu).z_cm
+        cm = centroid(x, y, theta, zeta_y, self.r_c, self.mu)
         if self.n:
             self.work += 0.5 * (power + self.power) * (t - self.t)
             self.path += abs(cm - self.cm)
