@@ -75,7 +75,32 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
             **extra,
         )
     _current_arch = arch
+    if arch in CPU_ARCHS:
+        _single_threaded_blas()
     return arch
+
+
+#: Archs whose kernels run on this machine's cores.
+CPU_ARCHS = ("cpu", "x64", "arm64")
+
+_blas_limit = None  # the threadpoolctl limiter, kept for the life of the process
+
+
+def _single_threaded_blas() -> None:
+    """Run numpy's BLAS (OpenBLAS, MKL, ...) on one thread while Taichi's CPU pool owns the cores.
+
+    Both pools busy-wait between jobs: a small matrix product of the host code (the loads'
+    pole sums, a few hundred by a hundred) that wakes a BLAS thread while Taichi's threads spin
+    waits for the scheduler, ~1-5 ms instead of ~20 us on a 2-core machine. Results do not change
+    (BLAS splits its work by output blocks, not along the summed index). threadpoolctl is the
+    standard tool for this (numpy has no API of its own); without it nothing is limited.
+    """
+    global _blas_limit
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a dependency; only a broken install lacks it
+        return
+    _blas_limit = threadpool_limits(limits=1, user_api="blas")
 
 
 #: A cache lock older than this is stale: Taichi holds it only while it reads or writes the
