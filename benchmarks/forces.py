@@ -1,5 +1,8 @@
 """Benchmark and study of the loads from the surface pressure (issue 12, docs/forces.md).
 
+Cost in a real run (``--seeking-cost T0 WINDOW``): the Fig. 4 scenario from its state at T0 (N ~
+2000 at t = 8, vortices sliding along the body), a window with the loads off and on, alternated.
+
 Cost (default): the same steps of a run at N vortices with ``[output] forces`` off and on, every
 step recorded (the most expensive setting), from the same state; prints the wall time per step,
 the time of the loads per recorded row (measured inside the run) and their share of the run.
@@ -14,6 +17,7 @@ The (a, omega) study over whole runs, with realizations, is the sweep file
 over whole cycles of a window instead.
 
     python benchmarks/forces.py                       # cost at N = 2000
+    python benchmarks/forces.py --no-cost --seeking-cost 8 2 --repeat 3   # in the Fig. 4 run
     python benchmarks/forces.py --n 500 2000 --json   # merge into benchmarks/results.json
     python benchmarks/forces.py --study --seeking --figure docs/forces_forward.png
 """
@@ -72,6 +76,55 @@ def cost(n: int, steps: int, repeat: int) -> dict:
     off, (on, per_row) = out[False][0], out[True]
     return {"n": n, "step_off_ms": 1e3 * off, "step_on_ms": 1e3 * on, "loads_per_row_ms": 1e3 * per_row,
             "overhead_measured": on / off - 1.0, "loads_share_of_run": per_row / on}
+
+
+def seeking_cost(t0: float, window: float, repeat: int) -> dict:
+    """The loads' cost in the Fig. 4 run, where vortices slide along the body: run with the loads
+    off to ``t0`` (N ~ 2000 at t = 8), then from that state ``window`` seconds with the loads off
+    and on, alternated ``repeat`` times (rows every 0.01 as the scenario records)."""
+    from taichi_fish.model.loads import LoadRecorder
+    from taichi_fish.running import config
+    from taichi_fish.running.runner import build
+
+    cfg = config.load(ROOT / "scenarios" / "source_seeking.toml")
+    dt = cfg["integrator"]["dt"]
+    sim = build(cfg)
+    sim.loads = None
+    while sim.state.step * dt < t0 - 1e-9:
+        sim.step()
+    start = sim.state.copy()
+    walls: dict[bool, list[float]] = {False: [], True: []}
+    inside, rows, n_poles = [], [], []
+    for _ in range(repeat):
+        for forces in (False, True):
+            sim.state = start.copy()
+            sim._zeta_memo = None
+            sim.loads = LoadRecorder() if forces else None
+            spent: list[float] = []
+            if forces:
+                inner = sim.loads.loads
+
+                def timed(*a, inner=inner, spent=spent):
+                    t = time.perf_counter()
+                    r = inner(*a)
+                    spent.append(time.perf_counter() - t)
+                    n_poles.append(r.n_poles)
+                    return r
+
+                sim.loads.loads = timed
+            t = time.perf_counter()
+            n0 = sim.state.step
+            while (sim.state.step - n0) * dt < window - 1e-9:
+                sim.step()
+            walls[forces].append(time.perf_counter() - t)
+            if forces:
+                inside.append(sum(spent) / walls[True][-1])
+                rows.append(len(spent))
+    off, on = min(walls[False]), min(walls[True])
+    return {"t0": t0, "window": window, "n_vortices": int(sim.state.Z.size), "rows": rows[0],
+            "wall_off_s": off, "wall_on_s": on, "walls_off_s": walls[False], "walls_on_s": walls[True],
+            "share_by_wall": (on - off) / on, "share_inside": min(inside),
+            "shares_inside": inside, "mean_poles": float(np.mean(n_poles))}
 
 
 def forward_run(a: float, omega: float, t_end: float, dt: float):
@@ -149,6 +202,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="also the Fig. 4 source-seeking scenario for this long (default 4)")
     p.add_argument("--figure", default=None, help="draw the loads of two forward-gait cycles")
     p.add_argument("--no-cost", action="store_true")
+    p.add_argument("--seeking-cost", type=float, nargs=2, metavar=("T0", "WINDOW"), default=None,
+                   help="cost in the Fig. 4 run: WINDOW seconds from its state at T0 (8 2: N ~ 2000)")
     p.add_argument("--json", nargs="?", const=str(ROOT / "benchmarks" / "results.json"), default=None)
     args = p.parse_args(argv)
 
@@ -167,6 +222,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{n:6d} {r['step_off_ms']:12.2f} {r['step_on_ms']:11.2f} "
                   f"{r['loads_per_row_ms']:13.2f} {100 * r['overhead_measured']:8.1f}% "
                   f"{100 * r['loads_share_of_run']:11.1f}%", flush=True)
+    if args.seeking_cost:
+        r = seeking_cost(*args.seeking_cost, args.repeat)
+        data["seeking_cost"] = r
+        print(f"Fig. 4 run from t = {r['t0']} for {r['window']} s (N = {r['n_vortices']}, "
+              f"{r['rows']} rows, {r['mean_poles']:.0f} near poles per row on average):")
+        print(f"  wall off {r['wall_off_s']:.2f} s, on {r['wall_on_s']:.2f} s (best of {args.repeat}); "
+              f"loads' share: {100 * r['share_inside']:.1f}% timed inside the run, "
+              f"{100 * r['share_by_wall']:.1f}% by wall difference", flush=True)
     if args.study:
         print(f"forward gait, t = {args.t}, dt = {args.dt}: means over whole cycles in the second half")
         data["study"] = study(args.a, args.omega, args.t, args.dt)
@@ -183,6 +246,8 @@ def main(argv: list[str] | None = None) -> int:
 
         if "cost" in data:
             merge("forces", {"cost": data["cost"]}, args.json)
+        if "seeking_cost" in data:
+            merge("forces_seeking_cost", data["seeking_cost"], args.json)
         study_part = {k: data[k] for k in ("study", "seeking") if k in data}
         if study_part:
             merge("forces_study", {**study_part, "t": args.t, "dt": args.dt}, args.json)

@@ -1,7 +1,9 @@
 """Vortex sums on the quadrature nodes of the surface pressure (taichi_fish.model.loads).
 
 For each node t_i: out[i] = sum_j (a_j, b_j) / (t_i - s_j), two weight sets over the same
-sources in one pass (the vortex part of w' and of dw/dt at fixed zeta, MODEL.md section 3).
+sources in one pass (the vortex part of w' and of dw/dt at fixed zeta, MODEL.md section 3), the
+sum over the sources ranges[i // 4, 0] <= j < ranges[i // 4, 1] (each group of four targets has
+its own range: the node sets of several source groups in one launch).
 ``sources`` packs the sources as rows (s_x, s_y, a_x, a_y, b_x, b_y), one column per source
 (contiguous along the sources); ``out`` has one row per node: (sum a re, sum a im, sum b re,
 sum b im). The nodes lie on the body circle, every source off it (no coincidences).
@@ -10,6 +12,7 @@ sum b im). The nodes lie on the body circle, every source off it (no coincidence
 import taichi as ti
 
 F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+I2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 
 
 @ti.func
@@ -23,14 +26,14 @@ def _acc(acc: ti.math.vec4, tx: ti.f64, ty: ti.f64, sx: ti.f64, sy: ti.f64, ar: 
 
 
 @ti.kernel
-def node_sums(targets: F2, sources: F2, out: F2):
-    n_t = targets.shape[0]
+def node_sums(targets: F2, ranges: I2, sources: F2, out: F2):
+    n_t = targets.shape[0]  # a multiple of 4
     # four nodes per iteration share each source load (as kernels.cauchy does)
-    for blk in range((n_t + 3) // 4):
+    for blk in range(n_t // 4):
         i0 = 4 * blk
-        i1 = ti.min(i0 + 1, n_t - 1)
-        i2 = ti.min(i0 + 2, n_t - 1)
-        i3 = ti.min(i0 + 3, n_t - 1)
+        i1 = i0 + 1
+        i2 = i0 + 2
+        i3 = i0 + 3
         t0x, t0y = targets[i0, 0], targets[i0, 1]
         t1x, t1y = targets[i1, 0], targets[i1, 1]
         t2x, t2y = targets[i2, 0], targets[i2, 1]
@@ -39,7 +42,7 @@ def node_sums(targets: F2, sources: F2, out: F2):
         a1 = ti.math.vec4(0.0)
         a2 = ti.math.vec4(0.0)
         a3 = ti.math.vec4(0.0)
-        for j in range(sources.shape[1]):
+        for j in range(ranges[blk, 0], ranges[blk, 1]):
             sx, sy = sources[0, j], sources[1, j]
             ar, ai, br, bi = sources[2, j], sources[3, j], sources[4, j], sources[5, j]
             a0 = _acc(a0, t0x, t0y, sx, sy, ar, ai, br, bi)

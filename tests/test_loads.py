@@ -35,27 +35,79 @@ def no_wake():
     return ld.Wake(e, np.zeros(0), e, e, e)
 
 
+def free_wake(system, theta, q, zeta, gamma):
+    """A wake of free vortices (MODEL.md section 5) for body motion q."""
+    dZ = np.exp(1j * theta) * free_velocity(system, q, zeta, gamma)
+    return ld.wake_rates(system.shape, theta, q, zeta, gamma, dZ)
+
+
 @pytest.mark.parametrize("zeta_y, n_vortices, gap", [(0.0, 0, 1.0), (0.2, 0, 1.0), (-0.15, 4, 0.3),
-                                                     (0.1, 3, 0.02)])
+                                                     (0.1, 3, 0.02), (0.3, 5, 1e-4),
+                                                     (-0.2, 12, 1e-5)])
 def test_pressure_force_equals_impulse_rate(rng, zeta_y, n_vortices, gap):
     """Any body motion (q, q'), free vortices: i closed-int p dz = -d/dt (P_f + P_v), and the
-    moments agree; a vortex 0.02 r_c from the body exercises the node refinement."""
+    moments agree; vortices down to 1e-5 r_c from the body (integrated as poles; closer ones the
+    run removes) among them. Below 1e-4 r_c the tolerance grows like (1e-4 r_c / gap)^2: the
+    pressure under such a vortex peaks at ~gamma^2/gap^2, which both sides cancel in rounding."""
     system = MomentumSystem(Shape(zeta_y))
     q, dq = rng.normal(size=4), rng.normal(size=4)
     radius = 1.0 + gap + np.append(0.0, 2 * rng.random(n_vortices - 1)) if n_vortices else []
     zeta = radius * np.exp(2j * np.pi * rng.random(n_vortices))
     gamma = rng.normal(size=n_vortices)
     theta = 0.7
-    dZ = np.exp(1j * theta) * free_velocity(system, q, zeta, gamma)
-    wake = ld.wake_rates(system.shape, theta, q, zeta, gamma, dZ)
+    wake = free_wake(system, theta, q, zeta, gamma)
     loads = ld.pressure_loads(system, theta, q, dq, wake)
     force, torque = ld.impulse_loads(system, theta, q, dq, wake)
     scale = 1.0 + abs(force)
-    assert abs(loads.force - force) < 1e-9 * scale
-    assert abs(loads.torque - torque) < 1e-9 * (1.0 + abs(torque))
+    tol = 1e-9 * max(1.0, 1e-4 / gap) ** 2
+    assert abs(loads.force - force) < tol * scale
+    assert abs(loads.torque - torque) < tol * (1.0 + abs(torque))
     assert abs(loads.suction) > 1e-3 * scale  # the edge term matters: without it this fails
-    if gap < 0.05:
-        assert loads.n_nodes > ld.MIN_NODES
+    assert loads.n_nodes == ld.smooth_nodes(system.shape)
+    assert (loads.n_poles > 0) == (gap < 0.25)
+
+
+@pytest.mark.parametrize("zeta_y, edge_gap, offset", [(0.0, 3e-3, 0.0), (0.25, 5e-3, 2e-3),
+                                                      (-0.3, 0.02, 0.4)])
+def test_near_poles_equal_the_quadrature(rng, zeta_y, edge_gap, offset):
+    """Vortices close to the body (one near the trailing edge, at angle ``offset`` from it)
+    integrated as poles on 256 nodes give the loads of the plain trapezoidal rule on every vortex
+    with the many nodes that closeness needs: two independent computations, power included."""
+    system = MomentumSystem(Shape(zeta_y))
+    th_te = np.angle(system.shape.zeta_te)
+    q, dq = rng.normal(size=4), rng.normal(size=4)
+    zeta = np.concatenate([[(1 + edge_gap) * np.exp(1j * (th_te + offset))],
+                           (1.004 + 0.2 * rng.random(5)) * np.exp(2j * np.pi * rng.random(5)),
+                           (1.5 + 5 * rng.random(20)) * np.exp(2j * np.pi * rng.random(20))])
+    gamma = rng.normal(size=zeta.size)
+    wake = free_wake(system, 0.2, q, zeta, gamma)
+    poles = ld.pressure_loads(system, 0.2, q, dq, wake)
+    n_ref = ld.node_count(system.shape, zeta)
+    assert poles.n_poles == 12 and n_ref > 4 * poles.n_nodes
+    ref = ld.pressure_loads(system, 0.2, q, dq, wake, n_nodes=n_ref)
+    for got, want in ((poles.force, ref.force), (poles.torque, ref.torque),
+                      (poles.power, ref.power)):
+        assert abs(got - want) < 1e-10 * (1.0 + abs(want))
+
+
+def test_pole_moments_against_the_trapezoidal_rule(rng):
+    """_PoleMoments: weighted means of G/(zeta - a) and G/(zeta - a)^2 over the circle for poles
+    just outside and inside it, from the FFT of G on 128 nodes, against 2^17 nodes."""
+    th0, r = 0.9, 1.3
+
+    def G(zeta):  # two groups of two smooth rows (singular at 0.5 r and 3 r, and conj)
+        return np.array([[1 / (zeta - 0.5 * r), zeta**2], [np.conj(zeta) ** 3, 1 / (zeta - 3j * r)]])
+
+    a = r * np.array([1 + 1e-3, 1 - 2e-3, 1.2, 0.9]) * np.exp(2j * np.pi * rng.random(4))
+    weights = rng.normal(size=(2, 4)) + 1j * rng.normal(size=(2, 4))
+    weights2 = rng.normal(size=4) + 1j * rng.normal(size=4)
+    got = ld._PoleMoments(G(ld.circle_nodes(128, th0, r)), th0, r).sums(a, weights, weights2, 1)
+    zb = ld.circle_nodes(2**17, th0, r)
+    Gb = G(zb)
+    first = np.array([[np.mean(Gb[g] / (zb - ai), axis=1) for ai in a] for g in range(2)])
+    want = (np.einsum("gi,gir->r", weights, first)
+            + sum(w * np.mean(Gb[1] / (zb - ai) ** 2, axis=1) for w, ai in zip(weights2, a, strict=True)))
+    assert np.max(np.abs(got - want)) < 1e-11 * np.max(np.abs(want))
 
 
 def test_dalembert_rigid_foil():
@@ -215,9 +267,11 @@ def test_circle_node_sums_equal_the_direct_sums(rng, n):
     nodes = np.exp(1j * (th0 + (np.arange(n) + 0.5) * 2 * np.pi / n))
     ratio = np.maximum(np.abs(s), 1 / np.abs(s))
     assert (2 * ld.NODE_DIGITS / np.log(ratio) < n // 4).mean() > 0.9  # most are interpolated
-    got = ld.circle_node_sums(ld.circle_nodes(n, th0, 1.0), th0, 1.0, s, a, b)
+    *got, at = ld.circle_node_sums(ld.circle_nodes(n, th0, 1.0), th0, 1.0, s, a, b,
+                                   point=nodes[3])
     for g, ref in zip(got, ld.node_sums(nodes, s, a, b), strict=True):
         assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
+    assert at == pytest.approx((got[0][3], got[1][3]), rel=1e-12)  # the extra point, directly
 
 
 def test_body_inertia_does_not_depend_on_camber():

@@ -57,6 +57,9 @@ SHED_COLUMNS = ("shed_impulse_x", "shed_impulse_y", "shed_angular_impulse")
 #: and MAX_NODES (a multiple of 8).
 NODE_DIGITS = 30.0
 MIN_NODES = 64
+#: The coarsest node set of :func:`circle_node_sums` (sources beyond exp(2 NODE_DIGITS / 16) ~ 42
+#: r_c, most of a long wake, are summed on 16 nodes).
+GROUP_NODES = 16
 MAX_NODES = 16384
 
 #: Step of the 5-point central difference in zeta_y for the shape rates of closed forms.
@@ -67,7 +70,8 @@ SHAPE_STEP = 1e-3
 class Loads:
     """Loads at one instant. ``force``: world frame, fluid on body; ``torque``: about the
     centroid, CCW positive; ``power``: body on fluid; ``suction``: the edge-suction part of
-    ``force`` (world frame, already included); ``dq``: (Omega, U, V, Psi)' used."""
+    ``force`` (world frame, already included); ``dq``: (Omega, U, V, Psi)' used; ``n_nodes``: the
+    quadrature nodes; ``n_poles``: near vortices and images integrated as poles."""
 
     force: complex
     torque: float
@@ -75,6 +79,7 @@ class Loads:
     suction: complex
     dq: np.ndarray
     n_nodes: int
+    n_poles: int = 0
 
     def columns(self) -> dict[str, float]:
         return {"Fx": self.force.real, "Fy": self.force.imag, "torque": self.torque,
@@ -232,78 +237,109 @@ def node_count(shape: Shape, zeta: np.ndarray) -> int:
 
 #: Up to this many target-source pairs the vortex sums on the nodes run in numpy, above in one
 #: Taichi kernel (``kernels.loads``); both are exact direct sums.
-NUMPY_PAIRS = 20_000
+NUMPY_PAIRS = 4_000
+_node_sums_kernel = None  # a base.launch.Launcher of kernels.loads.node_sums, made on first use
 
 
 def node_sums(targets: np.ndarray, sources: np.ndarray, a: np.ndarray,
               b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(sum_j a_j / (t_i - s_j), sum_j b_j / (t_i - s_j)) for every target t_i, exactly."""
-    if targets.size * sources.size <= NUMPY_PAIRS:
-        inv = 1.0 / (targets[:, None] - sources[None, :])
-        return inv @ a, inv @ b
-    from ..kernels.loads import node_sums as kernel
+    return block_sums([(targets, 0, sources.size)], sources, a, b)[0]
 
+
+def block_sums(blocks: list[tuple[np.ndarray, int, int]], sources: np.ndarray, a: np.ndarray,
+               b: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`node_sums` of several blocks (targets, start, stop), each over the sources
+    ``start:stop``, in one kernel launch (``kernels.loads``; numpy up to NUMPY_PAIRS pairs)."""
+    pairs = sum(t.size * (stop - start) for t, start, stop in blocks)
+    if pairs <= NUMPY_PAIRS:
+        out = []
+        for t, start, stop in blocks:
+            d = t[:, None] - sources[None, start:stop]
+            inv = np.conj(d) / (d.real**2 + d.imag**2)
+            out.append((inv @ a[start:stop], inv @ b[start:stop]))
+        return out
+    global _node_sums_kernel
+    if _node_sums_kernel is None:
+        from ..base.launch import Launcher
+        from ..kernels.loads import node_sums as kernel
+
+        _node_sums_kernel = Launcher(kernel)
+    # each block padded to whole groups of four targets (the kernel's lanes), one range per group
+    sizes = [-(-t.size // 4) * 4 for t, _, _ in blocks]
+    targets = np.zeros((sum(sizes), 2))
+    ranges = np.empty((len(targets) // 4, 2), dtype=np.int32)
+    row = 0
+    for (t, start, stop), size in zip(blocks, sizes, strict=True):
+        targets[row:row + t.size, 0], targets[row:row + t.size, 1] = t.real, t.imag
+        targets[row + t.size:row + size] = targets[row]  # padding: a copy of a real target
+        ranges[row // 4:(row + size) // 4] = start, stop
+        row += size
     packed = np.array([sources.real, sources.imag, a.real, a.imag, b.real, b.imag])
-    out = np.empty((targets.size, 4))
-    kernel(np.column_stack([targets.real, targets.imag]), packed, out)
-    return out[:, 0] + 1j * out[:, 1], out[:, 2] + 1j * out[:, 3]
+    out = np.empty((len(targets), 4))
+    _node_sums_kernel(targets, ranges, packed, out)
+    res, row = [], 0
+    for (t, _, _), size in zip(blocks, sizes, strict=True):
+        o = out[row:row + t.size]
+        res.append((o[:, 0] + 1j * o[:, 1], o[:, 2] + 1j * o[:, 3]))
+        row += size
+    return res
 
 
 def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, sources: np.ndarray, a: np.ndarray,
-                     b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`node_sums` at the nodes ``zeta = circle_nodes(n, th0, r_c)``.
+                     b: np.ndarray, point: complex | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, tuple[complex, complex] | None]:
+    """:func:`node_sums` at the nodes ``zeta = circle_nodes(n, th0, r_c)`` (and at ``point``).
 
     The term of a source at radius ratio R from the circle (R = |zeta_k| / r_c for a vortex,
     r_c / |zeta_k| for an image) is analytic in an annulus of that ratio, so its Fourier
     coefficients fall like R^-|k| and its trigonometric interpolant from 2 NODE_DIGITS / ln R
     equispaced nodes (wave numbers up to half that) is exact to ~exp(-NODE_DIGITS), the
     tolerance of :func:`node_count`. The sources are grouped by the node count they need
-    (MIN_NODES, twice that, ...), each group summed on its own nodes, and the groups' spectra
-    added and transformed back once: only the vortices closest to the body are summed on all n
-    nodes, so a close vortex costs n x a few sources instead of n x 2N.
+    (GROUP_NODES, twice that, ...), each group summed on its own nodes (one kernel launch for
+    all), and the groups' spectra added and transformed back once: only the vortices closest to
+    the body are summed on all n nodes, so a close vortex costs n x a few sources instead of
+    n x 2N. The sums at ``point`` run over every source, directly.
     """
     n = zeta.size
     ratio = np.abs(sources) / r_c
     ratio = np.maximum(ratio, 1.0 / np.maximum(ratio, 1e-300))
     need = 2.0 * NODE_DIGITS / np.maximum(np.log(ratio), 1e-300)
-    level = np.ceil(np.log2(np.maximum(need / MIN_NODES, 1.0))).astype(np.int64)
-    n_level = MIN_NODES * 2 ** level
-    fine = n_level > n // 2  # interpolating from more than n / 2 nodes gains nothing
-    out_a, out_b = (np.zeros(n, dtype=np.complex128) for _ in range(2))
-    if fine.any():
-        out_a, out_b = node_sums(zeta, sources[fine], a[fine], b[fine])
-    if fine.all():
-        return out_a, out_b
-    spec_a, spec_b = (np.zeros(n, dtype=np.complex128) for _ in range(2))
-    for n_c in np.unique(n_level[~fine]):
-        sel = n_level == n_c
-        fa, fb = node_sums(circle_nodes(int(n_c), th0, r_c), sources[sel], a[sel], b[sel])
-        idx, phase = _spectrum_map(int(n_c), n)
-        spec_a[idx] += np.fft.fft(fa) * phase
-        spec_b[idx] += np.fft.fft(fb) * phase
-    return out_a + np.fft.ifft(spec_a), out_b + np.fft.ifft(spec_b)
+    level = np.ceil(np.log2(np.maximum(need / GROUP_NODES, 1.0))).astype(np.int64)
+    n_level = np.minimum(GROUP_NODES * 2 ** level, n)  # interpolating from more than n / 2
+    n_level[(n_level > n // 2) | (n % n_level != 0)] = n  # nodes gains nothing: on the n nodes
+    order = np.argsort(n_level, kind="stable")
+    counts = np.unique(n_level, return_counts=True)
+    sources, a, b = sources[order], a[order], b[order]
+    # a coarse node set is every (n / n_c)-th node of zeta: the same first node, so its FFT holds
+    # the coefficients of exp(i k (theta - theta_first)) as the fine one does
+    blocks, start = [], 0
+    for n_c, count in zip(*counts, strict=True):
+        blocks.append((zeta[:: n // int(n_c)], start, start + int(count)))
+        start += int(count)
+    if point is not None:
+        blocks.append((np.array([point]), 0, sources.size))
+    sums = block_sums(blocks, sources, a, b)
+    at_point = None
+    if point is not None:
+        at_point = (complex(sums[-1][0][0]), complex(sums[-1][1][0]))
+        sums = sums[:-1]
+    out = np.zeros((2, n), dtype=np.complex128)
+    spec = np.zeros((2, n), dtype=np.complex128)
+    for n_c, fab in zip(counts[0], sums, strict=True):
+        if n_c == n:
+            out += fab
+            continue
+        k = np.fft.fftfreq(int(n_c), 1.0 / int(n_c)).astype(np.int64)  # integer wave numbers
+        spec[:, k % n] += np.fft.fft(np.array(fab), axis=1) * (n / n_c)
+    if counts[0][0] != n:
+        out += np.fft.ifft(spec, axis=1)
+    return out[0], out[1], at_point
 
 
 def circle_nodes(n: int, th0: float, r_c: float) -> np.ndarray:
     """The n quadrature nodes r_c exp(i (th0 + (m + 1/2) 2 pi / n)), symmetric about angle th0."""
     return r_c * np.exp(1j * (th0 + (np.arange(n) + 0.5) * (2.0 * np.pi / n)))
-
-
-def _spectrum_map(n_c: int, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Where the FFT of samples on ``circle_nodes(n_c, th0, r)`` goes in the spectrum of
-    ``circle_nodes(n, th0, r)``, and the factor that shifts it there (coefficients of
-    exp(i k (theta - th0)), scaled for numpy's inverse FFT of length n)."""
-    k = np.fft.fftfreq(n_c, 1.0 / n_c)  # integer wave numbers
-    return k.astype(np.int64) % n, np.exp(1j * k * (np.pi / n - np.pi / n_c)) * (n / n_c)
-
-
-def upsample(f: np.ndarray, n: int) -> np.ndarray:
-    """Trigonometric interpolation of samples on ``circle_nodes(len(f), th0, r)`` to
-    ``circle_nodes(n, th0, r)`` (FFT, zero padding; exact for wave numbers below len(f) / 2)."""
-    idx, phase = _spectrum_map(f.size, n)
-    spec = np.zeros(n, dtype=np.complex128)
-    spec[idx] = np.fft.fft(f) * phase
-    return np.fft.ifft(spec)
 
 
 def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.ndarray,
@@ -313,61 +349,184 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
     ``q`` = (Omega, U, V, Psi) and its rate ``dq`` (body frame; any kinematics, e.g. prescribed);
     ``wake`` carries the vortices with their velocities. The loads hold for the true flow only
     when the vortices move freely (MODEL.md section 5); with ``dq`` from :func:`body_acceleration`
-    they are the loads of the simulated swimmer. The vortex terms on the nodes are summed
-    exactly (:func:`node_sums`).
+    they are the loads of the simulated swimmer.
+
+    By default the trapezoidal rule runs on :func:`smooth_nodes` nodes, and the vortices too close
+    to the body for it (with their images) are integrated exactly as poles
+    (:func:`_near_pole_means`, docs/forces.md section 4). ``n_nodes`` instead puts every vortex in
+    the quadrature on that many nodes (the reference the tests compare against).
     """
     sh = system.shape
     rho, r_c = system.rho, sh.r_c
     rates = ShapeRates(system) if rates is None else rates
     Omega, U, V, Psi = (float(x) for x in q)
-    n = node_count(sh, wake.zeta) if n_nodes is None else int(n_nodes)
     zeta_te = sh.zeta_te
-    # nodes symmetric about the trailing edge: the pole of |W'|^2 dz there sums to its PV
-    dth = 2.0 * np.pi / n
     th0 = float(np.angle(zeta_te))
+    sources, wa, wb = wake_sources(wake, r_c)
+    if n_nodes is None:
+        n = smooth_nodes(sh)
+        near_v = _node_need(np.abs(wake.zeta) / r_c) > n
+        near = np.concatenate([near_v, near_v])
+    else:
+        n = int(n_nodes)
+        near = np.zeros(sources.size, dtype=bool)
+    # nodes symmetric about the trailing edge: the pole of |W'|^2 dz there sums to its PV
     zeta = circle_nodes(n, th0, r_c)
     body = system.body_potential(Omega, U, V, Psi)
+    # w' and dw/dt at fixed zeta of the body and the vortices in the quadrature ("far")
+    wp = body.derivative(zeta)
+    wt = system.body_potential(*dq)(zeta) + Psi * rates.potential_values(q, zeta)
     wte = complex(body.derivative(zeta_te))
-    # The body's part of w' and dw/dt is smooth on the circle (its singularities sit inside,
-    # at most at the shape's node-count radius): when a close vortex calls for many nodes,
-    # evaluate it on twice the shape's own node count and interpolate (circle_node_sums).
-    n_b = 2 * node_count(sh, wake.zeta[:0])
-    zb = circle_nodes(n_b, th0, r_c) if n_b < n // 2 else zeta
-    # dw/dt at fixed zeta: coefficient rates, shape rates of the basis, moving vortices
-    wp = body.derivative(zb)
-    wt = system.body_potential(*dq)(zb) + Psi * rates.potential_values(q, zb)
-    if zb is not zeta:
-        wp, wt = upsample(wp, n), upsample(wt, n)
-    if wake.zeta.size:
-        # w' = sum i gamma [1/(zeta - zeta_k) - 1/(zeta - image_k)]; at fixed zeta the vortex
-        # part moves with zeta_k' and image_k' = -r_c^2 conj(zeta_k') / conj(zeta_k)^2
-        image_dot = -r_c**2 * np.conj(wake.zeta_dot) / np.conj(wake.zeta) ** 2
-        ig = 1j * wake.gamma
-        sources = np.concatenate([wake.zeta, r_c**2 / np.conj(wake.zeta)])
-        wa = np.concatenate([ig, -ig])
-        wb = np.concatenate([-ig * wake.zeta_dot, ig * image_dot])
-        vel, rate = circle_node_sums(zeta, th0, r_c, sources, wa, wb)
-        wp = wp + vel
-        wte += complex(node_sums(np.array([zeta_te]), sources, wa, wb)[0][0])
-        wt = wt + rate
+    far = ~near
+    if far.any():
+        vel, rate, at_te = circle_node_sums(zeta, th0, r_c, sources[far], wa[far], wb[far],
+                                            point=zeta_te)
+        wp, wt = wp + vel, wt + rate
+        wte += at_te[0]
+    if near.any():
+        wte += complex(np.sum(wa[near] / (zeta_te - sources[near])))
     dF = sh.dF(zeta)
     z = sh.F(zeta)
-    Wp = wp / dF
-    u_s = complex(U, V) + 1j * Omega * z + sh.dF_dzeta_y(zeta) * Psi
-    p = rho * (-wt.real + (Wp * u_s).real - 0.5 * np.abs(Wp) ** 2)
-    dz = 1j * zeta * dF * dth
-    z_cm = sh.z_cm
-    force = 1j * np.sum(p * dz)
-    torque = float(np.sum(p * np.real(np.conj(z - z_cm) * dz)))
-    power = float(np.sum(p * np.imag(np.conj(u_s) * dz)))
+    A = (complex(U, V) + 1j * Omega * z + sh.dF_dzeta_y(zeta) * Psi) / dF  # u_s / F'
+    C = 1.0 / np.abs(dF) ** 2
+    # p/rho = -Re(dw/dt) + Re(W' u_s) - |W'|^2/2 with W' = w'/F'; the outputs are the means over
+    # theta of p K (force i p dz, torque p Re(conj(z - z_cm) dz), power p Im(conj(u_s) dz))
+    dz = 1j * zeta * dF  # dz / dtheta
+    K = np.array([1j * dz, np.real(np.conj(z - sh.z_cm) * dz), np.imag(np.conj(A * dF) * dz)])
+    f = -wt.real + (wp * A).real - 0.5 * np.abs(wp) ** 2 * C
+    means = K @ f / n
+    if near.any():
+        means = means + _near_pole_means(sources[near], wa[near], wb[near], wp, A, C, K, zeta,
+                                         zeta_te, th0, r_c)
+    total = 2.0 * np.pi * rho * means
+    force, torque, power = complex(total[0]), float(total[1].real), float(total[2].real)
     # edge suction: the half residue of -(i rho/2) conj(W'^2 dz) at the cusp, acting at z_te
     suction = -0.5 * rho * np.pi * np.conj(wte**2 / sh.d2F(zeta_te))
     u_te = complex(U, V) + 1j * Omega * sh.z_te + sh.dF_dzeta_y(zeta_te) * Psi
     force += suction
-    torque += float(np.imag(np.conj(sh.z_te - z_cm) * suction))
+    torque += float(np.imag(np.conj(sh.z_te - sh.z_cm) * suction))
     power -= float(np.real(suction * np.conj(u_te)))
     rot = np.exp(1j * theta)
-    return Loads(complex(rot * force), torque, power, complex(rot * suction), np.asarray(dq), n)
+    return Loads(complex(rot * force), torque, power, complex(rot * suction), np.asarray(dq), n,
+                 int(near.sum()))
+
+
+def wake_sources(wake: Wake, r_c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The vortices and their images as sources of w' and dw/dt at fixed zeta (MODEL.md 3, 5).
+
+    w' = sum i gamma [1/(zeta - zeta_k) - 1/(zeta - image_k)]; at fixed zeta the vortex part moves
+    with zeta_k' and image_k' = -r_c^2 conj(zeta_k') / conj(zeta_k)^2. Returns the positions
+    (vortices, then images in the same order) and the two coefficient sets (w', dw/dt).
+    """
+    image_dot = -r_c**2 * np.conj(wake.zeta_dot) / np.conj(wake.zeta) ** 2
+    ig = 1j * wake.gamma
+    sources = np.concatenate([wake.zeta, r_c**2 / np.conj(wake.zeta)])
+    return (sources, np.concatenate([ig, -ig]),
+            np.concatenate([-ig * wake.zeta_dot, ig * image_dot]))
+
+
+def smooth_nodes(shape: Shape) -> int:
+    """Quadrature nodes of the smooth part of the integrands: twice the shape's own
+    :func:`node_count` (the near poles read Fourier coefficients of smooth factors up to half the
+    node count, docs/forces.md section 4), as a power of two."""
+    return int(2 ** np.ceil(np.log2(2 * node_count(shape, np.zeros(0)))))
+
+
+def _node_need(ratio: np.ndarray) -> np.ndarray:
+    """Nodes on which a source at radius ratio ``ratio`` (> 1) is interpolated to exp(-NODE_DIGITS)
+    (its Fourier coefficients fall like ratio^-|k|: 2 NODE_DIGITS / ln ratio)."""
+    return 2.0 * NODE_DIGITS / np.maximum(np.log(ratio), 1e-300)
+
+
+class _PoleMoments:
+    """Weighted sums over poles ``a`` (off the circle |zeta| = r) of the means over the circle of
+    G(zeta)/(zeta - a) and G(zeta)/(zeta - a)^2, for groups of rows G sampled on
+    ``circle_nodes(n, th0, r)``.
+
+    With G = sum_j c_j u^j, u = e^{i(theta - phi)}, phi the first node's angle (FFT, |j| < n/2):
+    outside (|a| > r) 1/(zeta - a) = -(1/a) sum_j (zeta/a)^j, so the mean is -(1/a) sum_j c_-j x^j,
+    x = r e^{i phi}/a; inside (1/a) sum_m c_m y^m, y = a e^{-i phi}/r; the second moment is the
+    derivative in a. Exact up to the coefficients of G beyond n/2 (falling geometrically).
+    """
+
+    def __init__(self, G: np.ndarray, th0: float, r: float):
+        n = G.shape[-1]
+        c = np.fft.fft(G, axis=-1) / n  # (groups, rows, n)
+        h = n // 2
+        self.j = np.arange(h)
+        self.neg = c[..., (-self.j) % n]  # c_-j, j = 0 .. h-1
+        self.pos = c[..., self.j + 1]  # c_m, m = 1 .. h (c_h: the Nyquist term, negligible)
+        self.rot = r * np.exp(1j * (th0 + np.pi / n))
+
+    def sums(self, a: np.ndarray, weights: np.ndarray, weights2: np.ndarray,
+             group2: int) -> np.ndarray:
+        """sum_i weights[g, i] mean(G_g/(zeta - a_i)) over groups g, plus sum_i weights2[i]
+        mean(G_group2/(zeta - a_i)^2), one value per row."""
+        j = self.j
+        total = np.zeros(self.neg.shape[1], dtype=np.complex128)
+        outside = np.abs(a) > abs(self.rot)
+        for sel, coef, sign, weight in ((outside, self.neg, -1.0, j + 1),
+                                        (~outside, self.pos, 1.0, j)):
+            if not sel.any():
+                continue
+            s = a[sel]
+            x = self.rot / s if sign < 0 else s / self.rot
+            X = np.vander(x, j.size, increasing=True)  # x^0 .. x^(h-1)
+            if sign > 0:
+                X = X * x[:, None]  # y^1 .. y^h
+            M1 = (weights[:, sel] / s) @ X  # (groups, h)
+            M2 = (weights2[sel] / s**2) @ X
+            total += sign * np.einsum("gj,grj->r", M1, coef) + (M2 * weight) @ coef[group2].T
+        return total
+
+
+def _near_pole_means(a: np.ndarray, pw: np.ndarray, pt: np.ndarray, B: np.ndarray, A: np.ndarray,
+                     C: np.ndarray, K: np.ndarray, zeta: np.ndarray, zeta_te: complex, th0: float,
+                     r_c: float) -> np.ndarray:
+    """Means over theta of the near vortices' part of p/rho K, exactly (docs/forces.md 4).
+
+    ``a``: the near vortices then their images (the same order); ``pw``, ``pt``: their
+    coefficients in w' and dw/dt at fixed zeta, so that the near parts are the pole sums
+    P_w = sum pw/(zeta - a), P_t likewise. ``B`` the rest of w' on the nodes ``zeta``; ``A`` =
+    u_s/F', ``C`` = 1/|F'|^2, ``K`` the three output kernels (rows) on the nodes.
+
+    On the circle conj(P) = c0 + P^r, a pole sum on the same poles (each pole's reflection
+    r_c^2/conj(a) is its partner's position). p/rho is then the quadrature part plus constants plus
+    pole sums times smooth factors, plus P_w P_w^r C: means of G P (first moments), of G P Q
+    (partial fractions: second moments and the sums P(a_i) over the other poles), and where C
+    brings the trailing edge's simple pole (C K (zeta - zeta_te) is smooth) the partial fraction
+    P/(zeta - t) = P~ + P(t)/(zeta - t), P~ = sum p/(a - t) / (zeta - a), whose last part is the
+    principal value the symmetric nodes sum.
+    """
+    n = zeta.size
+    k = a.size // 2
+    partner = np.concatenate([np.arange(k, 2 * k), np.arange(k)])
+
+    def reflect(p: np.ndarray) -> tuple[complex, np.ndarray]:
+        # conj(p/(zeta - a)) = -conj(p/a) - conj(p) a*/conj(a) / (zeta - a*), a* = r_c^2/conj(a)
+        pr = np.empty_like(p)
+        pr[partner] = -np.conj(p) * a[partner] / np.conj(a)
+        return complex(-np.sum(np.conj(p / a))), pr
+
+    c0w, pwr = reflect(pw)
+    c0t, ptr = reflect(pt)
+    means = K @ (-0.5 * c0t + 0.5 * c0w * np.conj(A) - 0.5 * C * c0w * B) / n
+    CK = C * K
+    G_hat = (zeta - zeta_te) * CK  # smooth: C K has a simple pole at the trailing edge
+    H_w, H_r = -0.5 * (np.conj(B) + c0w), -0.5 * B
+    G = np.array([K, 0.5 * A * K, 0.5 * np.conj(A) * K, H_w * G_hat, H_r * G_hat, -0.5 * G_hat])
+    d = 1.0 / (a - zeta_te)
+    P_te, Q_te = np.sum(pw / (zeta_te - a)), np.sum(pwr / (zeta_te - a))
+    # the trailing edge's principal values: P C K H = P~ G_hat H + P(t) C K H
+    means = means + (P_te * (CK @ H_w) + Q_te * (CK @ H_r) - 0.5 * P_te * Q_te * CK.sum(axis=1)) / n
+    # -P_w P_w^r C K / 2 = G'' (P Q~ + Q(t) P~) + P(t) Q(t) G''/(zeta - t), G'' = -G_hat/2, and
+    # P Q~ = sum_i p_i qt_i/(zeta - a_i)^2 + sum_i [p_i Q~_(!=i)(a_i) + qt_i P_(!=i)(a_i)]/(zeta - a_i)
+    qt = pwr * d
+    D = 1.0 / (a[:, None] - a[None, :] + np.eye(a.size))
+    np.fill_diagonal(D, 0.0)
+    weights = np.array([-0.5 * (pt + ptr), pw, pwr, pw * d, qt,
+                        pw * (D @ qt) + qt * (D @ pw) + Q_te * pw * d])
+    return means + _PoleMoments(G, th0, r_c).sums(a, weights, pw * qt, 5)
 
 
 def impulse_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.ndarray, wake: Wake,
