@@ -2,10 +2,10 @@
 
 For each node t_i: out[i] = sum_j (a_j, b_j) / (t_i - s_j), two weight sets over the same
 sources in one pass (the vortex part of w' and of dw/dt at fixed zeta, MODEL.md section 3), the
-sum over the sources ranges[i // 4, 0] <= j < ranges[i // 4, 1] (each group of four targets has
-its own range: the node sets of several source groups in one launch).
-``sources`` packs the sources as rows (s_x, s_y, a_x, a_y, b_x, b_y), one column per source
-(contiguous along the sources); ``out`` has one row per node: (sum a re, sum a im, sum b re,
+sum over the sources perm[j], ranges[i // 4, 0] <= j < ranges[i // 4, 1] (each group of four
+targets has its own range: the node sets of several source groups in one launch).
+``sources`` packs positions, a and b as three rows of interleaved (re, im) pairs (a complex
+(3, M) array viewed as floats); ``out`` has one row per node: (sum a re, sum a im, sum b re,
 sum b im). The nodes lie on the body circle, every source off it (no coincidences).
 """
 
@@ -13,6 +13,7 @@ import taichi as ti
 
 F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 I2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
+I1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 
 
 @ti.func
@@ -26,7 +27,7 @@ def _acc(acc: ti.math.vec4, tx: ti.f64, ty: ti.f64, sx: ti.f64, sy: ti.f64, ar: 
 
 
 @ti.kernel
-def node_sums(targets: F2, ranges: I2, sources: F2, out: F2):
+def node_sums(targets: F2, ranges: I2, perm: I1, sources: F2, out: F2):
     n_t = targets.shape[0]  # a multiple of 4
     # four nodes per iteration share each source load (as kernels.cauchy does)
     for blk in range(n_t // 4):
@@ -42,9 +43,10 @@ def node_sums(targets: F2, ranges: I2, sources: F2, out: F2):
         a1 = ti.math.vec4(0.0)
         a2 = ti.math.vec4(0.0)
         a3 = ti.math.vec4(0.0)
-        for j in range(ranges[blk, 0], ranges[blk, 1]):
-            sx, sy = sources[0, j], sources[1, j]
-            ar, ai, br, bi = sources[2, j], sources[3, j], sources[4, j], sources[5, j]
+        for jj in range(ranges[blk, 0], ranges[blk, 1]):
+            j = 2 * perm[jj]
+            sx, sy = sources[0, j], sources[0, j + 1]
+            ar, ai, br, bi = sources[1, j], sources[1, j + 1], sources[2, j], sources[2, j + 1]
             a0 = _acc(a0, t0x, t0y, sx, sy, ar, ai, br, bi)
             a1 = _acc(a1, t1x, t1y, sx, sy, ar, ai, br, bi)
             a2 = _acc(a2, t2x, t2y, sx, sy, ar, ai, br, bi)

@@ -161,17 +161,25 @@ class ShapeRates:
         """dM/dzeta_y (4 x 4, fluid only)."""
         return self._diff([s.M for s in self.systems])
 
+    def _stacked(self, laurents: list) -> tuple[np.ndarray, ...]:
+        """The four stencil points' Laurent coefficients as (4, 1) columns (one numpy pass)."""
+        return tuple(np.array([getattr(w, f) for w in laurents])[:, None]
+                     for f in ("a", "b", "d", "zeta_c", "const"))
+
     def potential_values(self, q: np.ndarray, zeta: np.ndarray) -> np.ndarray:
         """d/dzeta_y at fixed zeta of sum_j q_j w_j over (Omega, U, V, s).
 
         The difference is taken of the values, not of the Laurent coefficients: those of w_s
         grow like |zeta_c|^-3 and cancel on the circle, which their differences would not."""
-        return self._diff([s.body_potential(*q)(zeta) for s in self.systems])
+        a, b, d, zc, const = self._stacked([s.body_potential(*q) for s in self.systems])
+        s = zeta[None, :] + zc
+        values = a / zeta + b / s + d * np.log(s / zeta) + const
+        return self._weights @ values
 
     def omega_values(self, zeta: np.ndarray) -> np.ndarray:
         """d w_Omega / d zeta_y at fixed zeta (w_Omega has no log term: a/zeta + b/s + const)."""
-        return self._diff([s.w_Omega.a / zeta + s.w_Omega.b / (zeta + s.w_Omega.zeta_c)
-                           + s.w_Omega.const for s in self.systems])
+        a, b, _, zc, const = self._stacked([s.w_Omega for s in self.systems])
+        return self._weights @ (a / zeta + b / (zeta[None, :] + zc) + const)
 
 
 def wake_rates(shape: Shape, theta: float, q: np.ndarray, zeta: np.ndarray, gamma: np.ndarray,
@@ -248,16 +256,19 @@ def node_sums(targets: np.ndarray, sources: np.ndarray, a: np.ndarray,
 
 
 def block_sums(blocks: list[tuple[np.ndarray, int, int]], sources: np.ndarray, a: np.ndarray,
-               b: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+               b: np.ndarray, order: np.ndarray | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
     """:func:`node_sums` of several blocks (targets, start, stop), each over the sources
-    ``start:stop``, in one kernel launch (``kernels.loads``; numpy up to NUMPY_PAIRS pairs)."""
+    ``order[start:stop]`` (``order``: a permutation, default the identity), in one kernel launch
+    (``kernels.loads``; numpy up to NUMPY_PAIRS pairs)."""
+    order = np.arange(sources.size) if order is None else order
     pairs = sum(t.size * (stop - start) for t, start, stop in blocks)
     if pairs <= NUMPY_PAIRS:
         out = []
         for t, start, stop in blocks:
-            d = t[:, None] - sources[None, start:stop]
+            sel = order[start:stop]
+            d = t[:, None] - sources[None, sel]
             inv = np.conj(d) / (d.real**2 + d.imag**2)
-            out.append((inv @ a[start:stop], inv @ b[start:stop]))
+            out.append((inv @ a[sel], inv @ b[sel]))
         return out
     global _node_sums_kernel
     if _node_sums_kernel is None:
@@ -267,17 +278,18 @@ def block_sums(blocks: list[tuple[np.ndarray, int, int]], sources: np.ndarray, a
         _node_sums_kernel = Launcher(kernel)
     # each block padded to whole groups of four targets (the kernel's lanes), one range per group
     sizes = [-(-t.size // 4) * 4 for t, _, _ in blocks]
-    targets = np.zeros((sum(sizes), 2))
+    targets = np.empty(sum(sizes), dtype=np.complex128)
     ranges = np.empty((len(targets) // 4, 2), dtype=np.int32)
     row = 0
     for (t, start, stop), size in zip(blocks, sizes, strict=True):
-        targets[row:row + t.size, 0], targets[row:row + t.size, 1] = t.real, t.imag
-        targets[row + t.size:row + size] = targets[row]  # padding: a copy of a real target
+        targets[row:row + t.size] = t
+        targets[row + t.size:row + size] = t[0]  # padding: a copy of a real target
         ranges[row // 4:(row + size) // 4] = start, stop
         row += size
-    packed = np.array([sources.real, sources.imag, a.real, a.imag, b.real, b.imag])
+    packed = np.stack([sources, a, b]).view(np.float64)  # rows (re, im) interleaved
     out = np.empty((len(targets), 4))
-    _node_sums_kernel(targets, ranges, packed, out)
+    _node_sums_kernel(targets.view(np.float64).reshape(-1, 2), ranges,
+                      np.ascontiguousarray(order, dtype=np.int32), packed, out)
     res, row = [], 0
     for (t, _, _), size in zip(blocks, sizes, strict=True):
         o = out[row:row + t.size]
@@ -287,7 +299,7 @@ def block_sums(blocks: list[tuple[np.ndarray, int, int]], sources: np.ndarray, a
 
 
 def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, sources: np.ndarray, a: np.ndarray,
-                     b: np.ndarray, point: complex | None = None
+                     b: np.ndarray, point: complex | None = None, need: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray, tuple[complex, complex] | None]:
     """:func:`node_sums` at the nodes ``zeta = circle_nodes(n, th0, r_c)`` (and at ``point``).
 
@@ -299,18 +311,20 @@ def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, sources: np.ndarr
     (GROUP_NODES, twice that, ...), each group summed on its own nodes (one kernel launch for
     all), and the groups' spectra added and transformed back once: only the vortices closest to
     the body are summed on all n nodes, so a close vortex costs n x a few sources instead of
-    n x 2N. The sums at ``point`` run over every source, directly.
+    n x 2N. The sums at ``point`` run over every source, directly. ``need``: each source's
+    :func:`_node_need`, if the caller has it.
     """
     n = zeta.size
-    ratio = np.abs(sources) / r_c
-    ratio = np.maximum(ratio, 1.0 / np.maximum(ratio, 1e-300))
-    need = 2.0 * NODE_DIGITS / np.maximum(np.log(ratio), 1e-300)
-    level = np.ceil(np.log2(np.maximum(need / GROUP_NODES, 1.0))).astype(np.int64)
-    n_level = np.minimum(GROUP_NODES * 2 ** level, n)  # interpolating from more than n / 2
-    n_level[(n_level > n // 2) | (n % n_level != 0)] = n  # nodes gains nothing: on the n nodes
-    order = np.argsort(n_level, kind="stable")
-    counts = np.unique(n_level, return_counts=True)
-    sources, a, b = sources[order], a[order], b[order]
+    if need is None:
+        ratio = np.abs(sources) / r_c
+        need = _node_need(np.maximum(ratio, 1.0 / np.maximum(ratio, 1e-300)))
+    # node sets GROUP_NODES 2^k that divide n, up to n/2 (interpolating from more gains nothing)
+    sizes = [GROUP_NODES * 2**k for k in range(32) if GROUP_NODES * 2**k <= n // 2]
+    sizes = [c for c in sizes if n % c == 0] + [n]
+    level = np.searchsorted(np.array(sizes[:-1], dtype=float), need)  # first size >= need
+    order = np.argsort(level, kind="stable")
+    per_level = np.bincount(level, minlength=len(sizes))
+    counts = (np.array(sizes)[per_level > 0], per_level[per_level > 0])
     # a coarse node set is every (n / n_c)-th node of zeta: the same first node, so its FFT holds
     # the coefficients of exp(i k (theta - theta_first)) as the fine one does
     blocks, start = [], 0
@@ -319,7 +333,7 @@ def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, sources: np.ndarr
         start += int(count)
     if point is not None:
         blocks.append((np.array([point]), 0, sources.size))
-    sums = block_sums(blocks, sources, a, b)
+    sums = block_sums(blocks, sources, a, b, order)
     at_point = None
     if point is not None:
         at_point = (complex(sums[-1][0][0]), complex(sums[-1][1][0]))
@@ -329,12 +343,36 @@ def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, sources: np.ndarr
     for n_c, fab in zip(counts[0], sums, strict=True):
         if n_c == n:
             out += fab
-            continue
-        k = np.fft.fftfreq(int(n_c), 1.0 / int(n_c)).astype(np.int64)  # integer wave numbers
-        spec[:, k % n] += np.fft.fft(np.array(fab), axis=1) * (n / n_c)
+        else:
+            _add_spectrum(spec, np.array(fab))
     if counts[0][0] != n:
         out += np.fft.ifft(spec, axis=1)
     return out[0], out[1], at_point
+
+
+def _at_edge(f: np.ndarray) -> complex:
+    """The trigonometric interpolant of samples ``f`` on ``circle_nodes(n, th0, r)`` at angle th0,
+    half a node spacing before the first node (exact for wave numbers below n/2)."""
+    n = f.size
+    k = np.fft.fftfreq(n, 1.0 / n)
+    return complex(np.fft.fft(f) @ np.exp(-1j * np.pi * k / n) / n)
+
+
+def _add_spectrum(spec: np.ndarray, f: np.ndarray) -> None:
+    """Add to ``spec`` (rows, n; numpy's FFT convention) the spectrum of samples ``f`` (rows, n_c)
+    on every (n / n_c)-th node of the n nodes (the same first node): trigonometric interpolation
+    by zero padding, exact for wave numbers below n_c / 2."""
+    n, n_c = spec.shape[-1], f.shape[-1]
+    k = np.fft.fftfreq(n_c, 1.0 / n_c).astype(np.int64)  # integer wave numbers
+    spec[..., k % n] += np.fft.fft(f, axis=-1) * (n / n_c)
+
+
+def _coarse_size(n: int, need: float) -> int:
+    """The smallest node count GROUP_NODES 2^k >= need that divides n (n itself at most)."""
+    c = GROUP_NODES
+    while c < need and c < n:
+        c *= 2
+    return c if c < n and n % c == 0 else n
 
 
 def circle_nodes(n: int, th0: float, r_c: float) -> np.ndarray:
@@ -363,26 +401,40 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
     zeta_te = sh.zeta_te
     th0 = float(np.angle(zeta_te))
     sources, wa, wb = wake_sources(wake, r_c)
+    need_v = _node_need(np.abs(wake.zeta) / r_c)  # a vortex and its image need the same
+    need = np.concatenate([need_v, need_v])
     if n_nodes is None:
         n = smooth_nodes(sh)
-        near_v = _node_need(np.abs(wake.zeta) / r_c) > n
-        near = np.concatenate([near_v, near_v])
+        near = need > n
     else:
         n = int(n_nodes)
         near = np.zeros(sources.size, dtype=bool)
     # nodes symmetric about the trailing edge: the pole of |W'|^2 dz there sums to its PV
     zeta = circle_nodes(n, th0, r_c)
     body = system.body_potential(Omega, U, V, Psi)
-    # w' and dw/dt at fixed zeta of the body and the vortices in the quadrature ("far")
-    wp = body.derivative(zeta)
-    wt = system.body_potential(*dq)(zeta) + Psi * rates.potential_values(q, zeta)
+    # w' and dw/dt at fixed zeta of the body (singular only at 0 and -zeta_c: smooth on the
+    # circle, so sampled on a subset of the nodes and interpolated; twice the plain need, since
+    # the Laurent coefficients of w_s are ~|zeta_c|^-3 times its values) and of the vortices in
+    # the quadrature ("far")
+    n_b = _coarse_size(n, 2.0 * _node_need(r_c / abs(sh.zeta_c)))
+    zb = zeta[:: n // n_b]
+    wp = body.derivative(zb)
+    wt = system.body_potential(*dq)(zb) + Psi * rates.potential_values(q, zb)
+    if n_b < n:
+        spec = np.zeros((2, n), dtype=np.complex128)
+        _add_spectrum(spec, np.array([wp, wt]))
+        wp, wt = np.fft.ifft(spec, axis=1)
     wte = complex(body.derivative(zeta_te))
     far = ~near
     if far.any():
-        vel, rate, at_te = circle_node_sums(zeta, th0, r_c, sources[far], wa[far], wb[far],
-                                            point=zeta_te)
+        sel = slice(None) if far.all() else far  # a view when no vortex is near
+        # w'(zeta_te) of these sources: their interpolant is exact there when each needs at
+        # most n nodes (always, unless n_nodes puts every vortex on the nodes: then directly)
+        direct = n_nodes is not None
+        vel, rate, at_te = circle_node_sums(zeta, th0, r_c, sources[sel], wa[sel], wb[sel],
+                                            point=zeta_te if direct else None, need=need[sel])
         wp, wt = wp + vel, wt + rate
-        wte += at_te[0]
+        wte += at_te[0] if direct else _at_edge(vel)
     if near.any():
         wte += complex(np.sum(wa[near] / (zeta_te - sources[near])))
     dF = sh.dF(zeta)
