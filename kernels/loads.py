@@ -27,8 +27,9 @@ def _acc(acc: ti.math.vec4, tx: ti.f64, ty: ti.f64, sx: ti.f64, sy: ti.f64, ar: 
 
 
 @ti.kernel
-def node_sums(targets: F2, ranges: I2, perm: I1, sources: F2, out: F2):
+def node_sums(targets: F2, ranges: I2, perm: I1, sources: F2, out: F2, serial: ti.template()):
     n_t = targets.shape[0]  # a multiple of 4
+    ti.loop_config(serialize=serial)  # a parallel launch costs ~0.1 ms (kernels.wake)
     # four nodes per iteration share each source load (as kernels.cauchy does)
     for blk in range(n_t // 4):
         i0 = 4 * blk

@@ -316,3 +316,4 @@ def test_resume_keeps_the_shed_impulses(tmp_path):
     assert execute(again, b, progress=False, plot=False, resumed=True) == 0
     for name in ("diagnostics.csv", "trajectory.csv"):
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
+

@@ -177,7 +177,11 @@ class ShapeRates:
         return self._weights @ values
 
     def omega_values(self, zeta: np.ndarray) -> np.ndarray:
-        """d w_Omega / d zeta_y at fixed zeta (w_Omega has no log term: a/zeta + b/s + const)."""
+        """d w_Omega / d zeta_y at fixed zeta (w_Omega has no log term: a/zeta + b/s + const).
+
+        Of the values, as :meth:`potential_values`: w_Omega's a and b carry 1/zeta_c terms whose
+        high zeta_y-derivatives cancel in the values but not in a difference of the coefficients
+        (3.5e-8 against 1e-11 at zeta_y = 0)."""
         a, b, _, zc, const = self._stacked([s.w_Omega for s in self.systems])
         return self._weights @ (a / zeta + b / (zeta[None, :] + zc) + const)
 
@@ -246,6 +250,10 @@ def node_count(shape: Shape, zeta: np.ndarray) -> int:
 #: Up to this many target-source pairs the vortex sums on the nodes run in numpy, above in one
 #: Taichi kernel (``kernels.loads``); both are exact direct sums.
 NUMPY_PAIRS = 4_000
+#: Below this many pairs the node sums run on one thread: on the 2-vCPU machine serial and
+#: parallel took the same best time at 1.5e5 and 3.4e5 pairs, and serial leaves the other core
+#: to the rest of the process (``kernels.wake`` runs its loops serially for the same reason).
+SERIAL_BELOW_PAIRS = 1_000_000
 _node_sums_kernel = None  # a base.launch.Launcher of kernels.loads.node_sums, made on first use
 
 
@@ -289,7 +297,8 @@ def block_sums(blocks: list[tuple[np.ndarray, int, int]], sources: np.ndarray, a
     packed = np.stack([sources, a, b]).view(np.float64)  # rows (re, im) interleaved
     out = np.empty((len(targets), 4))
     _node_sums_kernel(targets.view(np.float64).reshape(-1, 2), ranges,
-                      np.ascontiguousarray(order, dtype=np.int32), packed, out)
+                      np.ascontiguousarray(order, dtype=np.int32), packed, out,
+                      pairs < SERIAL_BELOW_PAIRS)
     res, row = [], 0
     for (t, _, _), size in zip(blocks, sizes, strict=True):
         o = out[row:row + t.size]
