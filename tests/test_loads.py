@@ -253,23 +253,44 @@ def test_node_sums_kernel_equals_numpy(rng):
         assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
 
 
+def test_node_sums_serial_and_parallel_are_the_same(rng, monkeypatch):
+    """The kernel's loop over groups of four targets runs serially below SERIAL_BELOW_PAIRS and in
+    parallel above: each target's sum runs in the same order, so the results are bit for bit equal."""
+    t = ld.circle_nodes(64, 0.4, 1.0)
+    s = (1.05 + 5 * rng.random(300)) * np.exp(2j * np.pi * rng.random(300))
+    a, b = rng.normal(size=(2, 300)) + 1j * rng.normal(size=(2, 300))
+    blocks = [(t[::4], 0, 200), (t, 200, 300)]
+    order = rng.permutation(300)
+    weights = np.array([a, b, b * a, a - b])
+    serial = ld.block_sums(blocks, s, weights, order)
+    monkeypatch.setattr(ld, "SERIAL_BELOW_PAIRS", 0)
+    parallel = ld.block_sums(blocks, s, weights, order)
+    for ser, par, (tg, start, stop) in zip(serial, parallel, blocks, strict=True):
+        assert np.array_equal(ser, par)
+        inv = 1.0 / (tg[:, None] - s[order[start:stop]][None, :])
+        want = weights[:, order[start:stop]] @ inv.T
+        assert np.max(np.abs(ser - want)) < 1e-12 * np.max(np.abs(want))
+
+
 @pytest.mark.parametrize("n", [1024, 4096])
 def test_circle_node_sums_equal_the_direct_sums(rng, n):
-    """Far sources summed on coarse nodes and interpolated by FFT (circle_node_sums) give the
-    direct sums on every node, with vortices 1e-3 r_c from the body among them."""
+    """Vortices and their images summed on coarse nodes and interpolated by FFT, the images from
+    the vortices' own sums (circle_node_sums), equal the direct sums over vortices and images on
+    every node, with vortices 1e-3 r_c from the body among them."""
     m = 600
     zk = (1.3 + 20 * rng.random(m)) * np.exp(2j * np.pi * rng.random(m))
     zk[:4] = (1.001 + 0.01 * rng.random(4)) * np.exp(2j * np.pi * rng.random(4))
     zk[4:30] = (1.02 + 0.3 * rng.random(26)) * np.exp(2j * np.pi * rng.random(26))
-    s = np.concatenate([zk, 1.0 / np.conj(zk)])
-    a, b = rng.normal(size=(2, 2 * m)) + 1j * rng.normal(size=(2, 2 * m))
+    a, b, a_im, b_im = rng.normal(size=(4, m)) + 1j * rng.normal(size=(4, m))
     th0 = 2.7
     nodes = np.exp(1j * (th0 + (np.arange(n) + 0.5) * 2 * np.pi / n))
-    ratio = np.maximum(np.abs(s), 1 / np.abs(s))
-    assert (2 * ld.NODE_DIGITS / np.log(ratio) < n // 4).mean() > 0.9  # most are interpolated
-    *got, at = ld.circle_node_sums(ld.circle_nodes(n, th0, 1.0), th0, 1.0, s, a, b,
+    assert (2 * ld.NODE_DIGITS / np.log(np.abs(zk)) < n // 4).mean() > 0.9  # most interpolated
+    weights = np.array([a, b, np.conj(a_im) * zk, np.conj(b_im) * zk])
+    *got, at = ld.circle_node_sums(ld.circle_nodes(n, th0, 1.0), th0, 1.0, zk, weights,
                                    point=nodes[3])
-    for g, ref in zip(got, ld.node_sums(nodes, s, a, b), strict=True):
+    s = np.concatenate([zk, 1.0 / np.conj(zk)])
+    direct = ld.node_sums(nodes, s, np.concatenate([a, a_im]), np.concatenate([b, b_im]))
+    for g, ref in zip(got, direct, strict=True):
         assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
     assert at == pytest.approx((got[0][3], got[1][3]), rel=1e-12)  # the extra point, directly
 

@@ -260,23 +260,26 @@ _node_sums_kernel = None  # a base.launch.Launcher of kernels.loads.node_sums, m
 def node_sums(targets: np.ndarray, sources: np.ndarray, a: np.ndarray,
               b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(sum_j a_j / (t_i - s_j), sum_j b_j / (t_i - s_j)) for every target t_i, exactly."""
-    return block_sums([(targets, 0, sources.size)], sources, a, b)[0]
+    sums = block_sums([(targets, 0, sources.size)], sources, np.array([a, b]))[0]
+    return sums[0], sums[1]
 
 
-def block_sums(blocks: list[tuple[np.ndarray, int, int]], sources: np.ndarray, a: np.ndarray,
-               b: np.ndarray, order: np.ndarray | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
-    """:func:`node_sums` of several blocks (targets, start, stop), each over the sources
-    ``order[start:stop]`` (``order``: a permutation, default the identity), in one kernel launch
-    (``kernels.loads``; numpy up to NUMPY_PAIRS pairs)."""
+def block_sums(blocks: list[tuple[np.ndarray, int, int]], sources: np.ndarray,
+               weights: np.ndarray, order: np.ndarray | None = None) -> list[np.ndarray]:
+    """sum_j weights[k, j] / (t_i - s_j) for the targets t_i of each block (targets, start, stop),
+    over the sources ``order[start:stop]`` (``order``: a permutation, default the identity); up
+    to four weight rows k. One kernel launch (``kernels.loads``; numpy up to NUMPY_PAIRS pairs).
+    Returns one (rows, targets) array per block."""
     order = np.arange(sources.size) if order is None else order
     pairs = sum(t.size * (stop - start) for t, start, stop in blocks)
+    m = weights.shape[0]
     if pairs <= NUMPY_PAIRS:
         out = []
         for t, start, stop in blocks:
             sel = order[start:stop]
             d = t[:, None] - sources[None, sel]
             inv = np.conj(d) / (d.real**2 + d.imag**2)
-            out.append((inv @ a[sel], inv @ b[sel]))
+            out.append(weights[:, sel] @ inv.T)
         return out
     global _node_sums_kernel
     if _node_sums_kernel is None:
@@ -294,39 +297,45 @@ def block_sums(blocks: list[tuple[np.ndarray, int, int]], sources: np.ndarray, a
         targets[row + t.size:row + size] = t[0]  # padding: a copy of a real target
         ranges[row // 4:(row + size) // 4] = start, stop
         row += size
-    packed = np.stack([sources, a, b]).view(np.float64)  # rows (re, im) interleaved
-    out = np.empty((len(targets), 4))
+    packed = np.zeros((5, sources.size), dtype=np.complex128)
+    packed[0], packed[1:1 + m] = sources, weights
+    out = np.empty((len(targets), 8))
     _node_sums_kernel(targets.view(np.float64).reshape(-1, 2), ranges,
-                      np.ascontiguousarray(order, dtype=np.int32), packed, out,
+                      np.ascontiguousarray(order, dtype=np.int32), packed.view(np.float64), out,
                       pairs < SERIAL_BELOW_PAIRS)
     res, row = [], 0
+    sums = out.view(np.complex128).T  # (4, targets)
     for (t, _, _), size in zip(blocks, sizes, strict=True):
-        o = out[row:row + t.size]
-        res.append((o[:, 0] + 1j * o[:, 1], o[:, 2] + 1j * o[:, 3]))
+        res.append(sums[:m, row:row + t.size])
         row += size
     return res
 
 
-def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, sources: np.ndarray, a: np.ndarray,
-                     b: np.ndarray, point: complex | None = None, need: np.ndarray | None = None
+def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, vortices: np.ndarray,
+                     weights: np.ndarray, point: complex | None = None,
+                     need: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray, tuple[complex, complex] | None]:
-    """:func:`node_sums` at the nodes ``zeta = circle_nodes(n, th0, r_c)`` (and at ``point``).
+    """The two sums over vortices s_j and their images s*_j = r_c^2/conj(s_j),
 
-    The term of a source at radius ratio R from the circle (R = |zeta_k| / r_c for a vortex,
-    r_c / |zeta_k| for an image) is analytic in an annulus of that ratio, so its Fourier
-    coefficients fall like R^-|k| and its trigonometric interpolant from 2 NODE_DIGITS / ln R
-    equispaced nodes (wave numbers up to half that) is exact to ~exp(-NODE_DIGITS), the
-    tolerance of :func:`node_count`. The sources are grouped by the node count they need
-    (GROUP_NODES, twice that, ...), each group summed on its own nodes (one kernel launch for
-    all), and the groups' spectra added and transformed back once: only the vortices closest to
-    the body are summed on all n nodes, so a close vortex costs n x a few sources instead of
-    n x 2N. The sums at ``point`` run over every source, directly. ``need``: each source's
-    :func:`_node_need`, if the caller has it.
+        sum_j a_j/(t - s_j) + a*_j/(t - s*_j),   sum_j b_j/(t - s_j) + b*_j/(t - s*_j),
+
+    at the nodes ``zeta = circle_nodes(n, th0, r_c)`` (and at ``point``, on the circle), with
+    ``weights`` = (a, b, c, e), c = conj(a*) s, e = conj(b*) s: on the circle
+    1/(t - s*) = -(conj(s)/t) conj(1/(t - s)), so the images' sums are -conj(sum_j c_j/(t - s_j))/t
+    and -conj(sum_j e_j/(t - s_j))/t: each vortex is one source of four weights, not two of two.
+
+    The term of a vortex at radius ratio R = |s|/r_c (and of its image) is analytic in an annulus
+    of that ratio, so its Fourier coefficients fall like R^-|k| and its trigonometric
+    interpolant from 2 NODE_DIGITS / ln R equispaced nodes (wave numbers up to half that) is
+    exact to ~exp(-NODE_DIGITS), the tolerance of :func:`node_count`. The vortices are grouped
+    by the node count they need (GROUP_NODES, twice that, ...), each group summed on its own
+    nodes (one kernel launch for all), and the groups' spectra added and transformed back once:
+    only the vortices closest to the body are summed on all n nodes. The sums at ``point`` run
+    over every vortex, directly. ``need``: each vortex's :func:`_node_need`, if known.
     """
     n = zeta.size
     if need is None:
-        ratio = np.abs(sources) / r_c
-        need = _node_need(np.maximum(ratio, 1.0 / np.maximum(ratio, 1e-300)))
+        need = _node_need(np.abs(vortices) / r_c)
     # node sets GROUP_NODES 2^k that divide n, up to n/2 (interpolating from more gains nothing)
     sizes = [GROUP_NODES * 2**k for k in range(32) if GROUP_NODES * 2**k <= n // 2]
     sizes = [c for c in sizes if n % c == 0] + [n]
@@ -341,22 +350,27 @@ def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, sources: np.ndarr
         blocks.append((zeta[:: n // int(n_c)], start, start + int(count)))
         start += int(count)
     if point is not None:
-        blocks.append((np.array([point]), 0, sources.size))
-    sums = block_sums(blocks, sources, a, b, order)
+        blocks.append((np.array([point]), 0, vortices.size))
+    sums = block_sums(blocks, vortices, weights, order)
     at_point = None
     if point is not None:
-        at_point = (complex(sums[-1][0][0]), complex(sums[-1][1][0]))
-        sums = sums[:-1]
+        at = _with_images(sums.pop(), np.array([point]))[:, 0]
+        at_point = (complex(at[0]), complex(at[1]))
     out = np.zeros((2, n), dtype=np.complex128)
     spec = np.zeros((2, n), dtype=np.complex128)
-    for n_c, fab in zip(counts[0], sums, strict=True):
-        if n_c == n:
-            out += fab
+    for (t, _, _), block in zip(blocks, sums, strict=False):
+        if t.size == n:
+            out += _with_images(block, t)
         else:
-            _add_spectrum(spec, np.array(fab))
+            _add_spectrum(spec, _with_images(block, t))
     if counts[0][0] != n:
         out += np.fft.ifft(spec, axis=1)
     return out[0], out[1], at_point
+
+
+def _with_images(block: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The vortices' sums (rows a, b) plus their images' (from rows c, e; see circle_node_sums)."""
+    return block[:2] - np.conj(block[2:]) / t
 
 
 def _at_edge(f: np.ndarray) -> complex:
@@ -409,22 +423,20 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
     Omega, U, V, Psi = (float(x) for x in q)
     zeta_te = sh.zeta_te
     th0 = float(np.angle(zeta_te))
-    sources, wa, wb = wake_sources(wake, r_c)
-    need_v = _node_need(np.abs(wake.zeta) / r_c)  # a vortex and its image need the same
-    need = np.concatenate([need_v, need_v])
+    need_v = _node_need(np.abs(wake.zeta) / r_c)
     if n_nodes is None:
         n = smooth_nodes(sh)
-        near = need > n
+        near = need_v > n
     else:
         n = int(n_nodes)
-        near = np.zeros(sources.size, dtype=bool)
+        near = np.zeros(wake.zeta.size, dtype=bool)
     # nodes symmetric about the trailing edge: the pole of |W'|^2 dz there sums to its PV
     zeta = circle_nodes(n, th0, r_c)
     body = system.body_potential(Omega, U, V, Psi)
     # w' and dw/dt at fixed zeta of the body (singular only at 0 and -zeta_c: smooth on the
     # circle, so sampled on a subset of the nodes and interpolated; twice the plain need, since
     # the Laurent coefficients of w_s are ~|zeta_c|^-3 times its values) and of the vortices in
-    # the quadrature ("far")
+    # the quadrature ("far", with their images)
     n_b = _coarse_size(n, 2.0 * _node_need(r_c / abs(sh.zeta_c)))
     zb = zeta[:: n // n_b]
     wp = body.derivative(zb)
@@ -436,16 +448,22 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
     wte = complex(body.derivative(zeta_te))
     far = ~near
     if far.any():
-        sel = slice(None) if far.all() else far  # a view when no vortex is near
-        # w'(zeta_te) of these sources: their interpolant is exact there when each needs at
+        sel = slice(None) if far.all() else far  # views when no vortex is near
+        zk, ig, zd = wake.zeta[sel], 1j * wake.gamma[sel], wake.zeta_dot[sel]
+        # w' and dw/dt weights of each vortex (wake_sources), and of its image as
+        # circle_node_sums takes them: conj(-i gamma) zeta_k, conj(i gamma image_k') zeta_k
+        weights = np.array([ig, -ig * zd, ig * zk, ig * r_c**2 * zd / zk])
+        # w'(zeta_te) of these vortices: their interpolant is exact there when each needs at
         # most n nodes (always, unless n_nodes puts every vortex on the nodes: then directly)
         direct = n_nodes is not None
-        vel, rate, at_te = circle_node_sums(zeta, th0, r_c, sources[sel], wa[sel], wb[sel],
-                                            point=zeta_te if direct else None, need=need[sel])
+        vel, rate, at_te = circle_node_sums(zeta, th0, r_c, zk, weights,
+                                            point=zeta_te if direct else None, need=need_v[sel])
         wp, wt = wp + vel, wt + rate
         wte += at_te[0] if direct else _at_edge(vel)
     if near.any():
-        wte += complex(np.sum(wa[near] / (zeta_te - sources[near])))
+        sources, wa, wb = wake_sources(wake.zeta[near], wake.gamma[near], wake.zeta_dot[near],
+                                       r_c)
+        wte += complex(np.sum(wa / (zeta_te - sources)))
     dF = sh.dF(zeta)
     z = sh.F(zeta)
     A = (complex(U, V) + 1j * Omega * z + sh.dF_dzeta_y(zeta) * Psi) / dF  # u_s / F'
@@ -457,8 +475,7 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
     f = -wt.real + (wp * A).real - 0.5 * np.abs(wp) ** 2 * C
     means = K @ f / n
     if near.any():
-        means = means + _near_pole_means(sources[near], wa[near], wb[near], wp, A, C, K, zeta,
-                                         zeta_te, th0, r_c)
+        means = means + _near_pole_means(sources, wa, wb, wp, A, C, K, zeta, zeta_te, th0, r_c)
     total = 2.0 * np.pi * rho * means
     force, torque, power = complex(total[0]), float(total[1].real), float(total[2].real)
     # edge suction: the half residue of -(i rho/2) conj(W'^2 dz) at the cusp, acting at z_te
@@ -469,21 +486,21 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
     power -= float(np.real(suction * np.conj(u_te)))
     rot = np.exp(1j * theta)
     return Loads(complex(rot * force), torque, power, complex(rot * suction), np.asarray(dq), n,
-                 int(near.sum()))
+                 2 * int(near.sum()))
 
 
-def wake_sources(wake: Wake, r_c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def wake_sources(zeta: np.ndarray, gamma: np.ndarray, zeta_dot: np.ndarray,
+                 r_c: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The vortices and their images as sources of w' and dw/dt at fixed zeta (MODEL.md 3, 5).
 
     w' = sum i gamma [1/(zeta - zeta_k) - 1/(zeta - image_k)]; at fixed zeta the vortex part moves
     with zeta_k' and image_k' = -r_c^2 conj(zeta_k') / conj(zeta_k)^2. Returns the positions
     (vortices, then images in the same order) and the two coefficient sets (w', dw/dt).
     """
-    image_dot = -r_c**2 * np.conj(wake.zeta_dot) / np.conj(wake.zeta) ** 2
-    ig = 1j * wake.gamma
-    sources = np.concatenate([wake.zeta, r_c**2 / np.conj(wake.zeta)])
-    return (sources, np.concatenate([ig, -ig]),
-            np.concatenate([-ig * wake.zeta_dot, ig * image_dot]))
+    image_dot = -r_c**2 * np.conj(zeta_dot) / np.conj(zeta) ** 2
+    ig = 1j * gamma
+    sources = np.concatenate([zeta, r_c**2 / np.conj(zeta)])
+    return (sources, np.concatenate([ig, -ig]), np.concatenate([-ig * zeta_dot, ig * image_dot]))
 
 
 def smooth_nodes(shape: Shape) -> int:
