@@ -68,3 +68,34 @@ def test_body_impulse_matches_area_quadrature():
     A = rho_b * np.imag(np.conj(z) * v).sum() * h * h
     body = sysm.body.impulse_matrix()[:, :3] @ q
     assert body == pytest.approx([A, P.real, P.imag], rel=2e-3, abs=2e-3)
+
+
+@pytest.mark.parametrize("zy", [-0.6, 0.0, 0.35, 0.8])
+def test_scalar_solve_matches_lapack(zy):
+    """The once-factored scalar elimination (issue 15) against numpy's pivoted LAPACK solve."""
+    sysm = MomentumSystem(Shape(zy), 1.3, 0.7)
+    assert sysm._factors is not None  # I is positive definite: the unpivoted path is taken
+    for Psi, A_v, P_v in [(0.7, -3.6, -6.2 + 1.7j), (-2.0, 0.0, 0j), (0.0, 40.0, 3 - 25j)]:
+        q = sysm.solve(Psi, A_v, P_v)
+        ref = np.linalg.solve(sysm.I, -(sysm.b * Psi + np.array([A_v, P_v.real, P_v.imag])))
+        assert np.abs(q - ref).max() <= 1e-14 * (1 + np.abs(ref).max())
+        assert sysm.residual(q, Psi, A_v, P_v) < 1e-15
+
+
+def test_solve_falls_back_to_lapack_without_positive_pivots():
+    sysm = MomentumSystem(Shape(0.2))
+    sysm._factors = None  # what a matrix with a pivot <= 0 gets
+    q = sysm.solve(0.5, 1.0, 2 - 1j)
+    assert sysm.residual(q, 0.5, 1.0, 2 - 1j) < 1e-15
+
+
+def test_residual_of_non_finite_input_is_inf():
+    sysm = MomentumSystem(Shape(0.0))
+    assert sysm.residual(np.array([np.nan, 0.0, 0.0]), 0.0, 0.0, 0j) == float("inf")
+    assert sysm.residual(np.zeros(3), 0.0, float("inf"), 0j) == float("inf")
+
+
+def test_added_mass_is_exactly_symmetric():
+    for zy in (-0.5, 0.0, 0.3):
+        M = MomentumSystem(Shape(zy)).M
+        assert np.array_equal(M, M.T)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from taichi_fish.model.shape import Shape, nose_x
+from taichi_fish.model.shape import Shape, nose_x, polar_moment_series
 
 ZETA_YS = [-0.6, -0.2, 0.0, 0.2, 0.5, 0.8]
 
@@ -68,8 +68,16 @@ def test_reference_body_moments():
     assert nose_x(1.0, 0.74) == pytest.approx(1.77885, abs=1e-5)
 
 
+@pytest.mark.parametrize("r_c, mu", [(1.0, 0.74), (1.3, 0.6), (0.7, 0.2), (2.0, 0.9)])
+def test_polar_moment_closed_form_equals_the_series(r_c, mu):
+    """The closed form of int |z|^2 dA sums the Laurent series it replaced (issue 15)."""
+    for zy in np.linspace(-0.9, 0.9, 19) * r_c:
+        s = Shape(zy, r_c, mu)
+        assert s.polar_moment == pytest.approx(polar_moment_series(s), rel=1e-13, abs=0)
+
+
 def test_polar_moment_converged():
-    """The adaptive trapezoid rule for int |z|^2 dA agrees with a very fine rule."""
+    """int |z|^2 dA agrees with a very fine trapezoid rule on the outline (Green's theorem)."""
     for zy in (0.0, 0.7, 0.9):
         s = Shape(zy)
         n = 20000
@@ -79,6 +87,7 @@ def test_polar_moment_converged():
         dz = 1j * zeta * s.dF(zeta)
         fine = np.mean((z.real**3 * dz.imag - z.imag**3 * dz.real) / 3) * 2 * np.pi
         assert s.polar_moment == pytest.approx(fine, rel=1e-12)
+        assert polar_moment_series(s) == pytest.approx(fine, rel=1e-12)
 
 
 @pytest.mark.parametrize("kw", [dict(zeta_y=1.0), dict(zeta_y=-1.2), dict(zeta_y=0, mu=1.0),

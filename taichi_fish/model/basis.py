@@ -14,6 +14,7 @@ Order of motions everywhere: (Omega, U, V, Psi) = indices 0..3.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -60,7 +61,8 @@ def basis(shape: Shape) -> tuple[Laurent, Laurent, Laurent, Laurent]:
     a2 = al * al
     w_U = Laurent(-r2, a2, 0.0, zc)
     w_V = Laurent(-1j * r2, -1j * a2, 0.0, zc)
-    const_omega = -0.5j * (r2 + abs(zc) ** 2 + a2 * a2 / (r2 - abs(zc) ** 2))
+    zc2 = zc.real**2 + zc.imag**2
+    const_omega = -0.5j * (r2 + zc2 + a2 * a2 / (r2 - zc2))
     w_O = Laurent(
         -1j * r2 * (zc + a2 / zc),
         1j * a2 * (mu * zc + a2 / (mu * zc)),
@@ -70,7 +72,7 @@ def basis(shape: Shape) -> tuple[Laurent, Laurent, Laurent, Laurent]:
     )
     dzc, dal = shape.dzeta_c, shape.dalpha
     A1 = -r2 * (dzc + 2 * al * dal / zc - a2 * dzc / zc**2)
-    A2 = r2 * dzc * (a2 / zc**2 - mu**2) + np.conj(dzc) * (a2 - mu**2 * zc**2) - 2 * al * dal * mu * zc
+    A2 = r2 * dzc * (a2 / zc**2 - mu**2) + dzc.conjugate() * (a2 - mu**2 * zc**2) - 2 * al * dal * mu * zc
     A3 = r2 * (2 * al * dal / zc**2 - 2 * a2 * dzc / zc**3)
     w_s = Laurent(A1, A2, A3, zc)
     return w_O, w_U, w_V, w_s
@@ -85,20 +87,33 @@ def added_mass(shape: Shape, fluid_density: float = 1.0,
     of C are (a_j, b_j, d_j) and G is the 3x3 Gram matrix of the three coefficient sequences:
     sum n x^{n-1} = 1/(1-x)^2, sum x^{n-1} = 1/(1-x), sum x^n/n = -log(1-x).
     """
+    return np.array(added_mass_rows(shape, fluid_density, ws))
+
+
+def added_mass_rows(shape: Shape, fluid_density: float = 1.0,
+                    ws: tuple[Laurent, Laurent, Laurent, Laurent] | None = None) -> list[list[float]]:
+    """:func:`added_mass` as nested lists, M = rho pi Re(C G C^H) in scalar arithmetic: a few
+    microseconds, where numpy's small arrays cost tens (it is computed for every new camber,
+    i.e. at every RK stage). G is Hermitian: the upper triangle is mirrored, M is symmetric.
+    """
     if ws is None:  # the basis of this shape, if the caller has it already
         ws = basis(shape)
     r2 = shape.r_c**2
     q = -shape.zeta_c
-    qc = np.conj(q)
-    x = abs(q) ** 2 / r2
-    C = np.array([[w.a, w.b, w.d] for w in ws])
-    G = np.array([
-        [1.0, 1.0, -qc],
-        [1.0, 1.0 / (1 - x) ** 2, -qc / (1 - x)],
-        [-q, -q / (1 - x), -r2 * np.log1p(-x)],
-    ]) / r2
-    S = C @ G @ C.conj().T
-    return fluid_density * np.pi * S.real
+    qc = q.conjugate()
+    x = (q.real**2 + q.imag**2) / r2
+    g = 1.0 / (1.0 - x)
+    g2, qg, qcg, L = g * g, q * g, qc * g, -r2 * math.log1p(-x)  # G r_c^2 = [[1, 1, -qc],
+    rows = [(w.a, w.b, w.d) for w in ws]  # [1, g^2, -qc g], [-q, -q g, L]]
+    conj = [(a.conjugate(), b.conjugate(), d.conjugate()) for a, b, d in rows]
+    scale = fluid_density * math.pi / r2
+    M = [[0.0] * 4 for _ in range(4)]
+    for j, (a, b, d) in enumerate(rows):  # S_jk = (C G)_j . conj(C_k)
+        t0, t1, t2 = a + b - q * d, a + g2 * b - qg * d, L * d - qc * a - qcg * b
+        for k in range(j, 4):
+            ac, bc, dc = conj[k]
+            M[j][k] = M[k][j] = scale * (t0 * ac + t1 * bc + t2 * dc).real
+    return M
 
 
 # --- the FFT recipe (MODEL.md section 3), the independent cross-check ----------------------

@@ -7,11 +7,13 @@ rows (A, P_x, P_y) as in paper eq. 17; I and b depend on zeta_y only (:class:`Mo
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
-from .basis import Laurent, added_mass, basis
+from .basis import Laurent, added_mass_rows, basis
 from .shape import Shape
 
 
@@ -26,38 +28,65 @@ class BodyMass:
 
     @classmethod
     def of(cls, shape: Shape, body_density: float) -> BodyMass:
+        """The body of ``shape`` (MODEL.md sections 2 and 4)."""
         return cls(body_density * shape.area, shape.z_cm, shape.dz_cm, shape.I_cm(body_density))
 
     def impulse_matrix(self) -> np.ndarray:
-        """4x4 body impulse map (rows A, Px, Py; cols Omega, U, V, Psi), MODEL.md section 4.
+        """3x4 body impulse map (rows A, Px, Py; cols Omega, U, V, Psi), MODEL.md section 4.
 
         v_cm = U + iV + i Omega z_cm + dz_cm Psi;  P_b = m_b v_cm;
         A_b = m_b Im(conj(z_cm) v_cm) + I_cm Omega.
         """
-        e = np.array([1j * self.z_cm, 1.0, 1j, self.dz_cm])  # d v_cm / d q_j
-        out = np.empty((3, 4))
-        out[0] = self.m_b * np.imag(np.conj(self.z_cm) * e)
-        out[0, 0] += self.I_cm
-        out[1] = self.m_b * e.real
-        out[2] = self.m_b * e.imag
-        return out
+        return np.array(self.impulse_rows())
+
+    def impulse_rows(self) -> list[list[float]]:
+        """:meth:`impulse_matrix` as nested lists of floats."""
+        m, z = self.m_b, complex(self.z_cm)
+        e = (1j * z, 1.0 + 0j, 1j, complex(self.dz_cm))  # d v_cm / d q_j
+        zc = z.conjugate()
+        rows = [[m * (zc * ej).imag for ej in e], [m * ej.real for ej in e], [m * ej.imag for ej in e]]
+        rows[0][0] += self.I_cm
+        return rows
 
 
 class MomentumSystem:
-    """Everything of the balance that depends on zeta_y alone, computed once per evaluation."""
+    """Everything of the balance that depends on zeta_y alone, computed once per camber.
+
+    Built in scalar arithmetic, with I factored once (:func:`_factor_spd3`): a new camber at
+    every RK stage costs ~15 us instead of ~80 us with numpy's small arrays and LAPACK. The
+    arrays ``M``, ``I``, ``b`` are made on first access (read-only: a Dynamics shares a system).
+    """
 
     def __init__(self, shape: Shape, fluid_density: float = 1.0, body_density: float = 1.0):
         self.shape = shape
         self.rho = fluid_density
         ws = basis(shape)
         self.w_Omega, self.w_U, self.w_V, self.w_s = ws
-        self.M = added_mass(shape, fluid_density, ws)
+        self._M = added_mass_rows(shape, fluid_density, ws)
         self.body = BodyMass.of(shape, body_density)
-        # Fluid rows: A_f = M[Omega, :] q, P_f = M[U, :] q + i M[V, :] q.
-        total = self.M[:3, :] + self.body.impulse_matrix()
-        total.flags.writeable = False  # a Dynamics shares one system per camber (read-only)
-        self.I = total[:, :3]
-        self.b = total[:, 3]
+        # Fluid rows: A_f = M[Omega, :] q, P_f = M[U, :] q + i M[V, :] q; then the body's.
+        self._rows = [[m + b for m, b in zip(Mi, Bi, strict=True)]
+                      for Mi, Bi in zip(self._M[:3], self.body.impulse_rows(), strict=True)]
+        self._factors = _factor_spd3(self._rows)
+
+    @cached_property
+    def M(self) -> np.ndarray:
+        """4x4 added mass of the fluid (:func:`~taichi_fish.model.basis.added_mass`)."""
+        return _read_only(np.array(self._M))
+
+    @cached_property
+    def _total(self) -> np.ndarray:
+        return _read_only(np.array(self._rows))
+
+    @property
+    def I(self) -> np.ndarray:  # noqa: E743 (the matrix I of paper eq. 17)
+        """3x3 matrix of the balance over (Omega, U, V), rows (A, P_x, P_y) (paper eq. 17)."""
+        return self._total[:, :3]
+
+    @property
+    def b(self) -> np.ndarray:
+        """The Psi column of the balance."""
+        return self._total[:, 3]
 
     def body_potential(self, Omega: float, U: float, V: float, Psi: float) -> Laurent:
         """The non-vortex part of w as one Laurent triple: U w_U + V w_V + Omega w_Omega + Psi w_s."""
@@ -71,19 +100,57 @@ class MomentumSystem:
         )
 
     def solve(self, Psi: float, A_v: float, P_v: complex) -> np.ndarray:
-        """(Omega, U, V) from I q = -(b Psi + p), p = (A_v, Re P_v, Im P_v)."""
-        rhs = -(self.b * Psi + np.array([A_v, P_v.real, P_v.imag]))
-        return np.linalg.solve(self.I, rhs)
+        """(Omega, U, V) from I q = -(b Psi + p), p = (A_v, Re P_v, Im P_v) (paper eq. 17-18)."""
+        r0, r1, r2 = self._rows
+        y0, y1, y2 = -(r0[3] * Psi + A_v), -(r1[3] * Psi + P_v.real), -(r2[3] * Psi + P_v.imag)
+        f = self._factors
+        if f is None:  # a pivot that is not positive (never seen): LAPACK's pivoted solve
+            return np.linalg.solve(self.I, np.array((y0, y1, y2)))
+        a01, a02, l10, l20, l21, d0, d1, d2, u12 = f
+        y1 -= l10 * y0
+        x2 = (y2 - l20 * y0 - l21 * y1) / d2
+        x1 = (y1 - u12 * x2) / d1
+        return np.array(((y0 - a01 * x1 - a02 * x2) / d0, x1, x2))
 
     def residual(self, q: np.ndarray, Psi: float, A_v: float, P_v: complex) -> float:
         """Relative max-norm of the balance I q + b Psi + p: |sum| / (1 + max |term|);
-        zero up to rounding after :meth:`solve`."""
-        p = np.array([A_v, P_v.real, P_v.imag])
-        terms = (self.I @ q, self.b * Psi, p)
-        r = terms[0] + terms[1] + terms[2]
-        scale = 1.0 + max(float(np.abs(t).max()) for t in terms)
-        out = float(np.abs(r).max()) / scale
-        return out if np.isfinite(out) else float("inf")
+        zero up to rounding after :meth:`solve`; inf if anything is not finite."""
+        q0, q1, q2 = (float(v) for v in q)
+        worst = scale = 0.0
+        for row, p in zip(self._rows, (A_v, P_v.real, P_v.imag), strict=True):
+            Iq = row[0] * q0 + row[1] * q1 + row[2] * q2
+            bP = row[3] * Psi
+            r = Iq + bP + p
+            if not math.isfinite(r):  # a NaN or inf term makes the sum so (max() would skip a NaN)
+                return float("inf")
+            worst = max(worst, abs(r))
+            scale = max(scale, abs(Iq), abs(bP), abs(p))
+        return worst / (1.0 + scale)
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+def _factor_spd3(rows: list[list[float]]) -> tuple | None:
+    """Gaussian elimination of the 3x3 block I = rows[:, :3] without pivoting: backward stable
+    for a symmetric positive definite matrix, which I is (the Hessian of the kinetic energy of
+    body and fluid in (Omega, U, V)). All nine entries are used, not one triangle. Returns the
+    factors for :meth:`MomentumSystem.solve`, or None if a pivot is not positive."""
+    (a00, a01, a02, _), (a10, a11, a12, _), (a20, a21, a22, _) = rows
+    if not a00 > 0.0:
+        return None
+    l10, l20 = a10 / a00, a20 / a00
+    d1 = a11 - l10 * a01
+    if not d1 > 0.0:
+        return None
+    u12 = a12 - l10 * a02
+    l21 = (a21 - l20 * a01) / d1
+    d2 = (a22 - l20 * a02) - l21 * u12
+    if not (d2 > 0.0 and math.isfinite(d2)):
+        return None
+    return a01, a02, l10, l20, l21, a00, d1, d2, u12
 
 
 def vortex_impulse(system: MomentumSystem, zeta: np.ndarray, gamma: np.ndarray):

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 
@@ -110,7 +109,7 @@ class Shape:
         theta = 2.0 * np.pi * np.arange(n) / n
         return self.F(self.r_c * np.exp(1j * theta))
 
-    # --- body moments (closed forms of MODEL.md section 2; I_cm by quadrature) -----------
+    # --- body moments (closed forms of MODEL.md section 2) ---------------------------------
     @property
     def area(self) -> float:
         """A = pi r_c^2 (1 - mu^2), the same for every zeta_y."""
@@ -119,37 +118,62 @@ class Shape:
     @property
     def z_cm(self) -> complex:
         """Centroid, (zeta_c + mu^3 conj zeta_c) / (1 - mu^2)."""
-        return (self.zeta_c + self.mu**3 * np.conj(self.zeta_c)) / (1.0 - self.mu**2)
+        return (self.zeta_c + self.mu**3 * self.zeta_c.conjugate()) / (1.0 - self.mu**2)
 
     @property
     def dz_cm(self) -> complex:
         """d z_cm / d zeta_y."""
-        return (self.dzeta_c + self.mu**3 * np.conj(self.dzeta_c)) / (1.0 - self.mu**2)
+        return (self.dzeta_c + self.mu**3 * self.dzeta_c.conjugate()) / (1.0 - self.mu**2)
 
-    @cached_property
+    @property
     def polar_moment(self) -> float:
-        """Integral of |z|^2 over the foil from the Laurent coefficients of the outline.
+        """int |z|^2 dA over the foil, in closed form.
 
-        On zeta = r_c e^{i theta}, z = sum_k beta_k e^{ik theta} with beta_1 = r_c,
-        beta_0 = zeta_c, beta_{-m} = alpha^2 (-zeta_c)^{m-1} r_c^{-m}. Green's theorem,
-        int |z|^2 dA = (1/4i) closed-int z conj(z)^2 dz, keeps only the zero frequency:
-        (pi/2) sum_s [sum_{k1+k2=s} k2 beta_k1 beta_k2] [sum_{j+l=s} conj(beta_j beta_l)].
-        The tail decays as (|zeta_c|/r_c)^m; it is cut below 1e-18.
+        The outline z(theta) = F(r_c e^{i theta}) = sum_k beta_k e^{ik theta} has beta_1 = r_c,
+        beta_0 = zeta_c and beta_{-m} = c t^{m-1} (m >= 1) with c = alpha^2/r_c, t = -zeta_c/r_c.
+        Green's theorem, int |z|^2 dA = (1/4i) closed-int z conj(z)^2 dz, keeps the zero frequency
+        (pi/2) sum_s A_s conj(B_s) with A_s = sum_{j+k=s} k beta_j beta_k and
+        B_s = sum_{j+k=s} beta_j beta_k. For s = -n <= -1 the terms in c t^n cancel, leaving
+        A_{-n} = -n(n-1)/2 c^2 t^{n-2} and B_{-n} = (n-1) c^2 t^{n-2}; with x = |t|^2 and
+        sum_{n>=2} n (n-1)^2 x^{n-2} = (2 + 4x)/(1 - x)^4:
+
+            int |z|^2 dA = (pi/2) [r_c^4 + 2 r_c^2 |zeta_c|^2 - c^4 (1 + 2x)/(1 - x)^4].
+
+        Equal to the series of :func:`polar_moment_series` to rounding (tests/test_shape.py).
         """
-        r = self.r_c
-        q = -self.zeta_c
-        ratio = max(abs(q) / r, 1e-3)
-        m_max = int(np.clip(np.ceil(-41.0 / np.log(ratio)), 8, 4000))
-        m = np.arange(1, m_max + 1)
-        beta = np.empty(m_max + 2, dtype=np.complex128)
-        beta[0] = r
-        beta[1] = self.zeta_c
-        beta[2:] = self.alpha**2 * q ** (m - 1) * r ** (-m.astype(np.float64))
-        k = 1 - np.arange(m_max + 2)
-        c1 = np.convolve(beta, k * beta)
-        c2 = np.convolve(np.conj(beta), np.conj(beta))
-        return float(np.real(np.dot(c1, c2)) * np.pi / 2)
+        r2 = self.r_c * self.r_c
+        zc2 = self.zeta_c.real**2 + self.zeta_c.imag**2
+        x = zc2 / r2
+        a2 = self.alpha * self.alpha
+        c4 = (a2 * a2 / r2) ** 2
+        return 0.5 * math.pi * (r2 * r2 + 2.0 * r2 * zc2 - c4 * (1.0 + 2.0 * x) / (1.0 - x) ** 4)
 
     def I_cm(self, body_density: float = 1.0) -> float:
-        """Moment of inertia about the centroid, rho_b * int |z - z_cm|^2 dA."""
-        return body_density * (self.polar_moment - self.area * abs(self.z_cm) ** 2)
+        """Moment of inertia about the centroid, rho_b * int |z - z_cm|^2 dA (MODEL.md section 4)."""
+        z = self.z_cm
+        return body_density * (self.polar_moment - self.area * (z.real**2 + z.imag**2))
+
+
+def polar_moment_series(shape: Shape) -> float:
+    """int |z|^2 dA by the Laurent series of the outline summed term by term: the reference of
+    :attr:`Shape.polar_moment`, which sums the same series in closed form.
+
+    On zeta = r_c e^{i theta}, z = sum_k beta_k e^{ik theta} with beta_1 = r_c,
+    beta_0 = zeta_c, beta_{-m} = alpha^2 (-zeta_c)^{m-1} r_c^{-m}. Green's theorem,
+    int |z|^2 dA = (1/4i) closed-int z conj(z)^2 dz, keeps only the zero frequency:
+    (pi/2) sum_s [sum_{k1+k2=s} k2 beta_k1 beta_k2] [sum_{j+l=s} conj(beta_j beta_l)].
+    The tail decays as (|zeta_c|/r_c)^m; it is cut below 1e-18.
+    """
+    r = shape.r_c
+    q = -shape.zeta_c
+    ratio = max(abs(q) / r, 1e-3)
+    m_max = int(np.clip(np.ceil(-41.0 / np.log(ratio)), 8, 4000))
+    m = np.arange(1, m_max + 1)
+    beta = np.empty(m_max + 2, dtype=np.complex128)
+    beta[0] = r
+    beta[1] = shape.zeta_c
+    beta[2:] = shape.alpha**2 * q ** (m - 1) * r ** (-m.astype(np.float64))
+    k = 1 - np.arange(m_max + 2)
+    c1 = np.convolve(beta, k * beta)
+    c2 = np.convolve(np.conj(beta), np.conj(beta))
+    return float(np.real(np.dot(c1, c2)) * np.pi / 2)
