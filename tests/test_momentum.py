@@ -99,3 +99,18 @@ def test_added_mass_is_exactly_symmetric():
     for zy in (-0.5, 0.0, 0.3):
         M = MomentumSystem(Shape(zy)).M
         assert np.array_equal(M, M.T)
+
+
+@pytest.mark.parametrize("r_c, mu, rho, rho_b", [(1.0, 0.74, 1.0, 1.0), (1.3, 0.6, 1.3, 0.7)])
+def test_inlined_system_equals_the_reference_assembly_bit_for_bit(r_c, mu, rho, rho_b):
+    """MomentumSystem inlines basis, added_mass_rows and BodyMass (issue 15): the same values,
+    to the bit, as assembling it from those functions."""
+    for zy in [0.0, -0.0, 1e-300, 0.5] + list(np.random.default_rng(3).uniform(-0.95, 0.95, 200)):
+        shape = Shape(zy * r_c, r_c, mu)
+        a, b = MomentumSystem(shape, rho, rho_b), MomentumSystem.reference(shape, rho, rho_b)
+        assert np.array_equal(a.M, b.M) and np.array_equal(a.I, b.I) and np.array_equal(a.b, b.b)
+        assert a._factors == b._factors and a.body == b.body
+        for w in ("w_Omega", "w_U", "w_V", "w_s"):
+            assert getattr(a, w) == getattr(b, w)
+        for x, y in zip(a._rows + a._M + list(a._body), b._rows + b._M + list(b._body), strict=True):
+            assert np.array(x).tobytes() == np.array(y).tobytes()  # signed zeros too

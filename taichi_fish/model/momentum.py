@@ -60,14 +60,32 @@ class MomentumSystem:
     def __init__(self, shape: Shape, fluid_density: float = 1.0, body_density: float = 1.0):
         self.shape = shape
         self.rho = fluid_density
+        _build(self, shape, fluid_density, body_density)
+
+    @classmethod
+    def reference(cls, shape: Shape, fluid_density: float = 1.0,
+                  body_density: float = 1.0) -> MomentumSystem:
+        """The same system assembled from :func:`basis`, :func:`added_mass_rows` and
+        :class:`BodyMass` one call at a time: the readable form of :func:`_build`, which
+        inlines them (tests/test_momentum.py checks that the two agree bit for bit)."""
+        out = cls.__new__(cls)
+        out.shape = shape
+        out.rho = fluid_density
         ws = basis(shape)
-        self.w_Omega, self.w_U, self.w_V, self.w_s = ws
-        self._M = added_mass_rows(shape, fluid_density, ws)
-        self.body = BodyMass.of(shape, body_density)
+        out.w_Omega, out.w_U, out.w_V, out.w_s = ws
+        out._M = added_mass_rows(shape, fluid_density, ws)
+        body = BodyMass.of(shape, body_density)
+        out._body = (body.m_b, body.z_cm, body.dz_cm, body.I_cm)
         # Fluid rows: A_f = M[Omega, :] q, P_f = M[U, :] q + i M[V, :] q; then the body's.
-        self._rows = [[m + b for m, b in zip(Mi, Bi, strict=True)]
-                      for Mi, Bi in zip(self._M[:3], self.body.impulse_rows(), strict=True)]
-        self._factors = _factor_spd3(self._rows)
+        out._rows = [[m + b for m, b in zip(Mi, Bi, strict=True)]
+                     for Mi, Bi in zip(out._M[:3], body.impulse_rows(), strict=True)]
+        out._factors = _factor_spd3(out._rows)
+        return out
+
+    @cached_property
+    def body(self) -> BodyMass:
+        """The body's mass, centroid, centroid rate and inertia (MODEL.md sections 2 and 4)."""
+        return BodyMass(*self._body)
 
     @cached_property
     def M(self) -> np.ndarray:
@@ -115,17 +133,92 @@ class MomentumSystem:
     def residual(self, q: np.ndarray, Psi: float, A_v: float, P_v: complex) -> float:
         """Relative max-norm of the balance I q + b Psi + p: |sum| / (1 + max |term|);
         zero up to rounding after :meth:`solve`; inf if anything is not finite."""
-        q0, q1, q2 = (float(v) for v in q)
-        worst = scale = 0.0
-        for row, p in zip(self._rows, (A_v, P_v.real, P_v.imag), strict=True):
-            Iq = row[0] * q0 + row[1] * q1 + row[2] * q2
-            bP = row[3] * Psi
-            r = Iq + bP + p
-            if not math.isfinite(r):  # a NaN or inf term makes the sum so (max() would skip a NaN)
-                return float("inf")
-            worst = max(worst, abs(r))
-            scale = max(scale, abs(Iq), abs(bP), abs(p))
+        q0, q1, q2 = q.tolist() if type(q) is np.ndarray else (float(v) for v in q)
+        (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = self._rows
+        pa, pb, pc = A_v, P_v.real, P_v.imag
+        Ia, Ib, Ic = a0 * q0 + a1 * q1 + a2 * q2, b0 * q0 + b1 * q1 + b2 * q2, c0 * q0 + c1 * q1 + c2 * q2
+        Ba, Bb, Bc = a3 * Psi, b3 * Psi, c3 * Psi
+        ra, rb, rc = Ia + Ba + pa, Ib + Bb + pb, Ic + Bc + pc
+        if not (math.isfinite(ra) and math.isfinite(rb) and math.isfinite(rc)):
+            return float("inf")  # a NaN or inf term makes the sum so (max() would skip a NaN)
+        worst = max(abs(ra), abs(rb), abs(rc))
+        scale = max(abs(Ia), abs(Ba), abs(pa), abs(Ib), abs(Bb), abs(pb), abs(Ic), abs(Bc), abs(pc))
         return worst / (1.0 + scale)
+
+
+def _build(out: MomentumSystem, shape: Shape, rho: float, rho_b: float) -> None:
+    """Fill ``out`` with the basis (:func:`~taichi_fish.model.basis.basis`), the added mass
+    (:func:`~taichi_fish.model.basis.added_mass_rows`), the body (:class:`BodyMass`) and the
+    factored balance (MODEL.md sections 2-4), with those functions' expressions inlined term by
+    term, in the same order, so every value is the same to the bit
+    (:meth:`MomentumSystem.reference`): a new camber, i.e. every RK stage, then costs no
+    function calls, loops or temporary lists (issue 15, lean host path)."""
+    # basis (MODEL.md section 3)
+    r2 = shape.r_c**2
+    al, zc, mu = shape.alpha, shape.zeta_c, shape.mu
+    a2 = al * al
+    w_U = Laurent(-r2, a2, 0.0, zc)
+    w_V = Laurent(-1j * r2, -1j * a2, 0.0, zc)
+    zc2 = zc.real**2 + zc.imag**2
+    const_omega = -0.5j * (r2 + zc2 + a2 * a2 / (r2 - zc2))
+    w_O = Laurent(-1j * r2 * (zc + a2 / zc), 1j * a2 * (mu * zc + a2 / (mu * zc)), 0.0, zc, const_omega)
+    dzc, dal = shape.dzeta_c, shape.dalpha
+    A1 = -r2 * (dzc + 2 * al * dal / zc - a2 * dzc / zc**2)
+    A2 = r2 * dzc * (a2 / zc**2 - mu**2) + dzc.conjugate() * (a2 - mu**2 * zc**2) - 2 * al * dal * mu * zc
+    A3 = r2 * (2 * al * dal / zc**2 - 2 * a2 * dzc / zc**3)
+    w_s = Laurent(A1, A2, A3, zc)
+    out.w_Omega, out.w_U, out.w_V, out.w_s = w_O, w_U, w_V, w_s
+    # added mass, M = rho pi Re(C G C^H) / r_c^2 (MODEL.md section 4): rows j of C are (a, b, d)
+    q = -zc
+    qc = q.conjugate()
+    x = (q.real**2 + q.imag**2) / r2
+    g = 1.0 / (1.0 - x)
+    g2, qg, qcg, L = g * g, q * g, qc * g, -r2 * math.log1p(-x)
+    scale = rho * math.pi / r2
+    a0, b0, d0 = w_O.a, w_O.b, 0.0
+    a1, b1, d1 = -r2, a2, 0.0
+    a2_, b2, d2 = w_V.a, w_V.b, 0.0
+    a3, b3, d3 = A1, A2, A3
+    c0 = (a0.conjugate(), b0.conjugate(), d0.conjugate())
+    c1 = (a1.conjugate(), b1.conjugate(), d1.conjugate())
+    c2 = (a2_.conjugate(), b2.conjugate(), d2.conjugate())
+    c3 = (a3.conjugate(), b3.conjugate(), d3.conjugate())
+    t0, t1, t2 = a0 + b0 - q * d0, a0 + g2 * b0 - qg * d0, L * d0 - qc * a0 - qcg * b0
+    m00 = scale * (t0 * c0[0] + t1 * c0[1] + t2 * c0[2]).real
+    m01 = scale * (t0 * c1[0] + t1 * c1[1] + t2 * c1[2]).real
+    m02 = scale * (t0 * c2[0] + t1 * c2[1] + t2 * c2[2]).real
+    m03 = scale * (t0 * c3[0] + t1 * c3[1] + t2 * c3[2]).real
+    t0, t1, t2 = a1 + b1 - q * d1, a1 + g2 * b1 - qg * d1, L * d1 - qc * a1 - qcg * b1
+    m11 = scale * (t0 * c1[0] + t1 * c1[1] + t2 * c1[2]).real
+    m12 = scale * (t0 * c2[0] + t1 * c2[1] + t2 * c2[2]).real
+    m13 = scale * (t0 * c3[0] + t1 * c3[1] + t2 * c3[2]).real
+    t0, t1, t2 = a2_ + b2 - q * d2, a2_ + g2 * b2 - qg * d2, L * d2 - qc * a2_ - qcg * b2
+    m22 = scale * (t0 * c2[0] + t1 * c2[1] + t2 * c2[2]).real
+    m23 = scale * (t0 * c3[0] + t1 * c3[1] + t2 * c3[2]).real
+    t0, t1, t2 = a3 + b3 - q * d3, a3 + g2 * b3 - qg * d3, L * d3 - qc * a3 - qcg * b3
+    m33 = scale * (t0 * c3[0] + t1 * c3[1] + t2 * c3[2]).real
+    out._M = [[m00, m01, m02, m03], [m01, m11, m12, m13], [m02, m12, m22, m23], [m03, m13, m23, m33]]
+    # the body (Shape.area, z_cm, dz_cm, polar_moment, I_cm; BodyMass.impulse_rows)
+    r_c = shape.r_c
+    area = math.pi * r_c**2 * (1.0 - mu**2)
+    z = (zc + mu**3 * zc.conjugate()) / (1.0 - mu**2)
+    dz = (dzc + mu**3 * dzc.conjugate()) / (1.0 - mu**2)
+    rr = r_c * r_c
+    xp = zc2 / rr
+    c4 = (a2 * a2 / rr) ** 2
+    polar = 0.5 * math.pi * (rr * rr + 2.0 * rr * zc2 - c4 * (1.0 + 2.0 * xp) / (1.0 - xp) ** 4)
+    I_cm = rho_b * (polar - area * (z.real**2 + z.imag**2))
+    m = rho_b * area
+    out._body = (m, z, dz, I_cm)
+    e0, e1, e2 = 1j * z, 1.0 + 0j, 1j
+    zcc = z.conjugate()
+    out._rows = rows = [
+        [m00 + (m * (zcc * e0).imag + I_cm), m01 + m * (zcc * e1).imag, m02 + m * (zcc * e2).imag,
+         m03 + m * (zcc * dz).imag],
+        [m01 + m * e0.real, m11 + m * e1.real, m12 + m * e2.real, m13 + m * dz.real],
+        [m02 + m * e0.imag, m12 + m * e1.imag, m22 + m * e2.imag, m23 + m * dz.imag],
+    ]
+    out._factors = _factor_spd3(rows)
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
