@@ -99,6 +99,15 @@ FIELDS = [
 
 
 @pytest.mark.parametrize("field", FIELDS, ids=lambda f: f.kind)
+def test_point_value_is_the_call_bit_for_bit(field: Field, rng) -> None:
+    """Field.value (the sensor's scalar path, issue 15) returns float(J(x, y)) exactly."""
+    for x, y in rng.uniform(-30.0, 30.0, (300, 2)):
+        v = field.value(float(x), float(y))
+        assert type(v) is float
+        assert np.float64(v).tobytes() == np.float64(field(x, y)).tobytes()
+
+
+@pytest.mark.parametrize("field", FIELDS, ids=lambda f: f.kind)
 def test_vectorisation_shapes(field: Field) -> None:
     scalar = field(0.3, -0.2)
     assert isinstance(scalar, float) and np.ndim(scalar) == 0

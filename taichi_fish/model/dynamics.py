@@ -44,7 +44,7 @@ class Evaluation:
     q: np.ndarray  # (Omega, U, V)
     A_v: float
     P_v: complex
-    zeta: np.ndarray  # circle-plane vortex positions
+    zeta: np.ndarray | None  # circle-plane vortex positions (None if not asked for)
     dZ: np.ndarray  # world-frame vortex velocities
 
     @cached_property
@@ -194,12 +194,14 @@ class Dynamics:
         return self._fill_velocity_params(np.empty(12), system, q, Psi, theta)
 
     def evaluate(self, theta: float, z0: complex, zeta_y: float, Psi: float, Z: np.ndarray,
-                 gamma: np.ndarray, targets: np.ndarray | None = None) -> Evaluation:
+                 gamma: np.ndarray, targets: np.ndarray | None = None,
+                 with_zeta: bool = True) -> Evaluation:
         """Body velocities and world-frame vortex velocities at one instant.
 
         ``targets`` (indices into Z) limits the vortex velocities to those vortices: ``dZ`` then
         has one row per target. Every vortex is still a source and enters the impulse, so the
-        body velocities are the same as with all targets.
+        body velocities are the same as with all targets. ``with_zeta=False`` leaves
+        ``Evaluation.zeta`` None (the RK stages after the first do not read it).
         """
         system = self.system(zeta_y)
         wake, A_v, P_v = self._geometry(system, theta, z0, Z, gamma)
@@ -207,7 +209,8 @@ class Dynamics:
         n = Z.shape[0]
         m = n if targets is None else targets.shape[0]
         if not m:
-            return Evaluation(system, Psi, q, A_v, P_v, wake[0] + 1j * wake[1], np.empty(0, np.complex128))
+            return Evaluation(system, Psi, q, A_v, P_v, wake[0] + 1j * wake[1] if with_zeta else None,
+                              np.empty(0, np.complex128))
         dZ, dZ_complex = self._dZ_buffer(m)
         vel = self._fill_velocity_params(self._vel, system, q, Psi, theta)
         if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
@@ -222,8 +225,8 @@ class Dynamics:
             own = wake if targets is None else np.ascontiguousarray(wake[:, targets])
             pair = self.cauchy_sum(zeta if targets is None else zeta[targets], sources, weights)
             self._launch_velocity(own, as_vec2(pair), vel, dZ, m < SERIAL_BELOW_GEOMETRY)
-        zeta = wake[0] + 1j * wake[1]
-        return Evaluation(system, Psi, q, A_v, P_v, zeta, dZ_complex.copy())
+        return Evaluation(system, Psi, q, A_v, P_v, wake[0] + 1j * wake[1] if with_zeta else None,
+                          dZ_complex.copy())
 
     def edge_vortex_sum(self, zeta_te: complex, wake: np.ndarray) -> complex:
         """Vortex part of w'(zeta_te): sum_j i gamma_j [1/(zeta_te - zeta_j) - 1/(zeta_te - image_j)]."""

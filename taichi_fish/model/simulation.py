@@ -137,7 +137,7 @@ class Simulation:
         self.n_local = 0  # of those, steps finished by local refinement (see REFINEMENTS)
         self.refinement = refinement
         self._k1: tuple | None = None  # ((step, t), (k1, evaluation, pose)) of the current step
-        self._zeta_memo: tuple | None = None  # the last _circle_plane: (pose, Z copy, zeta)
+        self._zeta_memo: list | None = None  # the last _circle_plane: [pose, Z copy, zeta, |zeta|]
         #: radial step-refinement threshold (0: refine only on NaN/Inf)
         self.resolve_fraction = RESOLVE_FRACTION if resolve_fraction is None else float(resolve_fraction)
         #: loads (force, torque, power, shed impulses) per row, or None (off)
@@ -149,11 +149,12 @@ class Simulation:
 
     # --- one right-hand side -------------------------------------------------------------
     def _rhs(self, t: float, theta: float, z0: complex, zeta_y: float, ctrl: np.ndarray,
-             Z: np.ndarray, targets: np.ndarray | None = None):
-        """Rates of (theta, z0, zeta_y, ctrl, Z); with ``targets``, Z rates of those vortices only."""
+             Z: np.ndarray, targets: np.ndarray | None = None, with_zeta: bool = True):
+        """Rates of (theta, z0, zeta_y, ctrl, Z); with ``targets``, Z rates of those vortices only;
+        ``with_zeta=False``: without the circle-plane positions (only a step's k1 reads them)."""
         pose = Pose(t, theta, z0, zeta_y)
         Psi, dctrl = self.gait.rates(pose, ctrl)
-        ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma, targets)
+        ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma, targets, with_zeta)
         dz0 = cmath.exp(1j * theta) * complex(ev.U, ev.V)  # as np.exp, without numpy's scalar cost
         return (ev.Omega, dz0, Psi, np.asarray(dctrl, dtype=np.float64), ev.dZ), ev, pose
 
@@ -248,47 +249,49 @@ class Simulation:
         # a local-refinement run foresees an unresolved step from k1 (see _rk4)
         predict = substeps == 1 and self.refinement == "local"
         for i in range(substeps):
-            zeta0 = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0,
-                              predict=predict)
-            zeta1 = self._circle_plane()
+            r0 = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0,
+                           predict=predict)
+            zeta1, r1 = self._circle_radius()
             if substeps < MAX_SUBSTEPS:
-                self._check_resolved(zeta0, zeta1)
-            self._remove_touching(zeta1)
+                self._check_radial(r0, np.abs(r1 - r0))
+            self._remove_touching(zeta1, r1)
         self._end_step()
 
     def _check_resolved(self, zeta0: np.ndarray, zeta1: np.ndarray) -> None:
         """Raise _Unresolved if a vortex moved radially (circle plane) by more than
         resolve_fraction of its gap |zeta0| - r_c to the body."""
-        self._check_radial(zeta0, np.abs(np.abs(zeta1) - np.abs(zeta0)))
+        r0 = np.abs(zeta0)
+        self._check_radial(r0, np.abs(np.abs(zeta1) - r0))
 
-    def _check_radial(self, zeta0: np.ndarray, move: np.ndarray) -> None:
+    def _check_radial(self, r0: np.ndarray, move: np.ndarray) -> None:
         """Raise _Unresolved if any radial move exceeds resolve_fraction of the vortex's gap
-        |zeta0| - r_c (0: no check)."""
+        r0 - r_c (``r0``: the radii |zeta0|; 0: no check)."""
         fraction = self.resolve_fraction
-        if fraction > 0 and zeta0.size:
-            ratio = float((move / (fraction * (np.abs(zeta0) - self.dyn.r_c))).max())
+        if fraction > 0 and r0.size:
+            ratio = float((move / (fraction * (r0 - self.dyn.r_c))).max())
             if not ratio <= 1.0:  # also catches NaN
                 raise _Unresolved(ratio if np.isfinite(ratio) else MAX_SUBSTEPS)
 
     def _rk4(self, t: float, dt: float, record: bool, predict: bool = False) -> np.ndarray:
         """One classic RK4 step of length dt from time t (the state is updated in place).
 
-        Returns the circle-plane vortex positions at the start of the step. With ``predict``,
+        Returns the circle-plane radii |zeta| of the vortices at the start of the step. With ``predict``,
         a step whose k1 already moves a vortex radially by more than resolve_fraction of its
         gap raises _Unresolved before stages 2-4 are spent (a local refinement costs no more
         than the full step it replaces, so a false alarm is cheap)."""
         s = self.state
         y = (s.theta, s.z0, s.zeta_y, s.ctrl, s.Z)
         k1, ev = self._first_stage(t, y, record)
+        r0 = np.abs(ev.zeta)  # once, for the k1 prediction and the check after the step
         if predict and self.resolve_fraction > 0 and ev.zeta.size:
             rate = radial_rate(ev.system.shape, s.theta, s.z0, ev.zeta, k1)
-            self._check_radial(ev.zeta, np.abs(rate) * dt)
-        k2, _, _ = self._rhs(t + 0.5 * dt, *_shifted(y, k1, 0.5 * dt))
-        k3, _, _ = self._rhs(t + 0.5 * dt, *_shifted(y, k2, 0.5 * dt))
-        k4, _, _ = self._rhs(t + dt, *_shifted(y, k3, dt))
+            self._check_radial(r0, np.abs(rate) * dt)
+        k2, _, _ = self._rhs(t + 0.5 * dt, *_shifted(y, k1, 0.5 * dt), with_zeta=False)
+        k3, _, _ = self._rhs(t + 0.5 * dt, *_shifted(y, k2, 0.5 * dt), with_zeta=False)
+        k4, _, _ = self._rhs(t + dt, *_shifted(y, k3, dt), with_zeta=False)
         theta, z0, zeta_y, ctrl, s.Z = self._project(_rk4_combine(y, k1, k2, k3, k4, dt))
         s.theta, s.z0, s.zeta_y, s.ctrl = float(theta), complex(z0), float(zeta_y), ctrl
-        return ev.zeta
+        return r0
 
     def _first_stage(self, t: float, y: tuple, record: bool) -> tuple[tuple, Evaluation]:
         """k1 of an RK4 step (all vortices), with the momentum-balance check and the record.
@@ -341,8 +344,8 @@ class Simulation:
         self._begin_step()
         t0, H = self.t, self.dt
         h = H / substeps
-        zeta0 = self._circle_plane()
-        near = np.abs(zeta0) < LOCAL_RADIUS * self.dyn.r_c
+        zeta0, r0 = self._circle_radius()
+        near = r0 < LOCAL_RADIUS * self.dyn.r_c
         if near.all():
             raise _LocalFailed
         C, R = np.flatnonzero(near).astype(np.int32), np.flatnonzero(~near).astype(np.int32)
@@ -358,10 +361,10 @@ class Simulation:
             return Z
 
         def fast_rates(t: float, y: tuple, ZR: np.ndarray) -> tuple:
-            return self._rhs(t, *y[:4], whole(y[4], ZR), targets=C)[0]
+            return self._rhs(t, *y[:4], whole(y[4], ZR), targets=C, with_zeta=False)[0]
 
         def far_rates(t: float, y: tuple, ZR: np.ndarray) -> np.ndarray:
-            return self._rhs(t, *y[:4], whole(y[4], ZR), targets=R)[0][4]
+            return self._rhs(t, *y[:4], whole(y[4], ZR), targets=R, with_zeta=False)[0][4]
 
         def substepped(ZR_at: Callable[[float], np.ndarray]) -> dict[int, tuple]:
             """Body and C through the substeps; their state after each substep (1-based)."""
@@ -445,25 +448,38 @@ class Simulation:
         with the same state (the removal check of each), and comparing N positions is several
         times cheaper than mapping them. Compared by value, so a state edited in place is seen.
         """
+        return self._circle_memo()[2]
+
+    def _circle_radius(self) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_circle_plane` and the radii |zeta_k| (kept with it, read-only)."""
+        memo = self._circle_memo()
+        if memo[3] is None:
+            r = np.abs(memo[2])
+            r.flags.writeable = False
+            memo[3] = r
+        return memo[2], memo[3]
+
+    def _circle_memo(self) -> list:
+        """[pose, Z copy, zeta, |zeta| or None] of the current state (see :meth:`_circle_plane`)."""
         s = self.state
         memo = self._zeta_memo
         if (memo is not None and memo[0] == (s.theta, s.z0, s.zeta_y)
                 and np.array_equal(memo[1], s.Z)):
-            return memo[2]
+            return memo
         zeta = circle_plane(self.dyn, s.theta, s.z0, s.zeta_y, s.Z)
         zeta.flags.writeable = False
-        self._zeta_memo = ((s.theta, s.z0, s.zeta_y), s.Z.copy(), zeta)
-        return zeta
+        self._zeta_memo = memo = [(s.theta, s.z0, s.zeta_y), s.Z.copy(), zeta, None]
+        return memo
 
-    def _remove_touching(self, zeta: np.ndarray | None = None) -> None:
-        """Remove vortices within TOUCH_DISTANCE of the circle (``zeta``: their circle-plane
-        positions, if already known)."""
+    def _remove_touching(self, zeta: np.ndarray | None = None, r: np.ndarray | None = None) -> None:
+        """Remove vortices within TOUCH_DISTANCE of the circle (``zeta``, ``r``: their
+        circle-plane positions and radii, if already known)."""
         s = self.state
         if s.Z.size == 0:
             return
-        if zeta is None:
-            zeta = self._circle_plane()
-        keep = np.abs(zeta) - self.dyn.r_c >= TOUCH_DISTANCE
+        if r is None:
+            r = np.abs(zeta) if zeta is not None else self._circle_radius()[1]
+        keep = r - self.dyn.r_c >= TOUCH_DISTANCE
         if not keep.all():
             s.n_removed += int((~keep).sum())
             s.Z, s.gamma, s.t_shed = s.Z[keep], s.gamma[keep], s.t_shed[keep]
@@ -540,15 +556,23 @@ def world_position(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, zeta
 
 
 def _shifted(y: tuple, k: tuple, h: float) -> tuple:
-    """The RK stage state y + h k (componentwise over the state tuple; an empty controller state,
-    as for open-loop gaits, is passed through: numpy's cost is per call, not per element)."""
-    return tuple(yi if _empty(yi) else yi + h * ki for yi, ki in zip(y, k, strict=True))
+    """The RK stage state y + h k of y = (theta, z0, zeta_y, ctrl, Z), componentwise (an empty
+    controller state or wake, as for open-loop gaits, is passed through: numpy's cost is per
+    call, not per element). Written out: it runs at every stage."""
+    theta, z0, zeta_y, ctrl, Z = y
+    return (theta + h * k[0], z0 + h * k[1], zeta_y + h * k[2],
+            ctrl if _empty(ctrl) else ctrl + h * k[3], Z if _empty(Z) else Z + h * k[4])
 
 
 def _rk4_combine(y: tuple, k1: tuple, k2: tuple, k3: tuple, k4: tuple, h: float) -> tuple:
-    """y + h/6 (k1 + 2 k2 + 2 k3 + k4)."""
-    return tuple(yi if _empty(yi) else yi + h / 6.0 * (a + 2.0 * b + 2.0 * c + d)
-                 for yi, a, b, c, d in zip(y, k1, k2, k3, k4, strict=True))
+    """y + h/6 (k1 + 2 k2 + 2 k3 + k4), componentwise as :func:`_shifted`."""
+    w = h / 6.0
+    theta, z0, zeta_y, ctrl, Z = y
+    return (theta + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            z0 + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            zeta_y + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            ctrl if _empty(ctrl) else ctrl + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            Z if _empty(Z) else Z + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
 
 
 def _empty(y) -> bool:

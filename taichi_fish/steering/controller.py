@@ -228,10 +228,12 @@ class ExtremumSeeking:
         """
         J = _check_J(J)
         h = self.h
-        y1 = J - h * state[0]
-        xi = y1 - h * state[1]
+        # Python floats: the same IEEE operations as numpy's scalars, without their overhead
+        x1, x2, beta = state.tolist() if type(state) is np.ndarray else (float(v) for v in state)
+        y1 = J - h * x1
+        xi = y1 - h * x2
         wt = self.omega * t
-        beta_dot = self._saturate(float(state[2]), self.c * xi * math.sin(wt))
+        beta_dot = self._saturate(beta, self.c * xi * math.sin(wt))
         psi = self.a * self.omega * math.cos(wt) + beta_dot
         return np.array([y1, xi, beta_dot]), psi
 

@@ -87,6 +87,10 @@ class Field:
         x, y = _xy(x, y)
         return _out(self._evaluate(x, y))
 
+    def value(self, x: float, y: float) -> float:
+        """``J(x, y)`` at one point, as a float (what a sensor reads at every RK stage)."""
+        return float(self(x, y))
+
     def _evaluate(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
@@ -125,6 +129,13 @@ class QuadraticField(Field):
     def _evaluate(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         dx = x - self.target.real
         dy = y - self.target.imag
+        return -self.q_r * (dx * dx + dy * dy)
+
+    def value(self, x: float, y: float) -> float:
+        """:meth:`_evaluate` in float arithmetic (the same IEEE operations, bit for bit, without
+        numpy's 0-d array overhead)."""
+        dx = float(x) - self.target.real
+        dy = float(y) - self.target.imag
         return -self.q_r * (dx * dx + dy * dy)
 
     def describe(self) -> dict[str, Any]:

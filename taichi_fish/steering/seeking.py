@@ -6,6 +6,8 @@ controller only that number; the controller returns Psi. Paper eqs. 31-36.
 
 from __future__ import annotations
 
+import cmath
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -27,15 +29,21 @@ class SeekingGait:
         self.controller = controller
         self.field = as_field(field)
         self.sensor = NoisySensor(self.field, noise_std, seed) if noise_std > 0 else self.field
+        # J at one point as a float; a clean field's own scalar path (Field.value) where it has one
+        self._read = self.field.value if self.sensor is self.field else self._read_sensor
         self.x_nose = float(x_nose)
 
+    def _read_sensor(self, x: float, y: float) -> float:
+        return float(self.sensor(x, y))
+
     def sensor_position(self, pose: Pose) -> complex:
-        return pose.z0 + np.exp(1j * pose.theta) * self.x_nose
+        # cmath.exp: the same libm value as np.exp on a scalar, without numpy's scalar overhead
+        return pose.z0 + cmath.exp(1j * pose.theta) * self.x_nose
 
     def measure(self, pose: Pose) -> float:
         fs = self.sensor_position(pose)
-        J = float(self.sensor(fs.real, fs.imag))
-        if not np.isfinite(J):
+        J = self._read(fs.real, fs.imag)
+        if not math.isfinite(J):
             raise FloatingPointError(f"field J is {J} at the sensor ({fs.real:.4g}, {fs.imag:.4g}),"
                                      f" t = {pose.t}")
         return J
