@@ -185,3 +185,20 @@ def test_tables_are_streamed_and_memory_does_not_hold_rows(tmp_path):
     res.save(tmp_path / "mem", plot=False)
     for name in ("trajectory.csv", "diagnostics.csv"):
         assert (tmp_path / "o" / name).read_bytes() == (tmp_path / "mem" / name).read_bytes()
+
+
+def test_rows_written_at_once_as_row_by_row(tmp_path):
+    """Table.write_rows (one write per drain, issue 15) writes the bytes, offsets, row counts and
+    the position before the last row that row-by-row writes give."""
+    from taichi_fish.running.outputs import Table
+
+    rows = [[0.1 * i, 1.0 / (i + 3), -2.5e-7 * i, float(i)] for i in range(7)]
+    one, batch = Table(tmp_path / "one.csv"), Table(tmp_path / "batch.csv")
+    for chunk in (rows[:1], rows[1:5], rows[5:]):
+        for row in chunk:
+            one.write("a,b,c,d", row)
+        batch.write_rows("a,b,c,d", chunk)
+        assert (one.offset, one.rows, one._before) == (batch.offset, batch.rows, batch._before)
+    one.close()
+    batch.close()
+    assert (tmp_path / "one.csv").read_bytes() == (tmp_path / "batch.csv").read_bytes()

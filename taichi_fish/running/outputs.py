@@ -73,15 +73,25 @@ class Table:
         self._before = (offset, rows)
 
     def write(self, header: str, row: Sequence[float]) -> None:
-        self._before = (self.offset, self.rows)
-        text = (f"{header}\n" if self.offset == 0 else "") + ",".join([FMT] * len(row)) % tuple(row) + "\n"
-        data = text.encode("ascii")
+        self.write_rows(header, [row])
+
+    def write_rows(self, header: str, rows: Sequence[Sequence[float]]) -> None:
+        """Append ``rows`` (each ``%.10g``, comma-separated) in one write; ``_before`` is then
+        where the file ended before the last of them."""
+        if not rows:
+            return
+        fmt = ",".join([FMT] * len(rows[0]))
+        lines = [fmt % tuple(row) for row in rows]
+        last = (lines.pop() + "\n").encode("ascii")
+        head = ((f"{header}\n" if self.offset == 0 else "")
+                + "".join(line + "\n" for line in lines)).encode("ascii")
         try:
-            self.file.write(data)
+            self.file.write(head + last)
         except OSError as exc:
             raise OutputWriteError(self.path, exc) from exc
-        self.offset += len(data)
-        self.rows += 1
+        self._before = (self.offset + len(head), self.rows + len(rows) - 1)
+        self.offset += len(head) + len(last)
+        self.rows += len(rows)
 
     def flush(self) -> None:
         try:
@@ -139,15 +149,20 @@ class StreamedOutputs:
         traj_cols, diag_cols = table_columns(names)
         traj_ix, diag_ix = ([names.index(c) for c in cols] for cols in (traj_cols, diag_cols))
         traj_header, diag_header = table_headers(traj_cols, diag_cols)
-        traj, diag = self.tables[TRAJECTORY], self.tables[DIAGNOSTICS]
-        for row in sim.rows:
-            row = [float(v) for v in row]
-            traj.write(traj_header, [row[i] for i in traj_ix])
-            diag.write(diag_header, [row[i] for i in diag_ix])
-            self._last_t_before, self.last_t = self.last_t, row[0]
-            self._totals_before = self.totals.state()
-            self.totals.add(row)
-            self.last_row = row
+        rows = [[float(v) for v in row] for row in sim.rows]
+        # one write per table and drain; the sums row by row (the state before the last row is
+        # what a checkpoint at that row's instant keeps, see position)
+        self.tables[TRAJECTORY].write_rows(traj_header, [[row[i] for i in traj_ix] for row in rows])
+        self.tables[DIAGNOSTICS].write_rows(diag_header, [[row[i] for i in diag_ix] for row in rows])
+        totals = self.totals
+        for row in rows[:-1]:
+            totals.add(row)
+        last = rows[-1]
+        self._last_t_before = rows[-2][0] if len(rows) > 1 else self.last_t
+        self.last_t = last[0]
+        self._totals_before = totals.state()
+        totals.add(last)
+        self.last_row = last
         sim.rows.clear()
 
     def totals_for(self, sim: Simulation) -> RowTotals:
