@@ -16,7 +16,8 @@ shared machine the CPU time is the steadier one (all these cases run their kerne
   at the end), wall time of ``Simulation.run``, with ``[output] forces = false`` where the code
   has the loads (their cost is ``benchmarks/forces.py``'s);
 - ``near set N=4000``: one near-set evaluation of local refinement (all 4 000 vortices are
-  sources and enter the impulse, 80 near ones are targets), best of 5 x 40 calls.
+  sources and enter the impulse, 80 near ones are targets; as the simulation calls it, without
+  the circle-plane positions where the code can leave them out), best of 5 x 40 calls.
 
 Prints the best time of each code over all rounds and the speed-up old/new. ``--identity`` also
 runs the scenarios (``taichi-fish run ... --t-end T``) with both codes and byte-compares
@@ -114,7 +115,11 @@ if "near" in cases:
     Z, gamma = wake(dyn, 4000, 1.05, 30.0)
     zeta = dyn.system(0.1).shape.F_inv(Z)
     near = np.flatnonzero(np.abs(zeta) < 2.0).astype(np.int32)[:80]
-    out["near set N=4000"] = best(lambda i=0: dyn.evaluate(0.2, 0j, 0.1 + 1e-6 * i, 0.5, Z, gamma, near), 40)
+    # as local refinement calls it: without forming zeta where the code can leave it out
+    import inspect
+    kw = {"with_zeta": False} if "with_zeta" in inspect.signature(dyn.evaluate).parameters else {}
+    out["near set N=4000"] = best(
+        lambda i=0: dyn.evaluate(0.2, 0j, 0.1 + 1e-6 * i, 0.5, Z, gamma, near, **kw), 40)
     out["near targets"] = int(near.size)
 print(json.dumps(out))
 """
@@ -168,8 +173,11 @@ def compare_trajectories(a: Path, b: Path) -> dict:
     n = min(len(ta), len(tb))
     cols = [names.index(c) for c in ("x", "y", "theta")]
     d = np.abs(ta[:n, cols] - tb[:n, cols]).max(axis=1)
+    # how the difference grows: the largest one up to each fifth of the run
+    t = ta[:n, 0]
+    growth = {f"{q * t[-1]:.3g}": float(d[t <= q * t[-1] + 1e-12].max()) for q in (0.2, 0.4, 0.6, 0.8, 1.0)}
     return {"identical": False, "max_pose_diff": float(d.max()), "t_of_max": float(ta[int(d.argmax()), 0]),
-            "pose_diff_at_end": float(d[-1])}
+            "pose_diff_at_end": float(d[-1]), "max_pose_diff_up_to": growth}
 
 
 def export(rev: str, where: Path) -> Path:
@@ -194,14 +202,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None, metavar="PATH",
                     help="merge results into PATH under 'host_vs_commit'")
     args = ap.parse_args(argv)
-    cases = args.cases.split(",")
+    cases = [c for c in args.cases.split(",") if c]  # --cases "": only --identity
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         old = export(args.rev, Path(tmp) / "old")
         new = str(export(args.new_rev, Path(tmp) / "new_tree")) if args.new_rev else None
         best: dict[str, dict[str, list[float]]] = {"old": {}, "new": {}}
         poses: dict[str, list] = {}
-        for _ in range(args.repeat):
+        for _ in range(args.repeat if cases else 0):
             for tag, path in (("old", str(old)), ("new", new)):
                 res = run_code(path, cases)
                 poses[tag] = res.pop("seeking pose", None)
@@ -249,6 +257,10 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"{s:>20}: differs: max |pose diff| {cmp['max_pose_diff']:.3g} at t = "
                           f"{cmp['t_of_max']:.3g} ({cmp['pose_diff_at_end']:.3g} at the end); "
                           f"old vs old+1ulp {u_max:.3g} ({u_end:.3g} at the end)")
+                    for tag, c in (("old vs new", cmp), ("old vs old+1ulp", u)):
+                        g = c.get("max_pose_diff_up_to", {})
+                        print(f"{'':>22}{tag:>16}, largest up to t = " +
+                              ", ".join(f"{k}: {v:.2g}" for k, v in g.items()))
                 identity[s] = cmp
     if args.json:
         sys.path.insert(0, str(HERE))
