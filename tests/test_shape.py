@@ -96,3 +96,14 @@ def test_polar_moment_converged():
 def test_invalid_shape_raises(kw):
     with pytest.raises(ValueError, match="zeta_y|mu|r_c"):
         Shape(**kw)
+
+
+def test_shape_of_a_checked_foil_is_the_same_shape():
+    """Shape.of_checked_foil (the per-stage constructor, issue 15) gives the dataclass's object."""
+    for zy in (0.0, -0.0, 0.37, -0.9):
+        a, b = Shape(zy, 1.3, 0.6), Shape.of_checked_foil(zy, 1.3, 0.6)
+        assert a == b and hash(a) == hash(b) and list(vars(a)) == list(vars(b))
+        for x, y in zip(vars(a).values(), vars(b).values(), strict=True):
+            assert np.array(x).tobytes() == np.array(y).tobytes()
+    with pytest.raises(ValueError, match="zeta_y"):
+        Shape.of_checked_foil(1.3, 1.3, 0.6)

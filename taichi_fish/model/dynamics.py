@@ -18,7 +18,7 @@ import numpy as np
 from ..base.arrays import as_vec2
 from ..base.launch import Launcher
 from .momentum import MomentumSystem
-from .shape import Shape
+from .shape import Shape, check_foil
 
 #: Below these sizes a kernel loop runs serially: a parallel launch costs 0.1-0.3 ms on CPU.
 #: Pair terms (targets x 2 N sources): on the 2-vCPU development machine serial and parallel
@@ -84,6 +84,7 @@ class Dynamics:
     ):
         from ..kernels import wake  # imported late: Taichi must be initialised first
 
+        check_foil(r_c, mu)  # once: the shapes of every camber are made for this foil
         self._wake = wake
         self.r_c = r_c
         self.mu = mu
@@ -115,7 +116,7 @@ class Dynamics:
         key = _camber_key(zeta_y)
         sh = self._shapes.get(key)
         if sh is None:
-            sh = _remember(self._shapes, key, Shape(zeta_y, self.r_c, self.mu))
+            sh = _remember(self._shapes, key, Shape.of_checked_foil(zeta_y, self.r_c, self.mu))
         return sh
 
     def system(self, zeta_y: float) -> MomentumSystem:
@@ -125,8 +126,10 @@ class Dynamics:
         key = _camber_key(zeta_y)
         system = self._systems.get(key)
         if system is None:
-            system = MomentumSystem(self.shape(zeta_y), self.rho, self.rho_b)
-            _remember(self._systems, key, system)
+            sh = self._shapes.get(key)
+            if sh is None:
+                sh = _remember(self._shapes, key, Shape.of_checked_foil(zeta_y, self.r_c, self.mu))
+            system = _remember(self._systems, key, MomentumSystem(sh, self.rho, self.rho_b))
         return system
 
     def _buffers(self, n: int) -> None:

@@ -45,6 +45,21 @@ class Shape:
 
     def __post_init__(self) -> None:
         check_foil(self.r_c, self.mu)
+        self._derive()
+
+    @classmethod
+    def of_checked_foil(cls, zeta_y: float, r_c: float, mu: float) -> Shape:
+        """``Shape(zeta_y, r_c, mu)`` for a foil (r_c, mu) that :func:`check_foil` has passed:
+        the same object without the dataclass constructor's frozen-field setting and the foil
+        check (a Dynamics makes one per camber, i.e. at every RK stage). zeta_y is checked."""
+        out = object.__new__(cls)
+        d = out.__dict__
+        d["zeta_y"], d["r_c"], d["mu"] = zeta_y, r_c, mu
+        out._derive()
+        return out
+
+    def _derive(self) -> None:
+        """The derived fields (MODEL.md section 2); raises ValueError unless |zeta_y| < r_c."""
         zy = float(self.zeta_y)
         if not (math.isfinite(zy) and abs(zy) < self.r_c):
             raise ValueError(f"zeta_y must satisfy |zeta_y| < r_c = {self.r_c}, got {zy!r}")
