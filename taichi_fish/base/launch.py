@@ -57,12 +57,15 @@ class Launcher:
             except AttributeError:
                 fast = False
         self.fast = fast
+        # the kernels here have one template argument (``serial``): its value is the key
+        self._one_template = self._templates[0] if len(self._templates) == 1 else None
 
     def __call__(self, *args: Any) -> None:
         if not self.fast:
             self.kernel(*args)
             return
-        key = tuple(args[i] for i in self._templates)
+        one = self._one_template
+        key = (args[one],) if one is not None else tuple(args[i] for i in self._templates)
         inst = self._instances.get(key)
         if inst is None:
             inst = self._instances[key] = self._prepare(args)

@@ -155,8 +155,9 @@ class Simulation:
         pose = Pose(t, theta, z0, zeta_y)
         Psi, dctrl = self.gait.rates(pose, ctrl)
         ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma, targets, with_zeta)
-        dz0 = cmath.exp(1j * theta) * complex(ev.U, ev.V)  # as np.exp, without numpy's scalar cost
-        return (ev.Omega, dz0, Psi, np.asarray(dctrl, dtype=np.float64), ev.dZ), ev, pose
+        Omega, U, V = ev.q.tolist()
+        dz0 = cmath.exp(1j * theta) * complex(U, V)  # as np.exp, without numpy's scalar cost
+        return (Omega, dz0, Psi, np.asarray(dctrl, dtype=np.float64), ev.dZ), ev, pose
 
     def step(self) -> None:
         """One dt: RK4 (refined into substeps if it fails), then shedding and vortex removal.
