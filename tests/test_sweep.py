@@ -206,10 +206,12 @@ base = "{SEEKING}"
 
 
 def test_interrupt_then_resume(tmp_path):
+    # runs long enough that the sweep is still going when the first one's summary appears (at
+    # 0.4 s simulated all five could finish before the signal arrived once the host path got fast)
     sweep_file = _write(tmp_path / "int.toml", f"""
 base = "{SEEKING}"
 [set]
-"run.t_end" = 0.4
+"run.t_end" = 1.5
 [grid]
 "start.theta" = [0.0, 1.0, 2.0, 3.0, 4.0]
 """)
