@@ -124,3 +124,32 @@ def test_circle_plane_memo_sees_a_state_edited_in_place(rng):
     s = sim.state
     assert np.array_equal(again, circle_plane(dyn, s.theta, s.z0, s.zeta_y, s.Z))
     assert not np.array_equal(again, first)
+
+
+def test_evaluation_without_zeta_is_the_same_evaluation(rng):
+    """evaluate(..., with_zeta=False), as the RK stages after k1 call it, leaves out only zeta."""
+    dyn = Dynamics()
+    zeta = rng.uniform(1.05, 6, 200) * np.exp(1j * rng.uniform(0, 2 * np.pi, 200))
+    Z, gamma = dyn.shape(0.1).F(zeta), rng.normal(0, 0.1, 200)
+    near = np.flatnonzero(np.abs(zeta) < 2.0).astype(np.int32)
+    for targets in (None, near):
+        a = dyn.evaluate(0.2, 0.3j, 0.1, 0.5, Z, gamma, targets)
+        b = dyn.evaluate(0.2, 0.3j, 0.1, 0.5, Z, gamma, targets, with_zeta=False)
+        assert b.zeta is None and a.zeta.shape == (200,)
+        assert np.array_equal(a.q, b.q) and np.array_equal(a.dZ, b.dZ) and (a.A_v, a.P_v) == (b.A_v, b.P_v)
+
+
+def test_circle_radius_is_kept_with_the_map(rng):
+    from taichi_fish.model.simulation import SimState, Simulation
+    from taichi_fish.steering.gaits import SinusoidalGait
+
+    dyn = Dynamics()
+    zeta = rng.uniform(1.5, 4, 20) * np.exp(1j * rng.uniform(0, 2 * np.pi, 20))
+    state = SimState(Z=dyn.shape(0.0).F(zeta), gamma=rng.normal(0, 0.1, 20), t_shed=np.zeros(20))
+    sim = Simulation(dyn, SinusoidalGait(0.3, 20.0), shed_interval=None, state=state)
+    z1, r1 = sim._circle_radius()
+    z2, r2 = sim._circle_radius()
+    assert z1 is z2 and r1 is r2 and np.array_equal(r1, np.abs(z1)) and not r1.flags.writeable
+    sim.state.Z[0] += 0.5  # a new state: a new map and new radii
+    z3, r3 = sim._circle_radius()
+    assert r3 is not r1 and np.array_equal(r3, np.abs(z3)) and r3[0] != r1[0]
