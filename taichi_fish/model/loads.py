@@ -21,6 +21,10 @@ The derivation is in ``docs/forces.md``; in short (MODEL.md sections 2-5, every 
 
       F_s = -(rho pi / 2) conj( w'(zeta_te)^2 / F''(zeta_te) ),  acting at z_te.
 
+* The vortices too close to the body for the quadrature's nodes (with their images) are taken
+  out of it and integrated exactly as poles (:func:`_near_pole_means`, docs/forces.md section 4),
+  so the node count (:func:`smooth_nodes`, 256) does not depend on how close they come.
+
 Frames: ``force`` is world-frame (Fx + i Fy), the force of the fluid on the body; ``torque`` is
 the fluid's torque about the body's centroid z0 + e^{i theta} z_cm, counter-clockwise positive;
 ``power`` is the rate of work of the body on the fluid (positive when the swimmer spends energy).
@@ -54,13 +58,13 @@ SHED_COLUMNS = ("shed_impulse_x", "shed_impulse_y", "shed_angular_impulse")
 #: Quadrature nodes on the circle (see :func:`node_count`): the trapezoidal error of a
 #: singularity at radius r_c R (R > 1 outside, R < 1 inside) falls like R^(-n) resp. R^n; the
 #: node count keeps every one below exp(-NODE_DIGITS) ~ 1e-13 of its term, between MIN_NODES
-#: and MAX_NODES (a multiple of 8).
+#: and MAX_NODES (a multiple of 8; the plain rule of the tests' reference, ``n_nodes``).
 NODE_DIGITS = 30.0
 MIN_NODES = 64
+MAX_NODES = 16384
 #: The coarsest node set of :func:`circle_node_sums` (sources beyond exp(2 NODE_DIGITS / 16) ~ 42
 #: r_c, most of a long wake, are summed on 16 nodes).
 GROUP_NODES = 16
-MAX_NODES = 16384
 
 #: Step of the 5-point central difference in zeta_y for the shape rates of closed forms.
 SHAPE_STEP = 1e-3
@@ -173,8 +177,9 @@ class ShapeRates:
         grow like |zeta_c|^-3 and cancel on the circle, which their differences would not."""
         a, b, d, zc, const = self._stacked([s.body_potential(*q) for s in self.systems])
         s = zeta[None, :] + zc
-        values = a / zeta + b / s + d * np.log(s / zeta) + const
-        return self._weights @ values
+        w = self._weights
+        # the a/zeta and constant terms are linear in their coefficients (as in omega_values)
+        return (w @ a[:, 0]) / zeta + w @ (b / s + d * np.log(s / zeta)) + w @ const[:, 0]
 
     def omega_values(self, zeta: np.ndarray) -> np.ndarray:
         """d w_Omega / d zeta_y at fixed zeta (w_Omega has no log term: a/zeta + b/s + const).
@@ -183,7 +188,9 @@ class ShapeRates:
         high zeta_y-derivatives cancel in the values but not in a difference of the coefficients
         (3.5e-8 against 1e-11 at zeta_y = 0)."""
         a, b, _, zc, const = self._stacked([s.w_Omega for s in self.systems])
-        return self._weights @ (a / zeta + b / (zeta[None, :] + zc) + const)
+        w = self._weights
+        # a/zeta is linear in a at fixed zeta: its stencil is (w . a)/zeta (one division, not 4)
+        return (w @ a[:, 0]) / zeta + w @ (b / (zeta[None, :] + zc)) + w @ const[:, 0]
 
 
 def wake_rates(shape: Shape, theta: float, q: np.ndarray, zeta: np.ndarray, gamma: np.ndarray,
