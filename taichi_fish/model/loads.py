@@ -41,7 +41,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .basis import added_mass, basis
 from .inputs import Gait, Pose
 from .momentum import MomentumSystem, vortex_impulse
 from .shape import Shape
@@ -104,17 +103,6 @@ class Wake:
     z_dot: np.ndarray
 
 
-class _Fluid:
-    """The fluid part of a :class:`MomentumSystem` (basis potentials, added mass) at one camber."""
-
-    body_potential = MomentumSystem.body_potential
-
-    def __init__(self, shape: Shape, fluid_density: float):
-        ws = basis(shape)
-        self.w_Omega, self.w_U, self.w_V, self.w_s = ws
-        self.M = added_mass(shape, fluid_density, ws)
-
-
 class ShapeRates:
     """Shape derivatives d/dzeta_y at one camber of the balance matrix T = [I | b] of MODEL.md
     section 4 and of the basis potentials at given points.
@@ -131,8 +119,9 @@ class ShapeRates:
         self.h = min(SHAPE_STEP, 0.25 * (sh.r_c - abs(sh.zeta_y)))
         self._offsets = (-2, -1, 1, 2)
         self._weights = np.array([1.0, -8.0, 8.0, -1.0]) / (12.0 * self.h)
-        self.systems = [_Fluid(Shape(sh.zeta_y + k * self.h, sh.r_c, sh.mu), system.rho)
-                        for k in self._offsets]
+        # the stencil points' systems (basis potentials, added mass; the body is not used)
+        self.systems = [MomentumSystem(Shape.of_checked_foil(sh.zeta_y + k * self.h, sh.r_c, sh.mu),
+                                       system.rho) for k in self._offsets]
 
     def _diff(self, values: list) -> np.ndarray:
         return sum(w * v for w, v in zip(self._weights, values, strict=True))
