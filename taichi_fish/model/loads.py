@@ -36,6 +36,7 @@ the fluid's torque about the body's centroid z0 + e^{i theta} z_cm, counter-cloc
 from __future__ import annotations
 
 import cmath
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -332,9 +333,7 @@ def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, vortices: np.ndar
     n = zeta.size
     if need is None:
         need = _node_need(np.abs(vortices) / r_c)
-    # node sets GROUP_NODES 2^k that divide n, up to n/2 (interpolating from more gains nothing)
-    sizes = [GROUP_NODES * 2**k for k in range(32) if GROUP_NODES * 2**k <= n // 2]
-    sizes = [c for c in sizes if n % c == 0] + [n]
+    sizes = _node_sets(n)
     level = np.searchsorted(np.array(sizes[:-1], dtype=float), need)  # first size >= need
     order = np.argsort(level, kind="stable")
     per_level = np.bincount(level, minlength=len(sizes))
@@ -372,9 +371,13 @@ def _with_images(block: np.ndarray, t: np.ndarray) -> np.ndarray:
 def _at_edge(f: np.ndarray) -> complex:
     """The trigonometric interpolant of samples ``f`` on ``circle_nodes(n, th0, r)`` at angle th0,
     half a node spacing before the first node (exact for wave numbers below n/2)."""
-    n = f.size
-    k = np.fft.fftfreq(n, 1.0 / n)
-    return complex(np.fft.fft(f) @ np.exp(-1j * np.pi * k / n) / n)
+    return complex(np.fft.fft(f) @ _edge_phase(f.size))
+
+
+@functools.cache
+def _edge_phase(n: int) -> np.ndarray:
+    """exp(-i pi k / n) / n for numpy's FFT wave numbers k (see :func:`_at_edge`)."""
+    return np.exp(-1j * np.pi * np.fft.fftfreq(n, 1.0 / n) / n) / n
 
 
 def _add_spectrum(spec: np.ndarray, f: np.ndarray) -> None:
@@ -382,8 +385,21 @@ def _add_spectrum(spec: np.ndarray, f: np.ndarray) -> None:
     on every (n / n_c)-th node of the n nodes (the same first node): trigonometric interpolation
     by zero padding, exact for wave numbers below n_c / 2."""
     n, n_c = spec.shape[-1], f.shape[-1]
-    k = np.fft.fftfreq(n_c, 1.0 / n_c).astype(np.int64)  # integer wave numbers
-    spec[..., k % n] += np.fft.fft(f, axis=-1) * (n / n_c)
+    spec[..., _spectrum_index(n_c, n)] += np.fft.fft(f, axis=-1) * (n / n_c)
+
+
+@functools.cache
+def _spectrum_index(n_c: int, n: int) -> np.ndarray:
+    """Where the FFT bins of n_c samples go among n (integer wave numbers modulo n)."""
+    return np.fft.fftfreq(n_c, 1.0 / n_c).astype(np.int64) % n
+
+
+@functools.cache
+def _node_sets(n: int) -> tuple[int, ...]:
+    """The node counts GROUP_NODES 2^k that divide n, up to n/2 (interpolating from more gains
+    nothing), then n itself."""
+    sizes = [GROUP_NODES * 2**k for k in range(32) if GROUP_NODES * 2**k <= n // 2]
+    return (*[c for c in sizes if n % c == 0], n)
 
 
 def _coarse_size(n: int, need: float) -> int:
