@@ -64,7 +64,7 @@ def test_pressure_force_equals_impulse_rate(rng, zeta_y, n_vortices, gap):
     assert abs(loads.torque - torque) < tol * (1.0 + abs(torque))
     assert abs(loads.suction) > 1e-3 * scale  # the edge term matters: without it this fails
     assert loads.n_nodes == ld.smooth_nodes(system.shape)
-    assert (loads.n_poles > 0) == (gap < 0.25)
+    assert (loads.n_poles > 0) == (2 * ld.NODE_DIGITS / np.log1p(gap) > loads.n_nodes)
 
 
 @pytest.mark.parametrize("zeta_y, edge_gap, offset", [(0.0, 3e-3, 0.0), (0.25, 5e-3, 2e-3),

@@ -23,7 +23,7 @@ The derivation is in ``docs/forces.md``; in short (MODEL.md sections 2-5, every 
 
 * The vortices too close to the body for the quadrature's nodes (with their images) are taken
   out of it and integrated exactly as poles (:func:`_near_pole_means`, docs/forces.md section 4),
-  so the node count (:func:`smooth_nodes`, 256) does not depend on how close they come.
+  so the node count (:func:`smooth_nodes`, 192-256) does not depend on how close they come.
 
 Frames: ``force`` is world-frame (Fx + i Fy), the force of the fluid on the body; ``torque`` is
 the fluid's torque about the body's centroid z0 + e^{i theta} z_cm, counter-clockwise positive;
@@ -518,8 +518,9 @@ def wake_sources(zeta: np.ndarray, gamma: np.ndarray, zeta_dot: np.ndarray,
 def smooth_nodes(shape: Shape) -> int:
     """Quadrature nodes of the smooth part of the integrands: twice the shape's own
     :func:`node_count` (the near poles read Fourier coefficients of smooth factors up to half the
-    node count, docs/forces.md section 4), as a power of two."""
-    return int(2 ** np.ceil(np.log2(2 * node_count(shape, np.zeros(0)))))
+    node count, docs/forces.md section 4), rounded up to a multiple of 64 so that the coarse node
+    sets of :func:`circle_node_sums` (16, 32, 64) are subsets: 192 at zeta_y = 0, 256 at 0.5."""
+    return int(64 * np.ceil(2 * node_count(shape, np.zeros(0)) / 64))
 
 
 def _node_need(ratio: np.ndarray) -> np.ndarray:
