@@ -25,6 +25,8 @@ os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 
 #: Arch names accepted in ``[run] arch``; each maps to a ``ti.<name>`` constant.
 ARCHS = ("cpu", "cuda", "vulkan", "metal", "opengl", "gpu", "x64", "arm64", "amdgpu")
+#: The archs whose kernels run on this machine's cores (numpy arrays used in place).
+CPU_ARCHS = ("cpu", "x64", "arm64")
 
 _current_arch: str | None = None
 _cpu_threads: int | None = None  # see limit_cpu_threads
@@ -79,9 +81,6 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
         _single_threaded_blas()
     return arch
 
-
-#: Archs whose kernels run on this machine's cores.
-CPU_ARCHS = ("cpu", "x64", "arm64")
 
 _blas_limit = None  # the threadpoolctl limiter, kept for the life of the process
 

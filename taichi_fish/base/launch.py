@@ -49,7 +49,7 @@ class Launcher:
         self.kernel = kernel
         self._primal = getattr(kernel, "_primal", None)
         self._instances: dict[tuple, _Prepared] = {}
-        fast = backend.current_arch() in ("cpu", "x64", "arm64") and self._primal is not None
+        fast = backend.current_arch() in backend.CPU_ARCHS and self._primal is not None
         self._templates: tuple[int, ...] = ()
         if fast:
             try:

@@ -23,6 +23,7 @@ try:  # Python 3.11+
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
+from ..base.backend import ARCHS
 from ..base.errors import BadFileError, ConfigError
 
 
@@ -122,8 +123,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "run": {
         "t_end": Key(2.0, float, "simulated time to run", _positive, "> 0"),
         "arch": Key("cpu", str, "Taichi arch: cpu | cuda | vulkan | metal | ...",
-                    choices=("cpu", "cuda", "vulkan", "metal", "opengl", "gpu", "x64", "arm64",
-                             "amdgpu")),
+                    choices=ARCHS),
     },
     "output": {
         "every": Key(0.0, float, "seconds between trajectory rows (0: every step)", _nonneg, ">= 0"),
