@@ -247,7 +247,8 @@ def main(argv: list[str] | None = None) -> int:
         if "cost" in data:
             merge("forces", {"cost": data["cost"]}, args.json)
         if "seeking_cost" in data:
-            merge("forces_seeking_cost", data["seeking_cost"], args.json)
+            r = data["seeking_cost"]  # one key per window: a whole run and a window both kept
+            merge(f"forces_seeking_cost_t{r['t0']:g}_{r['window']:g}s", r, args.json)
         study_part = {k: data[k] for k in ("study", "seeking") if k in data}
         if study_part:
             merge("forces_study", {**study_part, "t": args.t, "dt": args.dt}, args.json)
