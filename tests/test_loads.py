@@ -313,6 +313,35 @@ def test_body_inertia_does_not_depend_on_camber():
         assert np.max(np.abs(ld.ShapeRates(system).total - fd)) < 1e-8 * np.max(np.abs(fd))
 
 
+def central_difference(f, zeta_y: float, h: float):
+    """5-point central difference of f(zeta_y) (error ~ h^4)."""
+    return (f(zeta_y - 2 * h) - 8 * f(zeta_y - h) + 8 * f(zeta_y + h) - f(zeta_y + 2 * h)) / (12 * h)
+
+
+@pytest.mark.parametrize("mu, r_c, zeta_y", [(0.74, 1.0, 0.0), (0.74, 1.0, 0.3), (0.74, 1.0, -0.5),
+                                             (0.3, 1.3, 0.2), (0.9, 2.0, -1.4)])
+def test_shape_rates_equal_central_differences(rng, mu, r_c, zeta_y):
+    """The closed-form zeta_y-rates of the basis potentials (at fixed zeta, on and off the circle)
+    and of the added mass equal 5-point central differences of the closed forms themselves."""
+    system = MomentumSystem(Shape(zeta_y, r_c, mu), 1.2, 2.5)
+    rates = ld.ShapeRates(system)
+
+    def at(z):
+        return MomentumSystem(Shape(z, r_c, mu), 1.2, 2.5)
+
+    zeta = r_c * (1.0 + 0.5 * rng.random(64)) * np.exp(2j * np.pi * rng.random(64))
+    zeta[:16] = r_c * np.exp(2j * np.pi * np.arange(16) / 16)
+    q = rng.normal(size=4)
+    h = 1e-3  # truncation ~1e-12, rounding ~1e-13 of the values
+    ref = central_difference(lambda z: at(z).body_potential(*q)(zeta), zeta_y, h)
+    assert np.max(np.abs(rates.potential_values(q, zeta) - ref)) < 1e-9 * np.max(np.abs(ref))
+    ref = central_difference(lambda z: at(z).w_Omega(zeta), zeta_y, h)
+    assert np.max(np.abs(rates.omega_values(zeta) - ref)) < 1e-9 * np.max(np.abs(ref))
+    ref = central_difference(lambda z: at(z).M, zeta_y, h)
+    assert np.max(np.abs(rates.added_mass - ref)) < 1e-9 * np.max(np.abs(at(zeta_y).M))
+    assert np.max(np.abs(rates.added_mass - rates.added_mass.T)) < 1e-12 * np.max(np.abs(ref))
+
+
 def test_resume_keeps_the_shed_impulses(tmp_path):
     """A run stopped right after a shed and resumed writes the same diagnostics (shed impulses)
     and trajectory (loads) as an uninterrupted one, bit for bit."""

@@ -78,6 +78,115 @@ def basis(shape: Shape) -> tuple[Laurent, Laurent, Laurent, Laurent]:
     return w_O, w_U, w_V, w_s
 
 
+class LaurentRate(NamedTuple):
+    """dw/dzeta_y at fixed zeta of a :class:`Laurent` w, in the closed form
+
+        a/zeta + b/s + e/s^2 + d log(s/zeta) + const,   s = zeta + zeta_c:
+
+    with w's coefficient rates (a', b', d', const') and zeta_c' (the centre moves),
+    a = a', b = b' + d zeta_c', e = -b zeta_c', d = d' (:func:`basis_rates`)."""
+
+    a: complex
+    b: complex
+    e: complex
+    d: complex
+    zeta_c: complex
+    const: complex = 0.0
+
+    def __call__(self, zeta):
+        s = zeta + self.zeta_c
+        inv = 1.0 / s
+        out = self.a / zeta + inv * (self.b + self.e * inv) + self.const
+        return out + self.d * np.log(s / zeta) if self.d != 0 else out
+
+
+def combine_rates(weights, rates: tuple[LaurentRate, ...]) -> LaurentRate:
+    """sum_j weights[j] rates[j] for rates of one shape (one zeta_c), e.g. the rate of the body
+    potential sum_j q_j w_j."""
+    fields = zip(*(r[:4] + (r.const,) for r in rates), strict=True)
+    a, b, e, d, const = (sum(w * c for w, c in zip(weights, f, strict=True)) for f in fields)
+    return LaurentRate(a, b, e, d, rates[0].zeta_c, const)
+
+
+def coefficient_rates(shape: Shape, ws: tuple[Laurent, ...] | None = None
+                      ) -> list[tuple[complex, complex, complex, complex]]:
+    """d/dzeta_y of the coefficients (a, b, d, const) of (w_Omega, w_U, w_V, w_s) in closed form:
+    the expressions of :func:`basis` differentiated with zeta_c', alpha' and zeta_c'' = k_x c'',
+    alpha'' = -k_a c'' (MODEL.md sections 2-3). With a2 = alpha^2, a2' = 2 alpha alpha',
+    a2'' = 2 (alpha'^2 + alpha alpha''), Z2 = |zeta_c|^2:
+
+        w_U: b' = a2';  w_V: b' = -i a2';
+        w_Omega: a' = -i r_c^2 (zeta_c' + a2'/zeta_c - a2 zeta_c'/zeta_c^2),
+                 b' = i a2' (mu zeta_c + a2/(mu zeta_c))
+                      + i a2 (mu zeta_c' + a2'/(mu zeta_c) - a2 zeta_c'/(mu zeta_c^2)),
+                 const' = -(i/2) (Z2' + 2 a2 a2'/(r_c^2 - Z2) + a2^2 Z2'/(r_c^2 - Z2)^2);
+        w_s: the rates of A1, A2, A3 (below, term by term).
+
+    The coefficients of w_s grow like |zeta_c|^-3 and their rates like |zeta_c|^-4; differentiated
+    exactly they cancel on the circle as the values do (a difference quotient of them would not).
+    """
+    if ws is None:
+        ws = basis(shape)
+    r2 = shape.r_c**2
+    al, zc, mu = shape.alpha, shape.zeta_c, shape.mu
+    dzc, dal, d2zc, d2al = shape.dzeta_c, shape.dalpha, shape.d2zeta_c, shape.d2alpha
+    a2, da2, d2a2 = al * al, 2.0 * al * dal, 2.0 * (dal * dal + al * d2al)
+    zc2, zc3, zc4 = zc * zc, zc**3, zc**4
+    mu2, muzc = mu * mu, mu * zc
+    Z2 = zc.real**2 + zc.imag**2
+    dZ2 = 2.0 * (zc.real * dzc.real + zc.imag * dzc.imag)
+    den = r2 - Z2
+    da_O = -1j * r2 * (dzc + da2 / zc - a2 * dzc / zc2)
+    db_O = (1j * da2 * (muzc + a2 / muzc)
+            + 1j * a2 * (mu * dzc + da2 / muzc - a2 * dzc / (muzc * zc)))
+    dconst_O = -0.5j * (dZ2 + 2.0 * a2 * da2 / den + a2 * a2 * dZ2 / den**2)
+    # w_s = A1/zeta + A2/s + A3 log(s/zeta); d2zc is real (conj(zeta_c'') = zeta_c'')
+    dA1 = -r2 * (d2zc + d2a2 / zc - da2 * dzc / zc2 - (da2 * dzc + a2 * d2zc) / zc2
+                 + 2.0 * a2 * dzc * dzc / zc3)
+    dA2 = (r2 * d2zc * (a2 / zc2 - mu2) + r2 * dzc * (da2 / zc2 - 2.0 * a2 * dzc / zc3)
+           + d2zc * (a2 - mu2 * zc2) + dzc.conjugate() * (da2 - 2.0 * mu2 * zc * dzc)
+           - mu * (d2a2 * zc + da2 * dzc))
+    dA3 = r2 * (d2a2 / zc2 - 2.0 * da2 * dzc / zc3 - 2.0 * (da2 * dzc + a2 * d2zc) / zc3
+                + 6.0 * a2 * dzc * dzc / zc4)
+    return [(da_O, db_O, 0.0, dconst_O), (0.0, da2, 0.0, 0.0), (0.0, -1j * da2, 0.0, 0.0),
+            (dA1, dA2, dA3, 0.0)]
+
+
+def basis_rates(shape: Shape, ws: tuple[Laurent, ...] | None = None
+                ) -> tuple[LaurentRate, LaurentRate, LaurentRate, LaurentRate]:
+    """dw_j/dzeta_y at fixed zeta of (w_Omega, w_U, w_V, w_s) (:class:`LaurentRate`)."""
+    if ws is None:
+        ws = basis(shape)
+    dzc = shape.dzeta_c
+    return tuple(LaurentRate(da, db + w.d * dzc, -w.b * dzc, dd, w.zeta_c, dc)
+                 for w, (da, db, dd, dc) in zip(ws, coefficient_rates(shape, ws), strict=True))
+
+
+def added_mass_rate(shape: Shape, fluid_density: float = 1.0,
+                    ws: tuple[Laurent, ...] | None = None) -> np.ndarray:
+    """dM/dzeta_y (4 x 4) of :func:`added_mass` in closed form: M = rho pi Re(C G C^H) / r_c^2
+    with C the rows (a_j, b_j, d_j), so dM = rho pi Re(C' G C^H + C G' C^H + C G C'^H) / r_c^2,
+    C' from :func:`coefficient_rates` and G' from q' = -zeta_c', x' = Z2'/r_c^2, g' = g^2 x',
+    L' = r_c^2 g x'."""
+    if ws is None:
+        ws = basis(shape)
+    r2 = shape.r_c**2
+    q, dq = -shape.zeta_c, -shape.dzeta_c
+    qc, dqc = q.conjugate(), dq.conjugate()
+    x = (q.real**2 + q.imag**2) / r2
+    dx = 2.0 * (q.real * dq.real + q.imag * dq.imag) / r2
+    g = 1.0 / (1.0 - x)
+    dg = g * g * dx
+    G = np.array([[1.0, 1.0, -qc], [1.0, g * g, -qc * g], [-q, -q * g, -r2 * math.log1p(-x)]])
+    dG = np.array([[0.0, 0.0, -dqc], [0.0, 2.0 * g * dg, -(dqc * g + qc * dg)],
+                   [-dq, -(dq * g + q * dg), r2 * g * dx]])
+    C = np.array([[w.a, w.b, w.d] for w in ws], dtype=np.complex128)
+    dC = np.array([r[:3] for r in coefficient_rates(shape, ws)], dtype=np.complex128)
+    Ch = C.conj().T
+    S = dC @ G @ Ch + C @ dG @ Ch + C @ G @ dC.conj().T
+    return fluid_density * math.pi / r2 * S.real
+
+
 def added_mass(shape: Shape, fluid_density: float = 1.0,
                ws: tuple[Laurent, Laurent, Laurent, Laurent] | None = None) -> np.ndarray:
     """4x4 added-mass matrix over (Omega, U, V, Psi) in closed form (MODEL.md section 4).

@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .basis import added_mass_rate, basis_rates, combine_rates
 from .inputs import Gait, Pose
 from .momentum import MomentumSystem, vortex_impulse
 from .shape import Shape
@@ -65,10 +66,6 @@ MAX_NODES = 16384
 #: The coarsest node set of :func:`circle_node_sums` (sources beyond exp(2 NODE_DIGITS / 16) ~ 42
 #: r_c, most of a long wake, are summed on 16 nodes).
 GROUP_NODES = 16
-
-#: Step of the 5-point central difference in zeta_y for the shape rates of closed forms.
-SHAPE_STEP = 1e-3
-
 
 @dataclass(frozen=True)
 class Loads:
@@ -106,26 +103,20 @@ class Wake:
 
 class ShapeRates:
     """Shape derivatives d/dzeta_y at one camber of the balance matrix T = [I | b] of MODEL.md
-    section 4 and of the basis potentials at given points.
+    section 4 and of the basis potentials at given points, all in closed form.
 
-    The fluid parts by a 5-point central difference in zeta_y (error ~ SHAPE_STEP^4, ~1e-12
-    relative); the body part in closed form from z_cm(zeta_y) (MODEL.md section 2), with
-    dI_cm/dzeta_y = 0: the moment of inertia about the centroid is the same for every camber
-    (to rounding, for every mu and r_c; ``test_body_inertia_does_not_depend_on_camber``)."""
+    The fluid parts from the basis' coefficient rates (:func:`~taichi_fish.model.basis.basis_rates`,
+    :func:`~taichi_fish.model.basis.added_mass_rate`); the body part from z_cm(zeta_y) (MODEL.md
+    section 2), with dI_cm/dzeta_y = 0: the moment of inertia about the centroid is the same for
+    every camber (to rounding, for every mu and r_c; ``test_body_inertia_does_not_depend_on_camber``).
+    tests/test_loads.py checks every one against a 5-point central difference in zeta_y.
+    """
 
     def __init__(self, system: MomentumSystem):
         self.system = system
-        sh = system.shape
-        # keep |zeta_y +- 2h| < r_c (the shape is only defined there)
-        self.h = min(SHAPE_STEP, 0.25 * (sh.r_c - abs(sh.zeta_y)))
-        self._offsets = (-2, -1, 1, 2)
-        self._weights = np.array([1.0, -8.0, 8.0, -1.0]) / (12.0 * self.h)
-        # the stencil points' systems (basis potentials, added mass; the body is not used)
-        self.systems = [MomentumSystem(Shape.of_checked_foil(sh.zeta_y + k * self.h, sh.r_c, sh.mu),
-                                       system.rho) for k in self._offsets]
-
-    def _diff(self, values: list) -> np.ndarray:
-        return sum(w * v for w, v in zip(self._weights, values, strict=True))
+        self._ws = (system.w_Omega, system.w_U, system.w_V, system.w_s)
+        #: d w_j / d zeta_y at fixed zeta of (w_Omega, w_U, w_V, w_s)
+        self.basis = basis_rates(system.shape, self._ws)
 
     @property
     def body_total(self) -> np.ndarray:
@@ -134,9 +125,7 @@ class ShapeRates:
         With e = d v_cm/d q = (i z_cm, 1, i, z_cm') and e' = (i z_cm', 0, 0, z_cm''):
         rows P: m_b e'; row A: m_b Im(conj(z_cm') e + conj(z_cm) e')."""
         sh, body = self.system.shape, self.system.body
-        k_x = (1.0 - sh.mu) / (1.0 + sh.mu)
-        d2zeta_c = -k_x * sh.r_c**2 / sh.c**3  # real: zeta_c = (k_x c, zeta_y), c'' = -r_c^2/c^3
-        d2z_cm = d2zeta_c * (1.0 + sh.mu**3) / (1.0 - sh.mu**2)
+        d2z_cm = sh.d2zeta_c * (1.0 + sh.mu**3) / (1.0 - sh.mu**2)  # zeta_c'' is real
         e = np.array([1j * body.z_cm, 1.0, 1j, body.dz_cm])
         de = np.array([1j * body.dz_cm, 0.0, 0.0, d2z_cm])
         out = np.empty((3, 4))
@@ -150,37 +139,18 @@ class ShapeRates:
         """dT/dzeta_y, T = [I | b] (3 x 4, rows A, Px, Py; columns Omega, U, V, Psi)."""
         return self.added_mass[:3] + self.body_total
 
-    @property
+    @functools.cached_property
     def added_mass(self) -> np.ndarray:
         """dM/dzeta_y (4 x 4, fluid only)."""
-        return self._diff([s.M for s in self.systems])
-
-    def _stacked(self, laurents: list) -> tuple[np.ndarray, ...]:
-        """The four stencil points' Laurent coefficients as (4, 1) columns (one numpy pass)."""
-        return tuple(np.array([getattr(w, f) for w in laurents])[:, None]
-                     for f in ("a", "b", "d", "zeta_c", "const"))
+        return added_mass_rate(self.system.shape, self.system.rho, self._ws)
 
     def potential_values(self, q: np.ndarray, zeta: np.ndarray) -> np.ndarray:
-        """d/dzeta_y at fixed zeta of sum_j q_j w_j over (Omega, U, V, s).
-
-        The difference is taken of the values, not of the Laurent coefficients: those of w_s
-        grow like |zeta_c|^-3 and cancel on the circle, which their differences would not."""
-        a, b, d, zc, const = self._stacked([s.body_potential(*q) for s in self.systems])
-        s = zeta[None, :] + zc
-        w = self._weights
-        # the a/zeta and constant terms are linear in their coefficients (as in omega_values)
-        return (w @ a[:, 0]) / zeta + w @ (b / s + d * np.log(s / zeta)) + w @ const[:, 0]
+        """d/dzeta_y at fixed zeta of sum_j q_j w_j over (Omega, U, V, s)."""
+        return combine_rates(q, self.basis)(zeta)
 
     def omega_values(self, zeta: np.ndarray) -> np.ndarray:
-        """d w_Omega / d zeta_y at fixed zeta (w_Omega has no log term: a/zeta + b/s + const).
-
-        Of the values, as :meth:`potential_values`: w_Omega's a and b carry 1/zeta_c terms whose
-        high zeta_y-derivatives cancel in the values but not in a difference of the coefficients
-        (3.5e-8 against 1e-11 at zeta_y = 0)."""
-        a, b, _, zc, const = self._stacked([s.w_Omega for s in self.systems])
-        w = self._weights
-        # a/zeta is linear in a at fixed zeta: its stencil is (w . a)/zeta (one division, not 4)
-        return (w @ a[:, 0]) / zeta + w @ (b / (zeta[None, :] + zc)) + w @ const[:, 0]
+        """d w_Omega / d zeta_y at fixed zeta."""
+        return self.basis[0](zeta)
 
 
 def wake_rates(shape: Shape, theta: float, q: np.ndarray, zeta: np.ndarray, gamma: np.ndarray,
@@ -190,9 +160,9 @@ def wake_rates(shape: Shape, theta: float, q: np.ndarray, zeta: np.ndarray, gamm
     z_dot = e^{-i theta} dZ - (U + iV) - i Omega z;  zeta_dot = (z_dot - dF/dzeta_y Psi) / F'.
     """
     Omega, U, V, Psi = q
-    z = shape.F(zeta)
-    z_dot = np.exp(-1j * theta) * dZ - complex(U, V) - 1j * Omega * z
-    zeta_dot = (z_dot - shape.dF_dzeta_y(zeta) * Psi) / shape.dF(zeta)
+    z, dF, dF_dzeta_y = shape.map_and_rates(zeta)
+    z_dot = np.exp(-1j * theta) * dZ - (complex(U, V) + 1j * Omega * z)
+    zeta_dot = (z_dot - dF_dzeta_y * Psi) / dF
     return Wake(zeta, gamma, zeta_dot, z, z_dot)
 
 
@@ -208,10 +178,21 @@ def vortex_impulse_rate(system: MomentumSystem, rates: ShapeRates, wake: Wake,
     if wake.zeta.size == 0:
         return 0.0, 0j
     rho, r2 = system.rho, system.shape.r_c**2
-    g, zeta, zd = wake.gamma, wake.zeta, wake.zeta_dot
-    dP = 2j * np.pi * rho * np.sum(g * (zd + r2 * np.conj(zd) / np.conj(zeta) ** 2))
-    dwO = system.w_Omega.derivative(zeta) * zd + rates.omega_values(zeta) * Psi
-    dA = rho * np.sum(g * (2 * np.pi * np.imag(dwO) + 2 * np.pi * np.real(np.conj(wake.z) * wake.z_dot)))
+    g, zeta, zd, z, z_dot = wake.gamma, wake.zeta, wake.zeta_dot, wake.z, wake.z_dot
+    # w_Omega = a/zeta + b/s + const and its zeta_y-rate a'/zeta + b'/s + e/s^2 + const' (no
+    # log terms), s = zeta + zeta_c: every sum over the vortices is a dot product with gamma
+    wO, rO = system.w_Omega, rates.basis[0]
+    iz = 1.0 / zeta
+    inv = 1.0 / (zeta + wO.zeta_c)
+    iz2, inv2 = iz * iz, inv * inv
+    gzd = g * zd
+    g_zd_iz2 = gzd @ iz2
+    # gamma is real: sum gamma conj(zeta')/conj(zeta)^2 = conj(sum gamma zeta'/zeta^2)
+    dP = 2j * np.pi * rho * (gzd.sum() + r2 * np.conj(g_zd_iz2))
+    flow = -wO.a * g_zd_iz2 - wO.b * (gzd @ inv2)  # sum gamma w_Omega'(zeta) zeta'
+    shape = rO.a * (g @ iz) + rO.b * (g @ inv) + rO.e * (g @ inv2) + rO.const * g.sum()
+    kinetic = g @ (z.real * z_dot.real + z.imag * z_dot.imag)  # sum gamma Re(conj(z) z')
+    dA = 2.0 * np.pi * rho * (np.imag(flow + Psi * shape) + kinetic)
     return float(dA), complex(dP)
 
 
@@ -476,9 +457,8 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
         sources, wa, wb = wake_sources(wake.zeta[near], wake.gamma[near], wake.zeta_dot[near],
                                        r_c)
         wte += complex(np.sum(wa / (zeta_te - sources)))
-    dF = sh.dF(zeta)
-    z = sh.F(zeta)
-    A = (complex(U, V) + 1j * Omega * z + sh.dF_dzeta_y(zeta) * Psi) / dF  # u_s / F'
+    z, dF, dF_dzeta_y = sh.map_and_rates(zeta)
+    A = (complex(U, V) + 1j * Omega * z + dF_dzeta_y * Psi) / dF  # u_s / F'
     C = 1.0 / np.abs(dF) ** 2
     # p/rho = -Re(dw/dt) + Re(W' u_s) - |W'|^2/2 with W' = w'/F'; the outputs are the means over
     # theta of p K (force i p dz, torque p Re(conj(z - z_cm) dz), power p Im(conj(u_s) dz))

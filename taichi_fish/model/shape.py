@@ -76,6 +76,16 @@ class Shape:
         d["dzeta_c"] = complex(k_x * dc, 1.0)
         d["dalpha"] = -k_a * dc
 
+    @property
+    def d2zeta_c(self) -> float:
+        """d^2 zeta_c / d zeta_y^2 = k_x c'' (real), c'' = -r_c^2 / c^3 (MODEL.md section 2)."""
+        return (1.0 - self.mu) / (1.0 + self.mu) * (-self.r_c**2 / self.c**3)
+
+    @property
+    def d2alpha(self) -> float:
+        """d^2 alpha / d zeta_y^2 = -k_a c'', k_a = 2 mu / (1 + mu) (MODEL.md section 2)."""
+        return -2.0 * self.mu / (1.0 + self.mu) * (-self.r_c**2 / self.c**3)
+
     # --- the map -------------------------------------------------------------------------
     def F(self, zeta):
         """z = F(zeta), circle plane -> body frame."""
@@ -93,6 +103,15 @@ class Shape:
         """dF/dzeta_y at fixed zeta: the shape-change velocity of the point F(zeta)."""
         s = zeta + self.zeta_c
         return self.dF(zeta) * self.dzeta_c + 2.0 * self.alpha / s * self.dalpha
+
+    def map_and_rates(self, zeta):
+        """(F, F', dF/dzeta_y) at ``zeta`` together, from one division 1/(zeta + zeta_c) (the
+        loads evaluate all three at every vortex and node)."""
+        inv = 1.0 / (zeta + self.zeta_c)
+        a2inv = self.alpha**2 * inv
+        dF = 1.0 - a2inv * inv
+        return (zeta + self.zeta_c + a2inv, dF,
+                dF * self.dzeta_c + (2.0 * self.alpha * self.dalpha) * inv)
 
     def F_inv(self, z):
         """zeta = F^{-1}(z) outside the circle: the root of s^2 - z s + alpha^2 = 0, s = zeta+zeta_c,
