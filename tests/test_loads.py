@@ -241,58 +241,56 @@ def test_loads_do_not_change_the_trajectory():
         assert (runs[0][2], runs[1][2]) == (False, True)
 
 
-def test_node_sums_kernel_equals_numpy(rng):
-    """Above NUMPY_PAIRS the node sums run in the Taichi kernel: the same sums as numpy."""
-    t = np.exp(1j * (np.arange(101) + 0.5) * 2 * np.pi / 101)
-    s = (1.01 + 5 * rng.random(400)) * np.exp(2j * np.pi * rng.random(400))
-    a, b = rng.normal(size=(2, 400)) + 1j * rng.normal(size=(2, 400))
-    assert t.size * s.size > ld.NUMPY_PAIRS
-    inv = 1.0 / (t[:, None] - s[None, :])
-    got = ld.node_sums(t, s, a, b)
-    for g, ref in zip(got, (inv @ a, inv @ b), strict=True):
-        assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
+def direct_sums(targets, sources, *weights):
+    """sum_j w_j / (t_i - s_j) for each weight set, by a dense numpy matrix (the reference)."""
+    inv = 1.0 / (targets[:, None] - sources[None, :])
+    return [inv @ w for w in weights]
 
 
-def test_node_sums_serial_and_parallel_are_the_same(rng, monkeypatch):
-    """The kernel's loop over groups of four targets runs serially below SERIAL_BELOW_PAIRS and in
-    parallel above: each target's sum runs in the same order, so the results are bit for bit equal."""
-    t = ld.circle_nodes(64, 0.4, 1.0)
-    s = (1.05 + 5 * rng.random(300)) * np.exp(2j * np.pi * rng.random(300))
-    a, b = rng.normal(size=(2, 300)) + 1j * rng.normal(size=(2, 300))
-    blocks = [(t[::4], 0, 200), (t, 200, 300)]
-    order = rng.permutation(300)
-    weights = np.array([a, b, b * a, a - b])
-    serial = ld.block_sums(blocks, s, weights, order)
-    monkeypatch.setattr(ld, "SERIAL_BELOW_PAIRS", 0)
-    parallel = ld.block_sums(blocks, s, weights, order)
-    for ser, par, (tg, start, stop) in zip(serial, parallel, blocks, strict=True):
-        assert np.array_equal(ser, par)
-        inv = 1.0 / (tg[:, None] - s[order[start:stop]][None, :])
-        want = weights[:, order[start:stop]] @ inv.T
-        assert np.max(np.abs(ser - want)) < 1e-12 * np.max(np.abs(want))
+def test_series_kernel_equals_numpy(rng):
+    """kernels.loads.circle_series: G_k = -sum_j g_j r^k / s_j^(k+1) (and H_k) over the sources
+    with k < terms[j], as numpy computes it from explicit powers; the kernel runs four sources
+    at a time to the group's longest series, whose extra terms are below the series' tail."""
+    m, r = 301, 1.3
+    s = r * (1.05 + 5 * rng.random(m)) * np.exp(2j * np.pi * rng.random(m))
+    g = rng.normal(size=m)
+    h = rng.normal(size=m) + 1j * rng.normal(size=m)
+    terms = np.ceil(40.0 / np.log(np.abs(s) / r)).astype(np.int32)  # (r/|s|)^terms ~ exp(-40)
+    G, H = ld._series(s, g, h, terms, r)
+    k = np.arange(terms.max())
+    powers = -((r / s[:, None]) ** k[None, :]) / s[:, None] * (k[None, :] < terms[:, None])
+    assert G.shape == H.shape == k.shape
+    for got, w in ((G, g), (H, h)):
+        want = w @ powers
+        assert np.max(np.abs(got - want)) < 1e-13 * np.max(np.abs(want))
 
 
-@pytest.mark.parametrize("n", [1024, 4096])
+@pytest.mark.parametrize("n", [192, 1024])
 def test_circle_node_sums_equal_the_direct_sums(rng, n):
-    """Vortices and their images summed on coarse nodes and interpolated by FFT, the images from
-    the vortices' own sums (circle_node_sums), equal the direct sums over vortices and images on
-    every node, with vortices 1e-3 r_c from the body among them."""
-    m = 600
-    zk = (1.3 + 20 * rng.random(m)) * np.exp(2j * np.pi * rng.random(m))
-    zk[:4] = (1.001 + 0.01 * rng.random(4)) * np.exp(2j * np.pi * rng.random(4))
-    zk[4:30] = (1.02 + 0.3 * rng.random(26)) * np.exp(2j * np.pi * rng.random(26))
-    a, b, a_im, b_im = rng.normal(size=(4, m)) + 1j * rng.normal(size=(4, m))
+    """w' and dw/dt of vortices and their images summed as series on the circle
+    (circle_node_sums; the images' series from the vortices') equal the direct sums of
+    wake_sources on every node and at the point r_c e^{i th0}, with vortices 1e-3 r_c from the
+    body among them (summed directly: their series would need more than n/2 terms) and the
+    spectrum of other samples added."""
+    m, r_c = 600, 1.2
+    zk = r_c * (1.3 + 20 * rng.random(m)) * np.exp(2j * np.pi * rng.random(m))
+    zk[:4] = r_c * (1.001 + 0.01 * rng.random(4)) * np.exp(2j * np.pi * rng.random(4))
+    zk[4:30] = r_c * (1.02 + 0.3 * rng.random(26)) * np.exp(2j * np.pi * rng.random(26))
+    gamma = rng.normal(size=m)
+    zd = rng.normal(size=m) + 1j * rng.normal(size=m)
     th0 = 2.7
-    nodes = np.exp(1j * (th0 + (np.arange(n) + 0.5) * 2 * np.pi / n))
-    assert (2 * ld.NODE_DIGITS / np.log(np.abs(zk)) < n // 4).mean() > 0.9  # most interpolated
-    weights = np.array([a, b, np.conj(a_im) * zk, np.conj(b_im) * zk])
-    *got, at = ld.circle_node_sums(ld.circle_nodes(n, th0, 1.0), th0, 1.0, zk, weights,
-                                   point=nodes[3])
-    s = np.concatenate([zk, 1.0 / np.conj(zk)])
-    direct = ld.node_sums(nodes, s, np.concatenate([a, a_im]), np.concatenate([b, b_im]))
-    for g, ref in zip(got, direct, strict=True):
-        assert np.max(np.abs(g - ref)) < 1e-12 * np.max(np.abs(ref))
-    assert at == pytest.approx((got[0][3], got[1][3]), rel=1e-12)  # the extra point, directly
+    nodes = ld.circle_nodes(n, th0, r_c)
+    need = ld._node_need(np.abs(zk) / r_c)
+    assert (need > n).any() and (need <= n // 2).mean() > 0.9
+    other = rng.normal(size=(2, n)) + 1j * rng.normal(size=(2, n))
+    got, at = ld.circle_node_sums(nodes, th0, r_c, zk, gamma, zd,
+                                  spectrum=np.fft.fft(other, axis=1))
+    sources, wa, wb = ld.wake_sources(zk, gamma, zd, r_c)
+    targets = np.append(nodes, r_c * np.exp(1j * th0))
+    direct = direct_sums(targets, sources, wa, wb)
+    for g, g_at, ref, extra in zip(got, at, direct, other, strict=True):
+        assert np.max(np.abs(g - extra - ref[:n])) < 1e-12 * np.max(np.abs(ref))
+        assert abs(g_at - ref[n]) < 1e-12 * np.max(np.abs(ref))
 
 
 def test_body_inertia_does_not_depend_on_camber():

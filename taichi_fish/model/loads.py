@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..base.arrays import as_vec2
 from .basis import added_mass_rate, basis_rates, combine_rates
 from .inputs import Gait, Pose
 from .momentum import MomentumSystem, vortex_impulse
@@ -225,140 +226,90 @@ def node_count(shape: Shape, zeta: np.ndarray) -> int:
     return int(min(max(8 * np.ceil(need / 8), MIN_NODES), MAX_NODES))
 
 
-#: Up to this many target-source pairs the vortex sums on the nodes run in numpy, above in one
-#: Taichi kernel (``kernels.loads``); both are exact direct sums.
-NUMPY_PAIRS = 4_000
-#: Below this many pairs the node sums run on one thread: on the 2-vCPU machine serial and
-#: parallel took the same best time at 1.5e5 and 3.4e5 pairs, and serial leaves the other core
-#: to the rest of the process (``kernels.wake`` runs its loops serially for the same reason).
-SERIAL_BELOW_PAIRS = 1_000_000
-_node_sums_kernel = None  # a base.launch.Launcher of kernels.loads.node_sums, made on first use
-
-
-def node_sums(targets: np.ndarray, sources: np.ndarray, a: np.ndarray,
-              b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(sum_j a_j / (t_i - s_j), sum_j b_j / (t_i - s_j)) for every target t_i, exactly."""
-    sums = block_sums([(targets, 0, sources.size)], sources, np.array([a, b]))[0]
-    return sums[0], sums[1]
-
-
-def block_sums(blocks: list[tuple[np.ndarray, int, int]], sources: np.ndarray,
-               weights: np.ndarray, order: np.ndarray | None = None) -> list[np.ndarray]:
-    """sum_j weights[k, j] / (t_i - s_j) for the targets t_i of each block (targets, start, stop),
-    over the sources ``order[start:stop]`` (``order``: a permutation, default the identity); up
-    to four weight rows k. One kernel launch (``kernels.loads``; numpy up to NUMPY_PAIRS pairs).
-    Returns one (rows, targets) array per block."""
-    order = np.arange(sources.size) if order is None else order
-    pairs = sum(t.size * (stop - start) for t, start, stop in blocks)
-    m = weights.shape[0]
-    if pairs <= NUMPY_PAIRS:
-        out = []
-        for t, start, stop in blocks:
-            sel = order[start:stop]
-            d = t[:, None] - sources[None, sel]
-            inv = np.conj(d) / (d.real**2 + d.imag**2)
-            out.append(weights[:, sel] @ inv.T)
-        return out
-    global _node_sums_kernel
-    if _node_sums_kernel is None:
-        from ..base.launch import Launcher
-        from ..kernels.loads import node_sums as kernel
-
-        _node_sums_kernel = Launcher(kernel)
-    # each block padded to whole groups of four targets (the kernel's lanes), one range per group
-    sizes = [-(-t.size // 4) * 4 for t, _, _ in blocks]
-    targets = np.empty(sum(sizes), dtype=np.complex128)
-    ranges = np.empty((len(targets) // 4, 2), dtype=np.int32)
-    row = 0
-    for (t, start, stop), size in zip(blocks, sizes, strict=True):
-        targets[row:row + t.size] = t
-        targets[row + t.size:row + size] = t[0]  # padding: a copy of a real target
-        ranges[row // 4:(row + size) // 4] = start, stop
-        row += size
-    packed = np.zeros((5, sources.size), dtype=np.complex128)
-    packed[0], packed[1:1 + m] = sources, weights
-    out = np.empty((len(targets), 8))
-    _node_sums_kernel(targets.view(np.float64).reshape(-1, 2), ranges,
-                      np.ascontiguousarray(order, dtype=np.int32), packed.view(np.float64), out,
-                      pairs < SERIAL_BELOW_PAIRS)
-    res, row = [], 0
-    sums = out.view(np.complex128).T  # (4, targets)
-    for (t, _, _), size in zip(blocks, sizes, strict=True):
-        res.append(sums[:m, row:row + t.size])
-        row += size
-    return res
+_series_kernel = None  # a base.launch.Launcher of kernels.loads.circle_series, made on first use
 
 
 def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, vortices: np.ndarray,
-                     weights: np.ndarray, point: complex | None = None,
-                     need: np.ndarray | None = None
-                     ) -> tuple[np.ndarray, np.ndarray, tuple[complex, complex] | None]:
-    """The two sums over vortices s_j and their images s*_j = r_c^2/conj(s_j),
+                     gamma: np.ndarray, zeta_dot: np.ndarray, need: np.ndarray | None = None,
+                     spectrum: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """w' and dw/dt at fixed zeta of the vortices (circle plane, strengths ``gamma``,
+    velocities ``zeta_dot``) and their images, on the nodes ``zeta = circle_nodes(n, th0, r_c)``
+    and at the point t_e = r_c e^{i th0} (the trailing edge's angle); the terms of
+    :func:`wake_sources`:
 
-        sum_j a_j/(t - s_j) + a*_j/(t - s*_j),   sum_j b_j/(t - s_j) + b*_j/(t - s*_j),
+        w' = sum_j i gamma_j [1/(t - s_j) - 1/(t - s*_j)],
+        dw/dt = sum_j i gamma_j [-zeta_j'/(t - s_j) + s*_j'/(t - s*_j)],   s* = r_c^2/conj(s).
 
-    at the nodes ``zeta = circle_nodes(n, th0, r_c)`` (and at ``point``, on the circle), with
-    ``weights`` = (a, b, c, e), c = conj(a*) s, e = conj(b*) s: on the circle
-    1/(t - s*) = -(conj(s)/t) conj(1/(t - s)), so the images' sums are -conj(sum_j c_j/(t - s_j))/t
-    and -conj(sum_j e_j/(t - s_j))/t: each vortex is one source of four weights, not two of two.
+    On the circle, t = r_c u with |u| = 1, a vortex outside gives 1/(t - s) = sum_k G_k u^k,
+    G_k = -r_c^k/s^(k+1) (``kernels.loads``: G_k of the weights gamma_j, H_k of gamma_j zeta_j').
+    Its image's series follows from the same coefficients, so each vortex is summed once:
+    expanding 1/(t - s*) = (1/t) sum_m (s*/t)^m,
 
-    The term of a vortex at radius ratio R = |s|/r_c (and of its image) is analytic in an annulus
-    of that ratio, so its Fourier coefficients fall like R^-|k| and its trigonometric
-    interpolant from 2 NODE_DIGITS / ln R equispaced nodes (wave numbers up to half that) is
-    exact to ~exp(-NODE_DIGITS), the tolerance of :func:`node_count`. The vortices are grouped
-    by the node count they need (GROUP_NODES, twice that, ...), each group summed on its own
-    nodes (one kernel launch for all), and the groups' spectra added and transformed back once:
-    only the vortices closest to the body are summed on all n nodes. The sums at ``point`` run
-    over every vortex, directly. ``need``: each vortex's :func:`_node_need`, if known.
+        w':    wave k >= 0: i G_k;    wave -(m+1): i conj(G_{m-1}),  G_{-1} = -sum gamma / r_c;
+        dw/dt: wave k >= 0: -i H_k;   wave -(m+1): i conj(H_{m+1}).
+
+    A vortex at radius ratio R = |s|/r_c falls like R^-k: NODE_DIGITS / ln R terms (half its
+    :func:`_node_need`, plus the one that the images' dw/dt reads) keep it to exp(-NODE_DIGITS).
+    Every vortex whose need is at most n (all but the near ones, which :func:`pressure_loads`
+    takes as poles) is summed as its series and the spectrum transformed to the nodes once;
+    the others are summed directly. ``spectrum``: the FFT of other samples on the nodes to add
+    (the body's terms; modified in place). ``need``: each vortex's :func:`_node_need`, if known.
+    Returns the rows (w', dw/dt) on the nodes and their vortex parts at t_e.
     """
     n = zeta.size
     if need is None:
         need = _node_need(np.abs(vortices) / r_c)
-    sizes = _node_sets(n)
-    level = np.searchsorted(np.array(sizes[:-1], dtype=float), need)  # first size >= need
-    order = np.argsort(level, kind="stable")
-    per_level = np.bincount(level, minlength=len(sizes))
-    counts = (np.array(sizes)[per_level > 0], per_level[per_level > 0])
-    # a coarse node set is every (n / n_c)-th node of zeta: the same first node, so its FFT holds
-    # the coefficients of exp(i k (theta - theta_first)) as the fine one does
-    blocks, start = [], 0
-    for n_c, count in zip(*counts, strict=True):
-        blocks.append((zeta[:: n // int(n_c)], start, start + int(count)))
-        start += int(count)
-    if point is not None:
-        blocks.append((np.array([point]), 0, vortices.size))
-    sums = block_sums(blocks, vortices, weights, order)
-    at_point = None
-    if point is not None:
-        at = _with_images(sums.pop(), np.array([point]))[:, 0]
-        at_point = (complex(at[0]), complex(at[1]))
-    out = np.zeros((2, n), dtype=np.complex128)
-    spec = np.zeros((2, n), dtype=np.complex128)
-    for (t, _, _), block in zip(blocks, sums, strict=False):
-        if t.size == n:
-            out += _with_images(block, t)
-        else:
-            _add_spectrum(spec, _with_images(block, t))
-    if counts[0][0] != n:
-        out += np.fft.ifft(spec, axis=1)
-    return out[0], out[1], at_point
+    spec = np.zeros((2, n), dtype=np.complex128) if spectrum is None else spectrum
+    at_edge = np.zeros(2, dtype=np.complex128)
+    by_series = need <= n
+    if by_series.any():
+        sel = slice(None) if by_series.all() else by_series
+        g = gamma[sel]
+        terms = np.minimum(np.ceil(0.5 * need[sel]) + 1.0, n // 2).astype(np.int32)
+        G, H = _series(vortices[sel], g, g * zeta_dot[sel], terms, r_c)
+        K, half = G.size, n // 2  # K <= n/2: waves -n/2 .. n/2 - 1, the nodes' FFT bins
+        F = np.zeros((2, n), dtype=np.complex128)  # wave m at m mod n
+        F[0, :K], F[1, :K] = 1j * G, -1j * H
+        neg = min(K + 1, half)  # waves -1 .. -neg of w'
+        F[0, n - neg:] = (1j * np.conj(np.append(-np.sum(g) / r_c, G[:neg - 1])))[::-1]
+        F[1, n - K + 1:] = (1j * np.conj(H[1:]))[::-1]
+        waves = _wave_numbers(n)
+        at_edge += F @ np.exp(1j * th0 * waves)
+        # the FFT of the node samples holds n F_m e^{i m phi}, phi = th0 + pi/n the first node
+        spec += F * (n * np.exp(1j * (th0 + np.pi / n) * waves))
+    out = np.fft.ifft(spec, axis=1)
+    if not by_series.all():
+        direct = ~by_series
+        sources, wa, wb = wake_sources(vortices[direct], gamma[direct], zeta_dot[direct], r_c)
+        targets = np.append(zeta, r_c * np.exp(1j * th0))
+        sums = np.array([wa, wb]) @ (1.0 / (targets[:, None] - sources[None, :])).T
+        out += sums[:, :n]
+        at_edge += sums[:, n]
+    return out, at_edge
 
 
-def _with_images(block: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """The vortices' sums (rows a, b) plus their images' (from rows c, e; see circle_node_sums)."""
-    return block[:2] - np.conj(block[2:]) / t
+def _series(vortices: np.ndarray, g: np.ndarray, h: np.ndarray, terms: np.ndarray,
+            r: float) -> tuple[np.ndarray, np.ndarray]:
+    """G_k = -sum_j g_j r^k / s_j^(k+1) and H_k likewise for weights h, each source's terms for
+    k < terms[j] (at least), k < max(terms) (``kernels.loads.circle_series``)."""
+    global _series_kernel
+    if _series_kernel is None:
+        from ..base.launch import Launcher
+        from ..kernels.loads import circle_series
 
-
-def _at_edge(f: np.ndarray) -> complex:
-    """The trigonometric interpolant of samples ``f`` on ``circle_nodes(n, th0, r)`` at angle th0,
-    half a node spacing before the first node (exact for wave numbers below n/2)."""
-    return complex(np.fft.fft(f) @ _edge_phase(f.size))
+        _series_kernel = Launcher(circle_series)
+    weights = np.empty((g.size, 3))
+    weights[:, 0], weights[:, 1], weights[:, 2] = g, h.real, h.imag
+    out = np.zeros((int(terms.max()), 4))
+    _series_kernel(as_vec2(vortices), weights, terms, float(r), out)
+    c = out.view(np.complex128)
+    return c[:, 0], c[:, 1]
 
 
 @functools.cache
-def _edge_phase(n: int) -> np.ndarray:
-    """exp(-i pi k / n) / n for numpy's FFT wave numbers k (see :func:`_at_edge`)."""
-    return np.exp(-1j * np.pi * np.fft.fftfreq(n, 1.0 / n) / n) / n
+def _wave_numbers(n: int) -> np.ndarray:
+    """The integer wave numbers of numpy's FFT bins for n samples (-n/2 .. n/2 - 1)."""
+    return np.fft.fftfreq(n, 1.0 / n)
 
 
 def _add_spectrum(spec: np.ndarray, f: np.ndarray) -> None:
@@ -373,14 +324,6 @@ def _add_spectrum(spec: np.ndarray, f: np.ndarray) -> None:
 def _spectrum_index(n_c: int, n: int) -> np.ndarray:
     """Where the FFT bins of n_c samples go among n (integer wave numbers modulo n)."""
     return np.fft.fftfreq(n_c, 1.0 / n_c).astype(np.int64) % n
-
-
-@functools.cache
-def _node_sets(n: int) -> tuple[int, ...]:
-    """The node counts GROUP_NODES 2^k that divide n, up to n/2 (interpolating from more gains
-    nothing), then n itself."""
-    sizes = [GROUP_NODES * 2**k for k in range(32) if GROUP_NODES * 2**k <= n // 2]
-    return (*[c for c in sizes if n % c == 0], n)
 
 
 def _coarse_size(n: int, need: float) -> int:
@@ -434,25 +377,21 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
     zb = zeta[:: n // n_b]
     wp = body.derivative(zb)
     wt = system.body_potential(*dq)(zb) + Psi * rates.potential_values(q, zb)
-    if n_b < n:
+    spec = None
+    if n_b < n:  # the body's spectrum, to which circle_node_sums adds the vortices'
         spec = np.zeros((2, n), dtype=np.complex128)
         _add_spectrum(spec, np.array([wp, wt]))
-        wp, wt = np.fft.ifft(spec, axis=1)
     wte = complex(body.derivative(zeta_te))
     far = ~near
     if far.any():
         sel = slice(None) if far.all() else far  # views when no vortex is near
-        zk, ig, zd = wake.zeta[sel], 1j * wake.gamma[sel], wake.zeta_dot[sel]
-        # w' and dw/dt weights of each vortex (wake_sources), and of its image as
-        # circle_node_sums takes them: conj(-i gamma) zeta_k, conj(i gamma image_k') zeta_k
-        weights = np.array([ig, -ig * zd, ig * zk, ig * r_c**2 * zd / zk])
-        # w'(zeta_te) of these vortices: their interpolant is exact there when each needs at
-        # most n nodes (always, unless n_nodes puts every vortex on the nodes: then directly)
-        direct = n_nodes is not None
-        vel, rate, at_te = circle_node_sums(zeta, th0, r_c, zk, weights,
-                                            point=zeta_te if direct else None, need=need_v[sel])
-        wp, wt = wp + vel, wt + rate
-        wte += at_te[0] if direct else _at_edge(vel)
+        (vel, rate), at_te = circle_node_sums(zeta, th0, r_c, wake.zeta[sel], wake.gamma[sel],
+                                              wake.zeta_dot[sel], need=need_v[sel],
+                                              spectrum=spec)
+        wp, wt = (vel, rate) if n_b < n else (wp + vel, wt + rate)
+        wte += complex(at_te[0])
+    elif n_b < n:
+        wp, wt = np.fft.ifft(spec, axis=1)
     if near.any():
         sources, wa, wb = wake_sources(wake.zeta[near], wake.gamma[near], wake.zeta_dot[near],
                                        r_c)
