@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from taichi_fish.model import loads as ld
+from taichi_fish.model.basis import combine_rates
 from taichi_fish.model.dynamics import Dynamics
 from taichi_fish.model.momentum import MomentumSystem
 from taichi_fish.model.shape import Shape
@@ -92,13 +93,15 @@ def test_near_poles_equal_the_quadrature(rng, zeta_y, edge_gap, offset):
 
 def test_pole_moments_against_the_trapezoidal_rule(rng):
     """_PoleMoments: weighted means of G/(zeta - a) and G/(zeta - a)^2 over the circle for poles
-    just outside and inside it, from the FFT of G on 128 nodes, against 2^17 nodes."""
+    just outside it and their reflections inside, from the FFT of G on 128 nodes, against 2^17
+    nodes."""
     th0, r = 0.9, 1.3
 
     def G(zeta):  # two groups of two smooth rows (singular at 0.5 r and 3 r, and conj)
         return np.array([[1 / (zeta - 0.5 * r), zeta**2], [np.conj(zeta) ** 3, 1 / (zeta - 3j * r)]])
 
-    a = r * np.array([1 + 1e-3, 1 - 2e-3, 1.2, 0.9]) * np.exp(2j * np.pi * rng.random(4))
+    outside = r * np.array([1 + 1e-3, 1.2]) * np.exp(2j * np.pi * rng.random(2))
+    a = np.concatenate([outside, r**2 / np.conj(outside)])  # poles, then their reflections
     weights = rng.normal(size=(2, 4)) + 1j * rng.normal(size=(2, 4))
     weights2 = rng.normal(size=4) + 1j * rng.normal(size=4)
     got = ld._PoleMoments(G(ld.circle_nodes(128, th0, r)), th0, r).sums(a, weights, weights2, 1)
@@ -291,6 +294,24 @@ def test_circle_node_sums_equal_the_direct_sums(rng, n):
     for g, g_at, ref, extra in zip(got, at, direct, other, strict=True):
         assert np.max(np.abs(g - extra - ref[:n])) < 1e-12 * np.max(np.abs(ref))
         assert abs(g_at - ref[n]) < 1e-12 * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("zeta_y", [0.0, 0.2, -0.5])
+def test_body_spectrum_equals_the_values(rng, zeta_y):
+    """body_spectrum, the closed-form series of the body's terms on the circle, transformed to
+    the quadrature's nodes equals the Laurent forms evaluated there: w' of a body potential,
+    and a potential plus a shape rate (with its 1/s^2 term) as pressure_loads forms dw/dt."""
+    shape = Shape(zeta_y, 1.3, 0.74)
+    system = MomentumSystem(shape, 1.2, 2.5)
+    q, dq = rng.normal(size=(2, 4))
+    body, w_t = system.body_potential(*q), system.body_potential(*dq)
+    rate = combine_rates(q, ld.ShapeRates(system).basis)
+    n, th0 = ld.smooth_nodes(shape), float(np.angle(shape.zeta_te))
+    nodes = ld.circle_nodes(n, th0, shape.r_c)
+    spec = ld.body_spectrum(n, th0, shape.r_c, shape.zeta_c, ld.body_terms(body, w_t, rate, q[3]))
+    got = np.fft.ifft(spec, axis=1)
+    for g, want in zip(got, (body.derivative(nodes), w_t(nodes) + q[3] * rate(nodes)), strict=True):
+        assert np.max(np.abs(g - want)) < 1e-12 * np.max(np.abs(want))
 
 
 def test_body_inertia_does_not_depend_on_camber():

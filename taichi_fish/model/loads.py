@@ -23,7 +23,7 @@ The derivation is in ``docs/forces.md``; in short (MODEL.md sections 2-5, every 
 
 * The vortices too close to the body for the quadrature's nodes (with their images) are taken
   out of it and integrated exactly as poles (:func:`_near_pole_means`, docs/forces.md section 4),
-  so the node count (:func:`smooth_nodes`, 192-256) does not depend on how close they come.
+  so the node count (:func:`smooth_nodes`, 176-256) does not depend on how close they come.
 
 Frames: ``force`` is world-frame (Fx + i Fy), the force of the fluid on the body; ``torque`` is
 the fluid's torque about the body's centroid z0 + e^{i theta} z_cm, counter-clockwise positive;
@@ -43,7 +43,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..base.arrays import as_vec2
-from .basis import added_mass_rate, basis_rates, combine_rates
+from .basis import Laurent, LaurentRate, added_mass_rate, basis_rates, combine_rates
 from .inputs import Gait, Pose
 from .momentum import MomentumSystem, vortex_impulse
 from .shape import Shape
@@ -64,9 +64,7 @@ SHED_COLUMNS = ("shed_impulse_x", "shed_impulse_y", "shed_angular_impulse")
 NODE_DIGITS = 30.0
 MIN_NODES = 64
 MAX_NODES = 16384
-#: The coarsest node set of :func:`circle_node_sums` (sources beyond exp(2 NODE_DIGITS / 16) ~ 42
-#: r_c, most of a long wake, are summed on 16 nodes).
-GROUP_NODES = 16
+
 
 @dataclass(frozen=True)
 class Loads:
@@ -312,26 +310,46 @@ def _wave_numbers(n: int) -> np.ndarray:
     return np.fft.fftfreq(n, 1.0 / n)
 
 
-def _add_spectrum(spec: np.ndarray, f: np.ndarray) -> None:
-    """Add to ``spec`` (rows, n; numpy's FFT convention) the spectrum of samples ``f`` (rows, n_c)
-    on every (n / n_c)-th node of the n nodes (the same first node): trigonometric interpolation
-    by zero padding, exact for wave numbers below n_c / 2."""
-    n, n_c = spec.shape[-1], f.shape[-1]
-    spec[..., _spectrum_index(n_c, n)] += np.fft.fft(f, axis=-1) * (n / n_c)
+def body_terms(body: Laurent, w_t: Laurent, rate: LaurentRate,
+               Psi: float) -> list[tuple[complex, ...]]:
+    """The rows (A, P, B, E, D, K) of :func:`body_spectrum` of the body's w' (of the potential
+    ``body``: -a/zeta^2 - b/s^2 + d/s - d/zeta) and of its dw/dt at fixed zeta, ``w_t`` (the
+    potential of the accelerations) plus Psi times ``rate`` (its shape rate)."""
+    return [(-body.d, -body.a, body.d, -body.b, 0.0, 0.0),
+            (w_t.a + Psi * rate.a, 0.0, w_t.b + Psi * rate.b, Psi * rate.e, w_t.d + Psi * rate.d,
+             w_t.const + Psi * rate.const)]
 
 
-@functools.cache
-def _spectrum_index(n_c: int, n: int) -> np.ndarray:
-    """Where the FFT bins of n_c samples go among n (integer wave numbers modulo n)."""
-    return np.fft.fftfreq(n_c, 1.0 / n_c).astype(np.int64) % n
+def body_spectrum(n: int, th0: float, r_c: float, zeta_c: complex,
+                  rows: list[tuple[complex, ...]]) -> np.ndarray:
+    """The FFT of samples on ``circle_nodes(n, th0, r_c)`` of functions of the body's form
 
+        f = A/zeta + P/zeta^2 + B/s + E/s^2 + D log(s/zeta) + K,   s = zeta + zeta_c,
 
-def _coarse_size(n: int, need: float) -> int:
-    """The smallest node count GROUP_NODES 2^k >= need that divides n (n itself at most)."""
-    c = GROUP_NODES
-    while c < need and c < n:
-        c *= 2
-    return c if c < n and n % c == 0 else n
+    one row per (A, P, B, E, D, K), in closed form: with |zeta_c| < r_c and t = -zeta_c/r_c, on
+    the circle 1/s = sum_m (-zeta_c)^m / zeta^(m+1), 1/s^2 = sum_m (m+1) (-zeta_c)^m / zeta^(m+2)
+    and log(s/zeta) = -sum_{m>=1} (-zeta_c/zeta)^m / m, so wave -m has the coefficient
+
+        F_-m = (A/r_c) [m=1] + (P/r_c^2) [m=2] + (B/r_c) t^(m-1) + (E/r_c^2) (m-1) t^(m-2) - D t^m/m
+
+    and F_0 = K (MODEL.md section 3), for m up to n/2: |t| is below the radius ratio of the
+    trailing edge's inner singularity, so the cut is below exp(-NODE_DIGITS) (:func:`node_count`).
+    The samples' FFT holds n F_m e^{i m phi} at m mod n, phi = th0 + pi/n (the first node)."""
+    h = n // 2
+    m = np.arange(1, h + 1)
+    t = -zeta_c / r_c
+    tp = t ** (m - 1)  # t^(m-1)
+    e_term = np.zeros(h, dtype=np.complex128)
+    e_term[1:] = (m[1:] - 1) * tp[:-1]  # (m - 1) t^(m-2)
+    log_term = -tp * t / m
+    F = np.zeros((len(rows), n), dtype=np.complex128)
+    for row, (A, P, B, E, D, K) in zip(F, rows, strict=True):
+        neg = (B / r_c) * tp + (E / r_c**2) * e_term + D * log_term
+        neg[0] += A / r_c
+        neg[1] += P / r_c**2
+        row[n - h:] = neg[::-1]  # waves -h .. -1
+        row[0] = K
+    return F * (n * np.exp(1j * (th0 + np.pi / n) * _wave_numbers(n)))
 
 
 def circle_nodes(n: int, th0: float, r_c: float) -> np.ndarray:
@@ -369,28 +387,19 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
     # nodes symmetric about the trailing edge: the pole of |W'|^2 dz there sums to its PV
     zeta = circle_nodes(n, th0, r_c)
     body = system.body_potential(Omega, U, V, Psi)
-    # w' and dw/dt at fixed zeta of the body (singular only at 0 and -zeta_c: smooth on the
-    # circle, so sampled on a subset of the nodes and interpolated; twice the plain need, since
-    # the Laurent coefficients of w_s are ~|zeta_c|^-3 times its values) and of the vortices in
-    # the quadrature ("far", with their images)
-    n_b = _coarse_size(n, 2.0 * _node_need(r_c / abs(sh.zeta_c)))
-    zb = zeta[:: n // n_b]
-    wp = body.derivative(zb)
-    wt = system.body_potential(*dq)(zb) + Psi * rates.potential_values(q, zb)
-    spec = None
-    if n_b < n:  # the body's spectrum, to which circle_node_sums adds the vortices'
-        spec = np.zeros((2, n), dtype=np.complex128)
-        _add_spectrum(spec, np.array([wp, wt]))
+    # w' and dw/dt at fixed zeta of the body (a Laurent series on the circle: body_spectrum) and
+    # of the vortices in the quadrature ("far", with their images), added as spectra
+    w_t = system.body_potential(*dq)
+    rate = combine_rates(q, rates.basis)
+    spec = body_spectrum(n, th0, r_c, sh.zeta_c, body_terms(body, w_t, rate, Psi))
     wte = complex(body.derivative(zeta_te))
     far = ~near
     if far.any():
         sel = slice(None) if far.all() else far  # views when no vortex is near
-        (vel, rate), at_te = circle_node_sums(zeta, th0, r_c, wake.zeta[sel], wake.gamma[sel],
-                                              wake.zeta_dot[sel], need=need_v[sel],
-                                              spectrum=spec)
-        wp, wt = (vel, rate) if n_b < n else (wp + vel, wt + rate)
+        (wp, wt), at_te = circle_node_sums(zeta, th0, r_c, wake.zeta[sel], wake.gamma[sel],
+                                           wake.zeta_dot[sel], need=need_v[sel], spectrum=spec)
         wte += complex(at_te[0])
-    elif n_b < n:
+    else:
         wp, wt = np.fft.ifft(spec, axis=1)
     if near.any():
         sources, wa, wb = wake_sources(wake.zeta[near], wake.gamma[near], wake.zeta_dot[near],
@@ -437,9 +446,8 @@ def wake_sources(zeta: np.ndarray, gamma: np.ndarray, zeta_dot: np.ndarray,
 def smooth_nodes(shape: Shape) -> int:
     """Quadrature nodes of the smooth part of the integrands: twice the shape's own
     :func:`node_count` (the near poles read Fourier coefficients of smooth factors up to half the
-    node count, docs/forces.md section 4), rounded up to a multiple of 64 so that the coarse node
-    sets of :func:`circle_node_sums` (16, 32, 64) are subsets: 192 at zeta_y = 0, 256 at 0.5."""
-    return int(64 * np.ceil(2 * node_count(shape, np.zeros(0)) / 64))
+    node count, docs/forces.md section 4): 176 at zeta_y = 0, 192 at 0.2, 256 at 0.5."""
+    return 2 * node_count(shape, np.zeros(0))
 
 
 def _node_need(ratio: np.ndarray) -> np.ndarray:
@@ -466,27 +474,29 @@ class _PoleMoments:
         self.j = np.arange(h)
         self.neg = c[..., (-self.j) % n]  # c_-j, j = 0 .. h-1
         self.pos = c[..., self.j + 1]  # c_m, m = 1 .. h (c_h: the Nyquist term, negligible)
+        # (groups x h, rows): the sum over groups and powers as one matrix product
+        self.flat = [np.ascontiguousarray(cf.transpose(0, 2, 1)).reshape(-1, c.shape[1])
+                     for cf in (self.neg, self.pos)]
         self.rot = r * np.exp(1j * (th0 + np.pi / n))
 
     def sums(self, a: np.ndarray, weights: np.ndarray, weights2: np.ndarray,
              group2: int) -> np.ndarray:
         """sum_i weights[g, i] mean(G_g/(zeta - a_i)) over groups g, plus sum_i weights2[i]
-        mean(G_group2/(zeta - a_i)^2), one value per row."""
-        j = self.j
+        mean(G_group2/(zeta - a_i)^2), one value per row. ``a``: k poles outside the circle,
+        then their reflections r^2/conj(a) inside in the same order (the vortices and their
+        images), whose y = conj(x): one Vandermonde matrix serves both."""
+        j, k = self.j, a.size // 2
+        x = self.rot / a[:k]
+        X = np.vander(x, j.size, increasing=True)  # x^0 .. x^(h-1)
+        Y = np.conj(X * x[:, None])  # y^1 .. y^h of the reflections
         total = np.zeros(self.neg.shape[1], dtype=np.complex128)
-        outside = np.abs(a) > abs(self.rot)
-        for sel, coef, sign, weight in ((outside, self.neg, -1.0, j + 1),
-                                        (~outside, self.pos, 1.0, j)):
-            if not sel.any():
-                continue
+        for sel, P, coef, flat, sign, weight in (
+                (slice(0, k), X, self.neg, self.flat[0], -1.0, j + 1),
+                (slice(k, None), Y, self.pos, self.flat[1], 1.0, j)):
             s = a[sel]
-            x = self.rot / s if sign < 0 else s / self.rot
-            X = np.vander(x, j.size, increasing=True)  # x^0 .. x^(h-1)
-            if sign > 0:
-                X = X * x[:, None]  # y^1 .. y^h
-            M1 = (weights[:, sel] / s) @ X  # (groups, h)
-            M2 = (weights2[sel] / s**2) @ X
-            total += sign * np.einsum("gj,grj->r", M1, coef) + (M2 * weight) @ coef[group2].T
+            M1 = (weights[:, sel] / s) @ P  # (groups, h)
+            M2 = (weights2[sel] / s**2) @ P
+            total += sign * (M1.ravel() @ flat) + (M2 * weight) @ coef[group2].T
         return total
 
 
