@@ -49,10 +49,10 @@ def synthetic_state(sim, n: int) -> None:
 def cost(n: int, steps: int, repeat: int) -> dict:
     from taichi_fish.running.runner import build
 
-    out = {}
-    for forces in (False, True):
-        walls, loads = [], []
-        for _ in range(repeat):
+    walls: dict[bool, list[float]] = {False: [], True: []}
+    loads: list[float] = []
+    for _ in range(repeat):  # off and on alternated, so that the machine's drift hits both
+        for forces in (False, True):
             sim = build({"gait": {"a": 0.2}, "output": {"forces": forces, "every": 0.0}})
             synthetic_state(sim, n)
             sim.step()  # compile and warm up
@@ -70,12 +70,14 @@ def cost(n: int, steps: int, repeat: int) -> dict:
             t0 = time.perf_counter()
             for _ in range(steps):
                 sim.step()
-            walls.append((time.perf_counter() - t0) / steps)
-            loads.append(spent[0] / steps)
-        out[forces] = (min(walls), min(loads))
-    off, (on, per_row) = out[False][0], out[True]
+            walls[forces].append((time.perf_counter() - t0) / steps)
+            if forces:
+                loads.append(spent[0] / steps)
+    off, on, per_row = min(walls[False]), min(walls[True]), min(loads)
+    shares = [lo / w for lo, w in zip(loads, walls[True], strict=True)]  # each run's own share
     return {"n": n, "step_off_ms": 1e3 * off, "step_on_ms": 1e3 * on, "loads_per_row_ms": 1e3 * per_row,
-            "overhead_measured": on / off - 1.0, "loads_share_of_run": per_row / on}
+            "overhead_measured": on / off - 1.0, "loads_share_of_run": min(shares),
+            "loads_shares": shares}
 
 
 def seeking_cost(t0: float, window: float, repeat: int) -> dict:

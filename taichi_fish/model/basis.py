@@ -103,8 +103,9 @@ class LaurentRate(NamedTuple):
 def combine_rates(weights, rates: tuple[LaurentRate, ...]) -> LaurentRate:
     """sum_j weights[j] rates[j] for rates of one shape (one zeta_c), e.g. the rate of the body
     potential sum_j q_j w_j."""
-    fields = zip(*(r[:4] + (r.const,) for r in rates), strict=True)
-    a, b, e, d, const = (sum(w * c for w, c in zip(weights, f, strict=True)) for f in fields)
+    a = b = e = d = const = 0j
+    for w, r in zip(np.asarray(weights, dtype=np.float64).tolist(), rates, strict=True):
+        a, b, e, d, const = a + w * r.a, b + w * r.b, e + w * r.e, d + w * r.d, const + w * r.const
     return LaurentRate(a, b, e, d, rates[0].zeta_c, const)
 
 

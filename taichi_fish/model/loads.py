@@ -269,7 +269,8 @@ def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, vortices: np.ndar
         F = np.zeros((2, n), dtype=np.complex128)  # wave m at m mod n
         F[0, :K], F[1, :K] = 1j * G, -1j * H
         neg = min(K + 1, half)  # waves -1 .. -neg of w'
-        F[0, n - neg:] = (1j * np.conj(np.append(-np.sum(g) / r_c, G[:neg - 1])))[::-1]
+        F[0, n - 1] = 1j * np.conj(-np.sum(g) / r_c)  # G_-1
+        F[0, n - neg:n - 1] = (1j * np.conj(G[:neg - 1]))[::-1]
         F[1, n - K + 1:] = (1j * np.conj(H[1:]))[::-1]
         waves = _wave_numbers(n)
         at_edge += F @ np.exp(1j * th0 * waves)
