@@ -452,8 +452,9 @@ def smooth_nodes(shape: Shape) -> int:
 
 
 def _node_need(ratio: np.ndarray) -> np.ndarray:
-    """Nodes on which a source at radius ratio ``ratio`` (> 1) is interpolated to exp(-NODE_DIGITS)
-    (its Fourier coefficients fall like ratio^-|k|: 2 NODE_DIGITS / ln ratio)."""
+    """Nodes that resolve a source at radius ratio ``ratio`` (> 1) to exp(-NODE_DIGITS): its
+    Fourier coefficients on the circle fall like ratio^-|k|, so it needs wave numbers up to
+    NODE_DIGITS / ln ratio, i.e. 2 NODE_DIGITS / ln ratio nodes (half of it: its series' terms)."""
     return 2.0 * NODE_DIGITS / np.maximum(np.log(ratio), 1e-300)
 
 
