@@ -68,6 +68,21 @@ def test_pressure_force_equals_impulse_rate(rng, zeta_y, n_vortices, gap):
     assert (loads.n_poles > 0) == (2 * ld.NODE_DIGITS / np.log1p(gap) > loads.n_nodes)
 
 
+@pytest.mark.parametrize("mu, zeta_y", [(0.3, 0.5), (0.2, -0.6), (0.1, 0.3)])
+def test_pressure_force_equals_impulse_rate_thick_foils(rng, mu, zeta_y):
+    """As above for small mu, where the body potentials' singularity at -zeta_c lies farther
+    out than the zero of F' (node_count must follow it: 1e-6 errors otherwise)."""
+    system = MomentumSystem(Shape(zeta_y, 1.0, mu))
+    assert abs(system.shape.zeta_c) > abs(system.shape.zeta_c + system.shape.alpha)
+    q, dq = rng.normal(size=4), rng.normal(size=4)
+    zeta = np.array([1.02, 1.5, 2.5]) * np.exp(2j * np.pi * rng.random(3))
+    wake = free_wake(system, 0.7, q, zeta, rng.normal(size=3))
+    loads = ld.pressure_loads(system, 0.7, q, dq, wake)
+    force, torque = ld.impulse_loads(system, 0.7, q, dq, wake)
+    assert abs(loads.force - force) < 1e-9 * (1.0 + abs(force))
+    assert abs(loads.torque - torque) < 1e-9 * (1.0 + abs(torque))
+
+
 @pytest.mark.parametrize("zeta_y, edge_gap, offset", [(0.0, 3e-3, 0.0), (0.25, 5e-3, 2e-3),
                                                       (-0.3, 0.02, 0.4)])
 def test_near_poles_equal_the_quadrature(rng, zeta_y, edge_gap, offset):

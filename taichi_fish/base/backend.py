@@ -134,6 +134,12 @@ def current_arch() -> str | None:
     return _current_arch
 
 
+def ensure() -> str:
+    """The arch in use, starting Taichi on the CPU first if nothing has started it (library
+    calls outside a run, e.g. ``loads.pressure_loads`` or ``vortex_sums.cauchy_sum``)."""
+    return _current_arch if _current_arch is not None else init("cpu")
+
+
 def version() -> str:
     """Taichi's version, e.g. ``"1.7.4"`` (from the installed package's metadata: no import)."""
     from importlib import metadata

@@ -212,11 +212,13 @@ def node_count(shape: Shape, zeta: np.ndarray) -> int:
     """Quadrature nodes for this shape and wake.
 
     The integrands are analytic in an annulus about the circle except at the trailing-edge pole
-    (summed exactly by the symmetric nodes): the second zero of F' at -zeta_c - alpha inside
-    (radius 0.70 r_c at zeta_y = 0, 0.79 r_c at |zeta_y| = 0.5), and the nearest vortex and its
-    image. n >= NODE_DIGITS / |log R| for each, R the radius ratio.
+    (summed exactly by the symmetric nodes): inside, the second zero of F' at -zeta_c - alpha
+    (radius 0.70 r_c at zeta_y = 0, 0.79 r_c at |zeta_y| = 0.5 for mu = 0.74) and the body
+    potentials' singularity at -zeta_c (0.15 r_c and 0.52 r_c; the farther out of the two for
+    small mu: 0.54 r_c against 0.08 r_c at mu = 0.3, zeta_y = 0); outside, the nearest vortex
+    and its image. n >= NODE_DIGITS / |log R| for each, R the radius ratio.
     """
-    ratio = abs(shape.zeta_c + shape.alpha) / shape.r_c
+    ratio = max(abs(shape.zeta_c + shape.alpha), abs(shape.zeta_c)) / shape.r_c
     need = NODE_DIGITS / max(-np.log(ratio), 1e-9)
     if zeta.size:
         gap_ratio = float(np.min(np.abs(zeta))) / shape.r_c
@@ -293,7 +295,10 @@ def _series(vortices: np.ndarray, g: np.ndarray, h: np.ndarray, terms: np.ndarra
     k < terms[j] (at least), k < max(terms) (``kernels.loads.circle_series``)."""
     global _series_kernel
     if _series_kernel is None:
+        from ..base import backend
         from ..base.launch import Launcher
+
+        backend.ensure()  # a library call before any run starts Taichi on the CPU
         from ..kernels.loads import circle_series
 
         _series_kernel = Launcher(circle_series)

@@ -75,13 +75,6 @@ _crossover_memo: dict[str, int] = {}
 # argument handling
 
 
-def _ensure_backend() -> str:
-    arch = backend.current_arch()
-    if arch is None:
-        arch = backend.init("cpu")
-    return arch
-
-
 def _check_method_tol(method: str, tol: float) -> None:
     if method not in METHODS:
         raise ValueError(f"method = {method!r} is not one of {', '.join(METHODS)}")
@@ -388,7 +381,7 @@ def calibrate_crossover(
     returned from there on later calls unless ``force``. Takes about a second.
     """
     _check_method_tol("fast", tol)
-    arch = _ensure_backend()
+    arch = backend.ensure()
     key = _cache_key(arch, tol)
     path = _cache_dir(cache_dir) / "crossover.json"
     memo_key = f"{path}|{key}"
@@ -478,7 +471,7 @@ def _dispatch(targets, sources, weights, method: str, tol: float, crossover: int
     term (the direct one pays a log per pair, the fast one up to two real-weight passes).
     """
     t, s, w, same = _prepare(targets, sources, weights, method, tol)
-    _ensure_backend()
+    backend.ensure()
     if method == "auto":
         method = "fast" if _use_fast(t.shape[0], s.shape[0], tol, crossover) else "direct"
     if method == "direct":
