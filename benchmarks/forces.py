@@ -96,6 +96,7 @@ def seeking_cost(t0: float, window: float, repeat: int) -> dict:
         sim.step()
     start = sim.state.copy()
     walls: dict[bool, list[float]] = {False: [], True: []}
+    cpus: dict[bool, list[float]] = {False: [], True: []}  # process CPU time, all threads
     inside, rows, n_poles = [], [], []
     for _ in range(repeat):
         for forces in (False, True):
@@ -114,11 +115,12 @@ def seeking_cost(t0: float, window: float, repeat: int) -> dict:
                     return r
 
                 sim.loads.loads = timed
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             n0 = sim.state.step
             while (sim.state.step - n0) * dt < window - 1e-9:
                 sim.step()
             walls[forces].append(time.perf_counter() - t)
+            cpus[forces].append(time.process_time() - c)
             if forces:
                 inside.append(sum(spent) / walls[True][-1])
                 rows.append(len(spent))
@@ -126,6 +128,8 @@ def seeking_cost(t0: float, window: float, repeat: int) -> dict:
     return {"t0": t0, "window": window, "n_vortices": int(sim.state.Z.size), "rows": rows[0],
             "wall_off_s": off, "wall_on_s": on, "walls_off_s": walls[False], "walls_on_s": walls[True],
             "share_by_wall": (on - off) / on, "share_inside": min(inside),
+            "cpu_off_s": cpus[False], "cpu_on_s": cpus[True],
+            "share_by_cpu": (min(cpus[True]) - min(cpus[False])) / min(cpus[True]),
             "shares_inside": inside, "mean_poles": float(np.mean(n_poles))}
 
 
@@ -231,7 +235,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['rows']} rows, {r['mean_poles']:.0f} near poles per row on average):")
         print(f"  wall off {r['wall_off_s']:.2f} s, on {r['wall_on_s']:.2f} s (best of {args.repeat}); "
               f"loads' share: {100 * r['share_inside']:.1f}% timed inside the run, "
-              f"{100 * r['share_by_wall']:.1f}% by wall difference", flush=True)
+              f"{100 * r['share_by_wall']:.1f}% by wall difference, "
+              f"{100 * r['share_by_cpu']:.1f}% by CPU-time difference", flush=True)
     if args.study:
         print(f"forward gait, t = {args.t}, dt = {args.dt}: means over whole cycles in the second half")
         data["study"] = study(args.a, args.omega, args.t, args.dt)
