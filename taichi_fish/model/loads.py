@@ -202,10 +202,14 @@ def body_acceleration(system: MomentumSystem, rates: ShapeRates, q: np.ndarray, 
     T(zeta_y) q + p_v = 0 at all times between sheds, so
     I (Omega, U, V)' = -(dT/dzeta_y Psi q + b Psi' + p_v'), p_v = (A_v, Re P_v, Im P_v).
     """
-    Psi = q[3]
+    Psi = float(q[3])
     dA, dP = vortex_impulse_rate(system, rates, wake, Psi)
-    rhs = -(rates.total @ q * Psi + system.b * dPsi + np.array([dA, dP.real, dP.imag]))
-    return np.append(np.linalg.solve(system.I, rhs), dPsi)
+    shape_part = (rates.total @ q * Psi).tolist()
+    # the balance's own solve (I factored once per camber): I x = -(b Psi' + p) with
+    # p = dT/dzeta_y Psi q + p_v'
+    x = system.solve(float(dPsi), shape_part[0] + dA,
+                     complex(shape_part[1] + dP.real, shape_part[2] + dP.imag))
+    return np.array([x[0], x[1], x[2], dPsi])
 
 
 def node_count(shape: Shape, zeta: np.ndarray) -> int:
