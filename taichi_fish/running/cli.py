@@ -119,6 +119,13 @@ def cmd_config(args: argparse.Namespace) -> int:
     return 2
 
 
+def _display_flags(p: argparse.ArgumentParser) -> None:
+    """--quiet and --no-plot, the same for ``run`` and ``resume``."""
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-plot", action="store_true",
+                   help="skip trajectory.png (and forces.png, when the loads are recorded)")
+
+
 def make_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="taichi-fish",
@@ -142,8 +149,7 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--t-end", type=float, default=None, help="override run.t_end")
     r.add_argument("--arch", default=None, help="override run.arch (Taichi backend)")
     r.add_argument("--force", action="store_true", help="overwrite a non-empty output directory")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
-    r.add_argument("--no-plot", action="store_true", help="skip trajectory.png")
+    _display_flags(r)
     r.set_defaults(func=cmd_run)
 
     rs = sub.add_parser(
@@ -153,8 +159,7 @@ def make_parser() -> argparse.ArgumentParser:
     )
     rs.add_argument("dir", help="run directory (holds config.toml and checkpoint.npz)")
     rs.add_argument("--t-end", type=float, default=None, help="run further than run.t_end")
-    rs.add_argument("--quiet", action="store_true", help="no progress bar")
-    rs.add_argument("--no-plot", action="store_true", help="skip trajectory.png")
+    _display_flags(rs)
     rs.set_defaults(func=cmd_resume)
 
     sw = sub.add_parser(
