@@ -289,7 +289,7 @@ def test_circle_node_sums_equal_the_direct_sums(rng, n):
     (circle_node_sums; the images' series from the vortices') equal the direct sums of
     wake_sources on every node and at the point r_c e^{i th0}, with vortices 1e-3 r_c from the
     body among them (summed directly: their series would need more than n/2 terms) and the
-    spectrum of other samples added."""
+    wave coefficients of other samples added."""
     m, r_c = 600, 1.2
     zk = r_c * (1.3 + 20 * rng.random(m)) * np.exp(2j * np.pi * rng.random(m))
     zk[:4] = r_c * (1.001 + 0.01 * rng.random(4)) * np.exp(2j * np.pi * rng.random(4))
@@ -301,8 +301,10 @@ def test_circle_node_sums_equal_the_direct_sums(rng, n):
     need = ld._node_need(np.abs(zk) / r_c)
     assert (need > n).any() and (need <= n // 2).mean() > 0.9
     other = rng.normal(size=(2, n)) + 1j * rng.normal(size=(2, n))
-    got, at = ld.circle_node_sums(nodes, th0, r_c, zk, gamma, zd,
-                                  spectrum=np.fft.fft(other, axis=1))
+    # the wave coefficients of the other samples (node_values' inverse)
+    waves = np.fft.fftfreq(n, 1.0 / n)
+    coeffs = np.fft.fft(other, axis=1) / (n * np.exp(1j * (th0 + np.pi / n) * waves))
+    got, at = ld.circle_node_sums(nodes, th0, r_c, zk, gamma, zd, others=coeffs)
     sources, wa, wb = ld.wake_sources(zk, gamma, zd, r_c)
     targets = np.append(nodes, r_c * np.exp(1j * th0))
     direct = direct_sums(targets, sources, wa, wb)
@@ -323,8 +325,8 @@ def test_body_spectrum_equals_the_values(rng, zeta_y):
     rate = combine_rates(q, ld.ShapeRates(system).basis)
     n, th0 = ld.smooth_nodes(shape), float(np.angle(shape.zeta_te))
     nodes = ld.circle_nodes(n, th0, shape.r_c)
-    spec = ld.body_spectrum(n, th0, shape.r_c, shape.zeta_c, ld.body_terms(body, w_t, rate, q[3]))
-    got = np.fft.ifft(spec, axis=1)
+    coeffs = ld.body_spectrum(n, shape.r_c, shape.zeta_c, ld.body_terms(body, w_t, rate, q[3]))
+    got = ld.node_values(coeffs, th0)
     for g, want in zip(got, (body.derivative(nodes), w_t(nodes) + q[3] * rate(nodes)), strict=True):
         assert np.max(np.abs(g - want)) < 1e-12 * np.max(np.abs(want))
 

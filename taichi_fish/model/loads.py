@@ -235,7 +235,7 @@ _series_kernel = None  # a base.launch.Launcher of kernels.loads.circle_series, 
 
 def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, vortices: np.ndarray,
                      gamma: np.ndarray, zeta_dot: np.ndarray, need: np.ndarray | None = None,
-                     spectrum: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                     others: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """w' and dw/dt at fixed zeta of the vortices (circle plane, strengths ``gamma``,
     velocities ``zeta_dot``) and their images, on the nodes ``zeta = circle_nodes(n, th0, r_c)``
     and at the point t_e = r_c e^{i th0} (the trailing edge's angle); the terms of
@@ -255,15 +255,16 @@ def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, vortices: np.ndar
     A vortex at radius ratio R = |s|/r_c falls like R^-k: NODE_DIGITS / ln R terms (half its
     :func:`_node_need`, plus the one that the images' dw/dt reads) keep it to exp(-NODE_DIGITS).
     Every vortex whose need is at most n (all but the near ones, which :func:`pressure_loads`
-    takes as poles) is summed as its series and the spectrum transformed to the nodes once;
-    the others are summed directly. ``spectrum``: the FFT of other samples on the nodes to add
-    (the body's terms; modified in place). ``need``: each vortex's :func:`_node_need`, if known.
+    takes as poles) is summed as its series and the series go to the nodes in one transform
+    (:func:`node_values`) together with ``others``, the wave coefficients of other terms (the
+    body's, :func:`body_spectrum`); the rest are summed directly. ``need``: each vortex's
+    :func:`_node_need`, if known.
     Returns the rows (w', dw/dt) on the nodes and their vortex parts at t_e.
     """
     n = zeta.size
     if need is None:
         need = _node_need(np.abs(vortices) / r_c)
-    spec = np.zeros((2, n), dtype=np.complex128) if spectrum is None else spectrum
+    F = np.zeros((2, n), dtype=np.complex128) if others is None else others.copy()
     at_edge = np.zeros(2, dtype=np.complex128)
     by_series = need <= n
     if by_series.any():
@@ -272,17 +273,15 @@ def circle_node_sums(zeta: np.ndarray, th0: float, r_c: float, vortices: np.ndar
         terms = np.minimum(np.ceil(0.5 * need[sel]) + 1.0, n // 2).astype(np.int32)
         G, H = _series(vortices[sel], g, g * zeta_dot[sel], terms, r_c)
         K, half = G.size, n // 2  # K <= n/2: waves -n/2 .. n/2 - 1, the nodes' FFT bins
-        F = np.zeros((2, n), dtype=np.complex128)  # wave m at m mod n
-        F[0, :K], F[1, :K] = 1j * G, -1j * H
+        W = np.zeros((2, n), dtype=np.complex128)  # wave m at m mod n
+        W[0, :K], W[1, :K] = 1j * G, -1j * H
         neg = min(K + 1, half)  # waves -1 .. -neg of w'
-        F[0, n - 1] = 1j * np.conj(-np.sum(g) / r_c)  # G_-1
-        F[0, n - neg:n - 1] = (1j * np.conj(G[:neg - 1]))[::-1]
-        F[1, n - K + 1:] = (1j * np.conj(H[1:]))[::-1]
-        waves = _wave_numbers(n)
-        at_edge += F @ np.exp(1j * th0 * waves)
-        # the FFT of the node samples holds n F_m e^{i m phi}, phi = th0 + pi/n the first node
-        spec += F * (n * np.exp(1j * (th0 + np.pi / n) * waves))
-    out = np.fft.ifft(spec, axis=1)
+        W[0, n - 1] = 1j * np.conj(-np.sum(g) / r_c)  # G_-1
+        W[0, n - neg:n - 1] = (1j * np.conj(G[:neg - 1]))[::-1]
+        W[1, n - K + 1:] = (1j * np.conj(H[1:]))[::-1]
+        at_edge += W @ np.exp(1j * th0 * _wave_numbers(n))
+        F += W
+    out = node_values(F, th0)
     if not by_series.all():
         direct = ~by_series
         sources, wa, wb = wake_sources(vortices[direct], gamma[direct], zeta_dot[direct], r_c)
@@ -314,6 +313,14 @@ def _series(vortices: np.ndarray, g: np.ndarray, h: np.ndarray, terms: np.ndarra
     return c[:, 0], c[:, 1]
 
 
+def node_values(F: np.ndarray, th0: float) -> np.ndarray:
+    """Samples on ``circle_nodes(n, th0, r)`` of sum_m F_m u^m, u = e^{i theta}, from the wave
+    coefficients F (rows, n; wave m at index m mod n, |m| <= n/2): the nodes' FFT holds
+    n F_m e^{i m phi}, phi = th0 + pi/n the first node's angle, so one inverse FFT."""
+    n = F.shape[-1]
+    return np.fft.ifft(F * (n * np.exp(1j * (th0 + np.pi / n) * _wave_numbers(n))), axis=-1)
+
+
 @functools.cache
 def _wave_numbers(n: int) -> np.ndarray:
     """The integer wave numbers of numpy's FFT bins for n samples (-n/2 .. n/2 - 1)."""
@@ -330,9 +337,10 @@ def body_terms(body: Laurent, w_t: Laurent, rate: LaurentRate,
              w_t.const + Psi * rate.const)]
 
 
-def body_spectrum(n: int, th0: float, r_c: float, zeta_c: complex,
+def body_spectrum(n: int, r_c: float, zeta_c: complex,
                   rows: list[tuple[complex, ...]]) -> np.ndarray:
-    """The FFT of samples on ``circle_nodes(n, th0, r_c)`` of functions of the body's form
+    """The wave coefficients on the circle |zeta| = r_c (:func:`node_values`, n of them) of
+    functions of the body's form
 
         f = A/zeta + P/zeta^2 + B/s + E/s^2 + D log(s/zeta) + K,   s = zeta + zeta_c,
 
@@ -342,9 +350,8 @@ def body_spectrum(n: int, th0: float, r_c: float, zeta_c: complex,
 
         F_-m = (A/r_c) [m=1] + (P/r_c^2) [m=2] + (B/r_c) t^(m-1) + (E/r_c^2) (m-1) t^(m-2) - D t^m/m
 
-    and F_0 = K (MODEL.md section 3), for m up to n/2: |t| is below the radius ratio of the
-    trailing edge's inner singularity, so the cut is below exp(-NODE_DIGITS) (:func:`node_count`).
-    The samples' FFT holds n F_m e^{i m phi} at m mod n, phi = th0 + pi/n (the first node)."""
+    and F_0 = K (MODEL.md section 3), for m up to n/2: |t| is one of the inner radius ratios that
+    :func:`node_count` follows, so the cut is below exp(-NODE_DIGITS)."""
     h = n // 2
     m = np.arange(1, h + 1)
     t = -zeta_c / r_c
@@ -359,7 +366,7 @@ def body_spectrum(n: int, th0: float, r_c: float, zeta_c: complex,
         neg[1] += P / r_c**2
         row[n - h:] = neg[::-1]  # waves -h .. -1
         row[0] = K
-    return F * (n * np.exp(1j * (th0 + np.pi / n) * _wave_numbers(n)))
+    return F
 
 
 def circle_nodes(n: int, th0: float, r_c: float) -> np.ndarray:
@@ -398,19 +405,19 @@ def pressure_loads(system: MomentumSystem, theta: float, q: np.ndarray, dq: np.n
     zeta = circle_nodes(n, th0, r_c)
     body = system.body_potential(Omega, U, V, Psi)
     # w' and dw/dt at fixed zeta of the body (a Laurent series on the circle: body_spectrum) and
-    # of the vortices in the quadrature ("far", with their images), added as spectra
+    # of the vortices in the quadrature ("far", with their images), added as wave coefficients
     w_t = system.body_potential(*dq)
     rate = combine_rates(q, rates.basis)
-    spec = body_spectrum(n, th0, r_c, sh.zeta_c, body_terms(body, w_t, rate, Psi))
+    coeffs = body_spectrum(n, r_c, sh.zeta_c, body_terms(body, w_t, rate, Psi))
     wte = complex(body.derivative(zeta_te))
     far = ~near
     if far.any():
         sel = slice(None) if far.all() else far  # views when no vortex is near
         (wp, wt), at_te = circle_node_sums(zeta, th0, r_c, wake.zeta[sel], wake.gamma[sel],
-                                           wake.zeta_dot[sel], need=need_v[sel], spectrum=spec)
+                                           wake.zeta_dot[sel], need=need_v[sel], others=coeffs)
         wte += complex(at_te[0])
     else:
-        wp, wt = np.fft.ifft(spec, axis=1)
+        wp, wt = node_values(coeffs, th0)
     if near.any():
         sources, wa, wb = wake_sources(wake.zeta[near], wake.gamma[near], wake.zeta_dot[near],
                                        r_c)
