@@ -185,6 +185,9 @@ base = "{SEEKING}"
                          progress=False, plot=False)
         thread.join()
         with Client(cluster.scheduler_address) as client:  # what each worker process set up
+            # the killed worker's restart may still be registering when the sweep ends (a
+            # 1.5 s run can finish first): wait for it, so that its setup is read too
+            client.wait_for_workers(2, timeout=60)
             setup = client.run(_taichi_setup)
     finally:
         cluster.close()
