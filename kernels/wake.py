@@ -5,6 +5,10 @@ MODEL.md sections 4-5. One launch of :func:`wake_geometry` then one of
 right-hand-side evaluation; the host solves the 3x3 momentum balance between the two.
 Few, packed arguments: Taichi's Python-side cost is ~20 us per ndarray argument per launch.
 
+Every kernel takes the vortex count ``n``: the arrays are the capacity-grown buffers of
+``taichi_fish.model.dynamics`` / ``wake_stepper`` (issue 15: allocated once, grown
+geometrically as vortices are shed), of which the first ``n`` columns or rows are the wake.
+
 ``serial`` (compile-time) runs the loop on the calling thread: Taichi's parallel-for costs about
 0.1 ms per launch on CPU, more than the whole loop at small N.
 
@@ -48,8 +52,8 @@ WAKE_ROWS = 8
 
 
 @ti.kernel
-def wake_geometry(Z: V2, gamma: F1, geo: F1, wake: F2, serial: ti.template()):
-    """World positions Z_k -> packed columns, one per vortex: circle-plane zeta_k, its image
+def wake_geometry(Z: V2, gamma: F1, geo: F1, wake: F2, n: ti.i32, serial: ti.template()):
+    """World positions Z_k (k < n) -> packed columns, one per vortex: circle-plane zeta_k, its image
     r_c^2/conj(zeta_k), gamma_k and the impulse contributions (A_k, Px_k, Py_k).
 
     Contributions are written per vortex and summed on the host, so the sum is deterministic
@@ -67,7 +71,7 @@ def wake_geometry(Z: V2, gamma: F1, geo: F1, wake: F2, serial: ti.template()):
     cO = geo[13]
     two_pi = 2.0 * ti.math.pi
     ti.loop_config(serialize=serial)
-    for k in range(Z.shape[0]):
+    for k in range(n):
         z = cmul(rot_inv, Z[k] - z0)  # body frame
         zk = inverse_map(z, zeta_c, alpha)
         img = r2 * zk / cabs2(zk)  # r_c^2 / conj(zeta_k)
@@ -87,8 +91,8 @@ def wake_geometry(Z: V2, gamma: F1, geo: F1, wake: F2, serial: ti.template()):
 
 
 @ti.func
-def pair_sum(t: vec2, wake: ti.template(), delta2: ti.f64) -> vec2:
-    """sum_j i gamma_j [1/(t - zeta_j) - 1/(t - image_j)]: the vortex part of w'(t).
+def pair_sum(t: vec2, wake: ti.template(), n: ti.i32, delta2: ti.f64) -> vec2:
+    """sum_{j<n} i gamma_j [1/(t - zeta_j) - 1/(t - image_j)]: the vortex part of w'(t).
 
     A vortex exactly at t (the target's own singular term) contributes zero; images never coincide
     with a point outside the circle. i gamma/d = gamma (dy + i dx)/|d|^2, and with a Krasny
@@ -96,7 +100,7 @@ def pair_sum(t: vec2, wake: ti.template(), delta2: ti.f64) -> vec2:
     """
     acc_re = 0.0
     acc_im = 0.0
-    for j in range(wake.shape[1]):
+    for j in range(n):
         g = wake[4, j]
         dx1 = t[0] - wake[0, j]
         dy1 = t[1] - wake[1, j]
@@ -141,16 +145,17 @@ def world_velocity(zk: vec2, g: ti.f64, s: vec2, vel: ti.template()) -> vec2:
 
 
 @ti.kernel
-def wake_velocity_direct(wake: F2, vel: F1, dZ: V2, serial: ti.template()):
+def wake_velocity_direct(wake: F2, vel: F1, dZ: V2, n: ti.i32, serial: ti.template()):
     """World-frame vortex velocities with the pair sum done directly (N targets x 2N sources)."""
     ti.loop_config(serialize=serial)
-    for k in range(wake.shape[1]):
+    for k in range(n):
         zk = vec2(wake[0, k], wake[1, k])
-        dZ[k] = world_velocity(zk, wake[4, k], pair_sum(zk, wake, vel[11]), vel)
+        dZ[k] = world_velocity(zk, wake[4, k], pair_sum(zk, wake, n, vel[11]), vel)
 
 
 @ti.kernel
-def wake_velocity_direct_subset(wake: F2, targets: I1, vel: F1, dZ: V2, serial: ti.template()):
+def wake_velocity_direct_subset(wake: F2, targets: I1, vel: F1, dZ: V2, n: ti.i32,
+                                serial: ti.template()):
     """As :func:`wake_velocity_direct` for the vortices ``targets`` only (dZ[i] is the velocity
     of vortex targets[i]); every vortex and image is still a source. Locally refined steps use
     it for the few vortices near the body (``taichi_fish.model.simulation``)."""
@@ -158,21 +163,21 @@ def wake_velocity_direct_subset(wake: F2, targets: I1, vel: F1, dZ: V2, serial: 
     for i in range(targets.shape[0]):
         k = targets[i]
         zk = vec2(wake[0, k], wake[1, k])
-        dZ[i] = world_velocity(zk, wake[4, k], pair_sum(zk, wake, vel[11]), vel)
+        dZ[i] = world_velocity(zk, wake[4, k], pair_sum(zk, wake, n, vel[11]), vel)
 
 
 @ti.kernel
-def wake_velocity(wake: F2, pair: V2, vel: F1, dZ: V2, serial: ti.template()):
+def wake_velocity(wake: F2, pair: V2, vel: F1, dZ: V2, n: ti.i32, serial: ti.template()):
     """World-frame vortex velocities from a precomputed pair sum (the fast-summation path)."""
     ti.loop_config(serialize=serial)
-    for k in range(wake.shape[1]):
+    for k in range(n):
         dZ[k] = world_velocity(vec2(wake[0, k], wake[1, k]), wake[4, k], pair[k], vel)
 
 
 @ti.kernel
-def edge_sum(wake: F2, t: F1, out: V2):
+def edge_sum(wake: F2, t: F1, out: V2, n: ti.i32):
     """The vortex part of w'(t) at one point t = (t[0], t[1]) (the trailing edge, for the Kutta
     condition). ``t`` is an array, not a vec2 argument: Taichi packs a vector argument in ~0.1 ms."""
     ti.loop_config(serialize=True)
     for _ in range(1):
-        out[0] = pair_sum(vec2(t[0], t[1]), wake, 0.0)  # the edge sees the exact (unregularised) flow
+        out[0] = pair_sum(vec2(t[0], t[1]), wake, n, 0.0)  # the edge sees the exact (unregularised) flow

@@ -28,13 +28,13 @@ def test_launcher_matches_the_public_call_bit_for_bit(rng):
     assert launch.fast  # CPU: the prepared path is the one under test
     for serial in (True, False):
         ref, out = np.empty((8, 57)), np.empty((8, 57))
-        wake.wake_geometry(Zv, gamma, geo, ref, serial)
-        launch(Zv, gamma, geo, out, serial)
+        wake.wake_geometry(Zv, gamma, geo, ref, 57, serial)
+        launch(Zv, gamma, geo, out, 57, serial)
         assert np.array_equal(ref, out)
         # the bound parameter array is read again at each launch, not copied once
         geo[0] += 0.25
-        wake.wake_geometry(Zv, gamma, geo, ref, serial)
-        launch(Zv, gamma, geo, out, serial)
+        wake.wake_geometry(Zv, gamma, geo, ref, 57, serial)
+        launch(Zv, gamma, geo, out, 57, serial)
         assert np.array_equal(ref, out)
 
 
@@ -45,8 +45,8 @@ def test_launcher_rebinds_a_new_array_of_another_length(rng):
     for n in (5, 40, 5):
         Zv, gamma, geo = _wake_inputs(rng, n)
         ref, out = np.empty((8, n)), np.empty((8, n))
-        wake.wake_geometry(Zv, gamma, geo, ref, True)
-        launch(Zv, gamma, geo, out, True)
+        wake.wake_geometry(Zv, gamma, geo, ref, n, True)
+        launch(Zv, gamma, geo, out, n, True)
         assert np.array_equal(ref, out)
 
 
@@ -56,13 +56,13 @@ def test_launcher_refuses_what_a_raw_pointer_cannot_take(rng):
     Zv, gamma, geo = _wake_inputs(rng, 8)
     launch = Launcher(wake.wake_geometry)
     out = np.empty((8, 8))
-    launch(Zv, gamma, geo, out, True)  # compiled; later calls bypass Taichi's own checks
+    launch(Zv, gamma, geo, out, 8, True)  # compiled; later calls bypass Taichi's own checks
     with pytest.raises(TypeError, match="dtype"):
-        launch(Zv, gamma.astype(np.float32), geo, out, True)
+        launch(Zv, gamma.astype(np.float32), geo, out, 8, True)
     with pytest.raises(TypeError, match="contiguous"):
-        launch(Zv, np.repeat(gamma, 2)[::2], geo, out, True)
+        launch(Zv, np.repeat(gamma, 2)[::2], geo, out, 8, True)
     with pytest.raises(TypeError, match="ndim"):
-        launch(Zv, gamma, geo, out.ravel(), True)
+        launch(Zv, gamma, geo, out.ravel(), 8, True)
 
 
 def test_launcher_public_fallback(rng):
@@ -72,8 +72,8 @@ def test_launcher_public_fallback(rng):
     launch = Launcher(wake.wake_geometry)
     launch.fast = False  # what a GPU arch gets: Taichi's own call
     ref, out = np.empty((8, 9)), np.empty((8, 9))
-    wake.wake_geometry(Zv, gamma, geo, ref, True)
-    launch(Zv, gamma, geo, out, True)
+    wake.wake_geometry(Zv, gamma, geo, ref, 9, True)
+    launch(Zv, gamma, geo, out, 9, True)
     assert np.array_equal(ref, out)
 
 

@@ -132,6 +132,13 @@ def test_predicted_unresolved_step_skips_to_local_refinement(wake_state, monkeyp
         return rate
 
     monkeypatch.setattr(simulation, "radial_rate", alarming)
+    begin = simulation.WakeStepper.begin
+
+    def alarmed(self, *args):  # the kernel's prediction too
+        ratio, bad = begin(self, *args)
+        return (1.5 if args[-1] else ratio), bad
+
+    monkeypatch.setattr(simulation.WakeStepper, "begin", alarmed)
     calls = []
     evaluate = sim.dyn.evaluate
 

@@ -45,11 +45,12 @@ class Launcher:
     arguments select the compiled instance as in Taichi.
     """
 
-    def __init__(self, kernel: Any):
+    def __init__(self, kernel: Any, fast: bool = True):
         self.kernel = kernel
         self._primal = getattr(kernel, "_primal", None)
         self._instances: dict[tuple, _Prepared] = {}
-        fast = backend.current_arch() in backend.CPU_ARCHS and self._primal is not None
+        # fast=False: the caller passes Taichi ndarrays (``model.buffers``), which take the public path
+        fast = fast and backend.current_arch() in backend.CPU_ARCHS and self._primal is not None
         self._templates: tuple[int, ...] = ()
         if fast:
             try:

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..base.arrays import as_vec2
 from ..base.launch import Launcher
+from . import buffers
 from .momentum import MomentumSystem
 from .shape import Shape, check_foil
 
@@ -95,19 +96,34 @@ class Dynamics:
             raise ValueError("wake.blob must be >= 0 and needs solver.summation = 'direct'")
         self.blob = float(blob)  # Krasny blob radius delta in the circle plane (0: point vortices)
         # Host-path state (issue 15): prepared launches, parameter buffers filled in place, wake
-        # buffers reused while N stays the same, and the shape-only systems of recent cambers.
-        self._launch_geometry = Launcher(wake.wake_geometry)
-        self._launch_direct = Launcher(wake.wake_velocity_direct)
+        # buffers grown by doubling, and the shape-only systems of recent cambers.
+        # [0]: evaluate()'s numpy buffers, [1]: the RK stages' (evaluate_into) buffers of
+        # model.buffers (Taichi ndarrays off the CPU): each launcher keeps its arrays bound, so
+        # the two callers do not re-point each other's arguments every stage.
+        self.owned = buffers.taichi_owned()  # the stages' buffers are Taichi ndarrays
+        fast = not self.owned
+        self._launch_geometry = (Launcher(wake.wake_geometry), Launcher(wake.wake_geometry, fast))
+        self._launch_direct = (Launcher(wake.wake_velocity_direct),
+                               Launcher(wake.wake_velocity_direct, fast))
         self._launch_subset = Launcher(wake.wake_velocity_direct_subset)
-        self._launch_velocity = Launcher(wake.wake_velocity)
+        self._launch_velocity = (Launcher(wake.wake_velocity), Launcher(wake.wake_velocity, fast))
         self._launch_edge = Launcher(wake.edge_sum)
         self._geo = np.empty(14)
         self._vel = np.empty(12)
         self._edge_t = np.empty(2)
         self._edge_out = np.empty((1, 2))
-        self._n = -1  # the N the wake buffers below are sized for
-        self._Z = self._Zv = self._wake_buf = None
-        self._dZ_bufs: dict[int, np.ndarray] = {}  # (m, 2) velocity outputs by target count
+        # Wake buffers for up to `_cap` vortices, grown by doubling (the kernels take N): the
+        # staged positions, the packed wake and the full velocity output.
+        self._cap = 0
+        self._Zv = self._wake_buf = self._dZ_all = np.empty((0, 2))
+        self._Z = np.empty(0, np.complex128)
+        # the stages' packed wake (the same array as _wake_buf unless Taichi-owned), its
+        # gamma row's source (Taichi-owned: the host array it was loaded from) and row sums
+        self._wake_stage = self._wake_buf
+        self._gamma_stage: tuple = (None, None)
+        self._partial = self._sums = None
+        self._dZ_bufs: dict[int, np.ndarray] = {}  # (m, 2) subset velocity outputs by target count
+        self._view_cache: tuple | None = None  # see _views
         self._shapes: dict = {}
         self._systems: dict = {}
 
@@ -133,29 +149,42 @@ class Dynamics:
         return system
 
     def _buffers(self, n: int) -> None:
-        """Size the wake buffers for N = n vortices (reallocated only when N changes)."""
-        if n != self._n:
-            self._n = n
-            self._Z = np.empty(n, np.complex128)
-            self._Zv = self._Z.view(np.float64).reshape(n, 2)
-            self._wake_buf = np.empty((self._wake.WAKE_ROWS, n))
-            if len(self._dZ_bufs) > 8:
-                self._dZ_bufs.clear()
+        """Room for N = n vortices in the wake buffers (grown by doubling, so a run that sheds
+        reallocates O(log N) times and the prepared launches keep their bound arrays)."""
+        if n > self._cap or not self._cap:
+            cap = max(n, 2 * self._cap, 64)
+            self._cap = cap
+            self._Zv = np.empty((cap, 2))
+            self._Z = self._Zv.view(np.complex128).reshape(cap)
+            self._wake_buf = np.empty((self._wake.WAKE_ROWS, cap))
+            self._dZ_all = np.empty((cap, 2))
+            self._dZ_bufs.clear()
+            if self.owned:
+                from ..kernels.buffers import BLOCK
+
+                self._wake_stage = buffers.empty((self._wake.WAKE_ROWS, cap), True)
+                self._partial = buffers.empty((3, cap // BLOCK + 1), True)
+                self._sums = np.empty(3)
+                self._gamma_stage = (None, buffers.empty((cap,), True))
+            else:
+                self._wake_stage = self._wake_buf
 
     def _dZ_buffer(self, m: int) -> tuple[np.ndarray, np.ndarray]:
         """The (m, 2) velocity output of the kernels and its complex view."""
         bufs = self._dZ_bufs.get(m)
         if bufs is None:
+            if len(self._dZ_bufs) > 8:
+                self._dZ_bufs.clear()
             buf = np.empty((m, 2))
             bufs = self._dZ_bufs[m] = (buf, buf.view(np.complex128).reshape(m))
         return bufs
 
-    def _geometry(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
-                  gamma: np.ndarray) -> tuple[np.ndarray, float, complex]:
-        """:meth:`geometry` into the reused wake buffer (valid until the next evaluation)."""
-        n = Z.shape[0]
+    def _geometry(self, system: MomentumSystem, theta: float, z0: complex, Zv: np.ndarray,
+                  n: int, gamma: np.ndarray, stage: bool = False) -> tuple[np.ndarray, float, complex]:
+        """Kernel 1 on the (>= n, 2) positions ``Zv`` into the packed wake buffer (valid until
+        the next evaluation; its first n columns are the wake) and the vortex impulse."""
         self._buffers(n)
-        wake = self._wake_buf
+        wake = self._wake_stage if stage else self._wake_buf
         if n == 0:
             return wake, 0.0, 0j
         sh = system.shape
@@ -165,19 +194,58 @@ class Dynamics:
             sh.alpha, sh.r_c, self.rho, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag,
             wO.const.imag,
         )
-        np.copyto(self._Z, Z)
         if gamma.dtype != np.float64 or not gamma.flags.c_contiguous:
             gamma = np.ascontiguousarray(gamma, dtype=np.float64)
-        self._launch_geometry(self._Zv, gamma, self._geo, wake, n < SERIAL_BELOW_GEOMETRY)
-        tot = wake[self._wake.IMP_A:].sum(axis=1)
+        owned = stage and self.owned
+        if owned:
+            gamma = self._stage_gamma(gamma)
+        self._launch_geometry[stage](Zv, gamma, self._geo, wake, n, n < SERIAL_BELOW_GEOMETRY)
+        if owned:  # three numbers cross, summed in a fixed order on the device
+            from ..kernels.buffers import wake_row_sums
+
+            wake_row_sums(wake, self._wake.IMP_A, n, self._partial, self._sums)
+            tot = self._sums
+        else:
+            # numpy's pairwise sum of the N x 3 impulse contributions, in place: the order
+            # every earlier release used (a deterministic result)
+            tot = (self._views(n)[2] if wake is self._wake_buf
+                   else wake[self._wake.IMP_A:, :n]).sum(axis=1)
         return wake, float(tot[0]), complex(tot[1], tot[2])
+
+    def _stage_gamma(self, gamma: np.ndarray):
+        """The strengths as a Taichi ndarray, uploaded when the host array object changes
+        (sheds, removals and merges make a new one)."""
+        src, dev = self._gamma_stage
+        if src is not gamma:
+            dev.from_numpy(np.concatenate([gamma, np.zeros(self._cap - gamma.size)]))
+            self._gamma_stage = (gamma, dev)
+        return dev
+
+    def _staged(self, Z: np.ndarray) -> np.ndarray:
+        """World positions Z copied into the positions buffer (the kernels' (n, 2) layout)."""
+        n = Z.shape[0]
+        self._buffers(n)
+        np.copyto(self._views(n)[0], Z)
+        return self._Zv
+
+    def _views(self, n: int) -> tuple:
+        """Views of the first n vortices in the buffers, made once per (capacity, n): the staged
+        positions, the full velocity output (complex), the impulse rows, the zeta rows."""
+        v = self._view_cache
+        if v is None or v[0] != (n, self._cap):
+            w = self._wake_buf
+            v = self._view_cache = ((n, self._cap), self._Z[:n],
+                                    self._dZ_all.view(np.complex128)[:n, 0],
+                                    w[self._wake.IMP_A:, :n], w[0, :n], w[1, :n])
+        return v[1:]
 
     def geometry(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
                  gamma: np.ndarray) -> tuple[np.ndarray, float, complex]:
         """Kernel 1: the packed wake (rows zeta_k, image_k, gamma_k, impulse contributions, as
         named in ``kernels.wake``; one column per vortex) and the vortex impulse (A_v, P_v)."""
-        wake, A_v, P_v = self._geometry(system, theta, z0, Z, gamma)
-        return wake.copy(), A_v, P_v
+        n = Z.shape[0]
+        wake, A_v, P_v = self._geometry(system, theta, z0, self._staged(Z), n, gamma)
+        return wake[:, :n].copy(), A_v, P_v
 
     def _fill_velocity_params(self, out: np.ndarray, system: MomentumSystem, q: np.ndarray,
                               Psi: float, theta: float) -> np.ndarray:
@@ -207,29 +275,48 @@ class Dynamics:
         ``Evaluation.zeta`` None (the RK stages after the first do not read it).
         """
         system = self.system(zeta_y)
-        wake, A_v, P_v = self._geometry(system, theta, z0, Z, gamma)
-        q = system.solve(Psi, A_v, P_v)
         n = Z.shape[0]
+        wake, A_v, P_v = self._geometry(system, theta, z0, self._staged(Z), n, gamma)
+        q = system.solve(Psi, A_v, P_v)
+        views = self._views(n)
+        zeta = views[3] + 1j * views[4] if with_zeta else None
         m = n if targets is None else targets.shape[0]
         if not m:
-            return Evaluation(system, Psi, q, A_v, P_v, wake[0] + 1j * wake[1] if with_zeta else None,
-                              np.empty(0, np.complex128))
-        dZ, dZ_complex = self._dZ_buffer(m)
+            return Evaluation(system, Psi, q, A_v, P_v, zeta, np.empty(0, np.complex128))
+        dZ, dZ_complex = (self._dZ_all, views[1]) if targets is None else self._dZ_buffer(m)
+        self._velocities(system, wake, n, q, Psi, theta, targets, dZ)
+        return Evaluation(system, Psi, q, A_v, P_v, zeta, dZ_complex.copy())
+
+    def evaluate_into(self, theta: float, z0: complex, zeta_y: float, Psi: float, Zv: np.ndarray,
+                      n: int, gamma: np.ndarray, dZ: np.ndarray) -> np.ndarray:
+        """:meth:`evaluate` of all n vortices on kernel buffers (an RK stage of
+        ``model.wake_stepper``): positions read from the (>= n, 2) ``Zv``, world velocities
+        written into the (>= n, 2) ``dZ``, nothing copied. Returns (Omega, U, V)."""
+        system = self.system(zeta_y)
+        wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, stage=True)
+        q = system.solve(Psi, A_v, P_v)
+        if n:
+            self._velocities(system, wake, n, q, Psi, theta, None, dZ, stage=True)
+        return q
+
+    def _velocities(self, system: MomentumSystem, wake: np.ndarray, n: int, q: np.ndarray,
+                    Psi: float, theta: float, targets: np.ndarray | None, dZ: np.ndarray,
+                    stage: bool = False) -> None:
+        """Kernel 2: the world velocities of all n vortices, or of ``targets``, into ``dZ``."""
         vel = self._fill_velocity_params(self._vel, system, q, Psi, theta)
+        m = n if targets is None else targets.shape[0]
         if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
             serial = 2 * n * m < SERIAL_BELOW_PAIRS
             if targets is None:
-                self._launch_direct(wake, vel, dZ, serial)
+                self._launch_direct[stage](wake, vel, dZ, n, serial)
             else:
                 idx = np.asarray(targets, np.int32)  # the same object while the near set holds
-                self._launch_subset(wake, idx, vel, dZ, serial)
+                self._launch_subset(wake, idx, vel, dZ, n, serial)
         else:
-            zeta, sources, weights = cauchy_sources(wake)
+            zeta, sources, weights = cauchy_sources(buffers.to_host(wake)[:, :n])
             own = wake if targets is None else np.ascontiguousarray(wake[:, targets])
             pair = self.cauchy_sum(zeta if targets is None else zeta[targets], sources, weights)
-            self._launch_velocity(own, as_vec2(pair), vel, dZ, m < SERIAL_BELOW_GEOMETRY)
-        return Evaluation(system, Psi, q, A_v, P_v, wake[0] + 1j * wake[1] if with_zeta else None,
-                          dZ_complex.copy())
+            self._launch_velocity[stage](own, as_vec2(pair), vel, dZ, m, m < SERIAL_BELOW_GEOMETRY)
 
     def edge_vortex_sum(self, zeta_te: complex, wake: np.ndarray) -> complex:
         """Vortex part of w'(zeta_te): sum_j i gamma_j [1/(zeta_te - zeta_j) - 1/(zeta_te - image_j)]."""
@@ -237,7 +324,7 @@ class Dynamics:
             return 0j
         self._edge_t[:] = (zeta_te.real, zeta_te.imag)
         out = self._edge_out
-        self._launch_edge(np.ascontiguousarray(wake), self._edge_t, out)
+        self._launch_edge(np.ascontiguousarray(wake), self._edge_t, out, wake.shape[1])
         return complex(out[0, 0], out[0, 1])
 
 

@@ -21,6 +21,7 @@ from .inputs import Gait, Pose
 from .loads import LoadRecorder
 from .shape import Shape
 from .shedding import shed_vortex
+from .wake_stepper import GAP_MARGIN, RATIO_MARGIN, WakeStepper
 
 #: A vortex closer than this to the circle (|zeta| - r_c) has reached the body (MODEL.md 5).
 TOUCH_DISTANCE = 1e-5
@@ -138,6 +139,9 @@ class Simulation:
         self.refinement = refinement
         self._k1: tuple | None = None  # ((step, t), (k1, evaluation, pose)) of the current step
         self._zeta_memo: list | None = None  # the last _circle_plane: [pose, Z copy, zeta, |zeta|]
+        self._clear: tuple | None = None  # (pose, Z copy) of a state known clear of the body
+        self._stepper: WakeStepper | None = None  # the wake's RK4 half (made at the first step)
+        self._tests: tuple = ()  # the last WakeStepper.end tests, read by _end_check
         #: radial step-refinement threshold (0: refine only on NaN/Inf)
         self.resolve_fraction = RESOLVE_FRACTION if resolve_fraction is None else float(resolve_fraction)
         #: loads (force, torque, power, shed impulses) per row, or None (off)
@@ -155,9 +159,15 @@ class Simulation:
         pose = Pose(t, theta, z0, zeta_y)
         Psi, dctrl = self.gait.rates(pose, ctrl)
         ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma, targets, with_zeta)
-        Omega, U, V = ev.q.tolist()
-        dz0 = cmath.exp(1j * theta) * complex(U, V)  # as np.exp, without numpy's scalar cost
-        return (Omega, dz0, Psi, np.asarray(dctrl, dtype=np.float64), ev.dZ), ev, pose
+        return _rates(ev.q, theta, Psi, dctrl, ev.dZ), ev, pose
+
+    def _stage(self, t: float, y: tuple, S: np.ndarray, n: int) -> tuple:
+        """Rates of an RK stage whose n vortices are at the kernel buffer ``S``; the vortex
+        rates go to the stepper's K buffer (the tuple has an empty wake in their place)."""
+        theta, z0, zeta_y, ctrl, _ = y
+        Psi, dctrl = self.gait.rates(Pose(t, theta, z0, zeta_y), ctrl)
+        q = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, S, n, self.state.gamma, self._stepper.K)
+        return _rates(q, theta, Psi, dctrl, _NO_WAKE)
 
     def step(self) -> None:
         """One dt: RK4 (refined into substeps if it fails), then shedding and vortex removal.
@@ -250,13 +260,44 @@ class Simulation:
         # a local-refinement run foresees an unresolved step from k1 (see _rk4)
         predict = substeps == 1 and self.refinement == "local"
         for i in range(substeps):
-            r0 = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0,
-                           predict=predict)
+            zeta0 = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0,
+                              predict=predict)
+            self._end_check(zeta0, radial=substeps < MAX_SUBSTEPS)
+        self._end_step()
+
+    def _end_check(self, zeta0: np.ndarray, radial: bool) -> None:
+        """After an RK4 (sub)step from circle-plane positions ``zeta0``: the radial test (if
+        ``radial``; raises _Unresolved) and the removal of vortices that reached the body.
+
+        The kernel tests (``WakeStepper.end``) return four numbers; only a value within
+        RATIO_MARGIN / GAP_MARGIN of its threshold, or a non-finite one, brings the host's own
+        map of the new positions in, which then decides exactly as the host code always has."""
+        s = self.state
+        if not s.Z.size:
+            return
+        radial = radial and self.resolve_fraction > 0
+        ratio, gap, bad_Z, bad_ratio = self._tests  # of this (sub)step's WakeStepper.end
+        if (bad_Z or (radial and (bad_ratio or ratio > 1.0 - RATIO_MARGIN))
+                or gap < TOUCH_DISTANCE + GAP_MARGIN):
             zeta1, r1 = self._circle_radius()
-            if substeps < MAX_SUBSTEPS:
+            if radial:
+                r0 = np.abs(zeta0)
                 self._check_radial(r0, np.abs(r1 - r0))
             self._remove_touching(zeta1, r1)
-        self._end_step()
+        else:
+            self._mark_clear()
+
+    def _mark_clear(self) -> None:
+        """Remember that no vortex of the current state touches the body (see _remove_touching)."""
+        s = self.state
+        self._clear = ((s.theta, s.z0, s.zeta_y), s.Z.copy())
+
+    def _is_clear(self) -> bool:
+        """The current state is the one _mark_clear saw (by value: an edit in place is seen)."""
+        s = self.state
+        c = self._clear
+        return (c is not None and c[0] == (s.theta, s.z0, s.zeta_y)
+                and c[1].shape == s.Z.shape and np.array_equal(c[1], s.Z))
 
     def _check_resolved(self, zeta0: np.ndarray, zeta1: np.ndarray) -> None:
         """Raise _Unresolved if a vortex moved radially (circle plane) by more than
@@ -276,23 +317,40 @@ class Simulation:
     def _rk4(self, t: float, dt: float, record: bool, predict: bool = False) -> np.ndarray:
         """One classic RK4 step of length dt from time t (the state is updated in place).
 
-        Returns the circle-plane radii |zeta| of the vortices at the start of the step. With ``predict``,
-        a step whose k1 already moves a vortex radially by more than resolve_fraction of its
-        gap raises _Unresolved before stages 2-4 are spent (a local refinement costs no more
-        than the full step it replaces, so a false alarm is cheap)."""
+        The body state (theta, z0, zeta_y, ctrl) is combined here; the wake's stage positions,
+        rates and RK4 sum stay in the kernel buffers of :class:`WakeStepper`, which also keeps
+        the start radii for :meth:`_end_check`. Returns the circle-plane positions zeta of the
+        vortices at the start of the step (k1's). With ``predict``, a step whose k1 already
+        moves a vortex radially by more than resolve_fraction of its gap raises _Unresolved
+        before stages 2-4 are spent (a local refinement costs no more than the full step it
+        replaces, so a false alarm is cheap); as in :meth:`_end_check`, the kernel's ratio is
+        rechecked by the host's :func:`radial_rate` near the threshold."""
         s = self.state
-        y = (s.theta, s.z0, s.zeta_y, s.ctrl, s.Z)
-        k1, ev = self._first_stage(t, y, record)
-        r0 = np.abs(ev.zeta)  # once, for the k1 prediction and the check after the step
-        if predict and self.resolve_fraction > 0 and ev.zeta.size:
-            rate = radial_rate(ev.system.shape, s.theta, s.z0, ev.zeta, k1)
-            self._check_radial(r0, np.abs(rate) * dt)
-        k2, _, _ = self._rhs(t + 0.5 * dt, *_shifted(y, k1, 0.5 * dt), with_zeta=False)
-        k3, _, _ = self._rhs(t + 0.5 * dt, *_shifted(y, k2, 0.5 * dt), with_zeta=False)
-        k4, _, _ = self._rhs(t + dt, *_shifted(y, k3, dt), with_zeta=False)
-        theta, z0, zeta_y, ctrl, s.Z = self._project(_rk4_combine(y, k1, k2, k3, k4, dt))
+        k1, ev = self._first_stage(t, (s.theta, s.z0, s.zeta_y, s.ctrl, s.Z), record)
+        if self._stepper is None:
+            self._stepper = WakeStepper(self.dyn.owned)
+        ws = self._stepper
+        n = s.Z.size
+        ws.reserve(n)
+        fraction = self.resolve_fraction
+        predict = predict and fraction > 0 and n > 0
+        shape = ev.system.shape
+        ratio, bad = ws.begin(s.Z, k1[4], ev.zeta, 0.5 * dt, shape, s.theta, k1, dt, fraction,
+                              predict)
+        if predict and (bad or ratio > 1.0 - RATIO_MARGIN):
+            rate = radial_rate(shape, s.theta, s.z0, ev.zeta, k1)
+            self._check_radial(np.abs(ev.zeta), np.abs(rate) * dt)
+        y = (s.theta, s.z0, s.zeta_y, s.ctrl, _NO_WAKE)
+        a = k1[:4] + (_NO_WAKE,)
+        b = self._stage(t + 0.5 * dt, _shifted(y, a, 0.5 * dt), ws.S, n)
+        ws.next(0.5 * dt)
+        c = self._stage(t + 0.5 * dt, _shifted(y, b, 0.5 * dt), ws.S, n)
+        ws.next(dt)
+        d = self._stage(t + dt, _shifted(y, c, dt), ws.S, n)
+        theta, z0, zeta_y, ctrl, _ = self._project(_rk4_combine(y, a, b, c, d, dt))
         s.theta, s.z0, s.zeta_y, s.ctrl = float(theta), complex(z0), float(zeta_y), ctrl
-        return r0
+        s.Z, self._tests = ws.end(dt, self.dyn.shape(s.zeta_y), s.theta, s.z0, fraction)
+        return ev.zeta
 
     def _first_stage(self, t: float, y: tuple, record: bool) -> tuple[tuple, Evaluation]:
         """k1 of an RK4 step (all vortices), with the momentum-balance check and the record.
@@ -417,10 +475,13 @@ class Simulation:
         pose = Pose(self.t, s.theta, s.z0, s.zeta_y)
         Psi, _ = self.gait.rates(pose, s.ctrl)
         new = shed_vortex(self.dyn, s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma, self.placement)
+        clear = self._is_clear()
         s.Z = np.append(s.Z, new.Z)
         s.gamma = np.append(s.gamma, new.gamma)
         s.t_shed = np.append(s.t_shed, self.t)
         s.n_shed += 1
+        if clear and abs(new.zeta) - self.dyn.r_c >= TOUCH_DISTANCE + GAP_MARGIN:
+            self._mark_clear()  # the new vortex is off the body too: no map at the next step
         self.max_edge_velocity = max(self.max_edge_velocity, abs(new.edge_velocity))
         if self.loads is not None:
             self.loads.on_shed(self.dyn.system(s.zeta_y), s.theta, new)
@@ -476,7 +537,7 @@ class Simulation:
         """Remove vortices within TOUCH_DISTANCE of the circle (``zeta``, ``r``: their
         circle-plane positions and radii, if already known)."""
         s = self.state
-        if s.Z.size == 0:
+        if s.Z.size == 0 or (r is None and zeta is None and self._is_clear()):
             return
         if r is None:
             r = np.abs(zeta) if zeta is not None else self._circle_radius()[1]
@@ -554,6 +615,17 @@ def world_position(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, zeta
     """World-frame positions Z = z0 + e^{i theta} F(zeta) of circle-plane points (the inverse
     of :func:`circle_plane`)."""
     return z0 + np.exp(1j * theta) * dyn.shape(zeta_y).F(zeta)
+
+
+#: The wake slot of a body-only RK state or rate tuple (the wake is in the stepper's buffers).
+_NO_WAKE = np.zeros(0, np.complex128)
+
+
+def _rates(q: np.ndarray, theta: float, Psi: float, dctrl, dZ: np.ndarray) -> tuple:
+    """The rate tuple (Omega, dz0/dt, Psi, dctrl/dt, dZ/dt) from (Omega, U, V) of the body."""
+    Omega, U, V = q.tolist()
+    dz0 = cmath.exp(1j * theta) * complex(U, V)  # as np.exp, without numpy's scalar cost
+    return (Omega, dz0, Psi, np.asarray(dctrl, dtype=np.float64), dZ)
 
 
 def _shifted(y: tuple, k: tuple, h: float) -> tuple:

@@ -1,0 +1,72 @@
+"""Where the wake's kernel buffers live: numpy on a CPU arch, Taichi ndarrays elsewhere.
+
+Taichi's CPU backend reads and writes numpy arrays in place, so there the buffers are numpy
+arrays and the host reads them without copies (and sums them with numpy, as every earlier
+release did: bit-identical results). On a GPU arch a numpy argument is copied to the device and
+back at every launch; there the buffers are ``ti.ndarray`` s, allocated once and grown by their
+owners, and only the arrays that must cross do (``kernels.buffers``). :func:`taichi_owned`
+tells which; ``TAICHI_OWNED`` forces it (tests run the GPU layout on the CPU this way).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..base import backend
+
+#: None: by arch (Taichi-owned off the CPU); True / False: forced (tests, benchmarks/gpu.py).
+TAICHI_OWNED: bool | None = None
+
+
+def taichi_owned() -> bool:
+    """Whether buffers made now are Taichi ndarrays (see the module docstring)."""
+    if TAICHI_OWNED is not None:
+        return TAICHI_OWNED
+    return backend.ensure() not in backend.CPU_ARCHS
+
+
+def empty(shape: tuple[int, ...], owned: bool) -> Any:
+    """A float64 buffer of ``shape``: a Taichi ndarray if ``owned``, else numpy."""
+    if not owned:
+        return np.empty(shape)
+    import taichi as ti
+
+    return ti.ndarray(ti.f64, shape)
+
+
+def empty_vec2(m: int, owned: bool) -> Any:
+    """m complex values as (re, im) pairs: the ``V2`` kernel argument layout."""
+    if not owned:
+        return np.empty((m, 2))
+    import taichi as ti
+
+    return ti.Vector.ndarray(2, ti.f64, shape=(m,))
+
+
+def complex_view(a: np.ndarray) -> np.ndarray:
+    """An (m, 2) float64 numpy buffer as a complex128 vector (no copy)."""
+    return a.view(np.complex128)[:, 0]
+
+
+def load(dst: Any, src: np.ndarray, n: int) -> None:
+    """The first n entries of the vec2 buffer ``dst`` = the complex host array ``src``."""
+    if isinstance(dst, np.ndarray):
+        np.copyto(complex_view(dst)[:n], src)
+        return
+    from ..kernels import buffers
+
+    src = np.ascontiguousarray(src, dtype=np.complex128)
+    buffers.load_vec2(src.view(np.float64).reshape(n, 2), n, dst)
+
+
+def to_complex(src: Any, n: int) -> np.ndarray:
+    """The first n entries of the vec2 buffer ``src`` as a new complex host array."""
+    a = src if isinstance(src, np.ndarray) else src.to_numpy()
+    return complex_view(a)[:n].copy()
+
+
+def to_host(src: Any) -> np.ndarray:
+    """A buffer as a numpy array: itself on the CPU layout, a copy of a Taichi ndarray."""
+    return src if isinstance(src, np.ndarray) else src.to_numpy()

@@ -1,0 +1,119 @@
+"""The wake's half of an RK4 step, on buffers the kernels chain on (issue 15, item 1).
+
+:class:`WakeStepper` holds the stage positions S, the stage rates K and the running RK4 sum
+of the vortices as capacity-grown (2 x growth) arrays of ``kernels.stepping``; the evaluation
+kernels of ``kernels.wake`` read S and write K in place, so a step's stages make no numpy
+copies of the wake. The host sees per stage only the impulse sums (``Dynamics.evaluate_into``)
+and per test three numbers: the largest radial ratio, the smallest gap to the body and a count
+of non-finite values (MODEL.md section 5, ``model.simulation``).
+
+The buffers are those of ``model.buffers``: numpy arrays on a CPU arch, which Taichi's CPU
+backend reads and writes in place, Taichi ndarrays on a GPU arch, where per step only the start
+positions, k1's rates and circle-plane positions go in and the end positions come out. The
+results are those of the numpy expressions they replace, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..base.launch import Launcher
+from . import buffers
+from .shape import Shape
+
+#: Below this many vortices the stepping kernels run serially (a parallel launch costs more).
+SERIAL_BELOW = 20000
+
+#: A kernel's radial ratio or gap this close to its threshold is decided by the host's own
+#: numpy computation instead (the kernel's inverse map may differ from numpy's in the last
+#: bits): decisions are then exactly those of the host code.
+RATIO_MARGIN = 1e-6
+GAP_MARGIN = 1e-9
+
+
+class WakeStepper:
+    """Stage combinations, the RK4 sum and the radial tests of the wake as kernel launches.
+
+    Per RK4 step: :meth:`begin` (after k1), :meth:`next` (after k2 and k3), :meth:`end`
+    (after k4); the stage rates go into :attr:`K` and the stage positions are :attr:`S`. The
+    step's inputs are copied into the stepper's own buffers, so every launch binds the same
+    arrays (re-pointing an argument costs more than the copy at small N).
+    """
+
+    def __init__(self, owned: bool | None = None) -> None:
+        from ..kernels import stepping  # late: Taichi is initialised by then
+
+        # Taichi ndarrays (True) or numpy buffers; None: model.buffers' choice
+        self.owned = buffers.taichi_owned() if owned is None else owned
+        fast = not self.owned
+        self._first = Launcher(stepping.stage_first, fast)
+        self._next = Launcher(stepping.stage_next, fast)
+        self._last = Launcher(stepping.stage_last, fast)
+        self._p_start = np.empty(15)
+        self._p_end = np.empty(9)
+        self._out = np.zeros(4)
+        self.capacity = 0
+        self.n = 0
+        self.reserve(0)
+
+    def reserve(self, n: int) -> None:
+        """Room for n vortices; the buffers grow by doubling (their contents are per step)."""
+        self.n = n
+        if n > self.capacity or not self.capacity:
+            cap = max(n, 2 * self.capacity, 64)
+            self.capacity = cap
+            # Z, K1 and zeta: the step's start positions, k1 rates and circle-plane positions;
+            # S, K: a stage's positions and rates; acc: the running RK4 sum; Z1: the result
+            for name in ("Z", "K1", "zeta", "S", "K", "acc", "Z1"):
+                setattr(self, name, buffers.empty_vec2(cap, self.owned))
+            self.r0 = buffers.empty((cap,), self.owned)
+
+    def begin(self, Z: np.ndarray, K1: np.ndarray, zeta: np.ndarray, h: float, shape: Shape,
+              theta: float, k1: tuple, dt: float, fraction: float,
+              predict: bool) -> tuple[float, int]:
+        """After k1 (complex Z, K1 = k1's dZ/dt, zeta = k1's circle-plane positions): acc = K1,
+        S = Z + h K1, the start radii r0 = |zeta| kept for :meth:`end`, and with ``predict``
+        the k1 prediction of the radial test (``Simulation._rk4``). Returns (max ratio,
+        non-finite count) of the prediction."""
+        n = self.n
+        if not n:
+            return 0.0, 0
+        buffers.load(self.Z, Z, n)
+        buffers.load(self.K1, K1, n)
+        buffers.load(self.zeta, zeta, n)
+        Omega, dz0, Psi, _, _ = k1
+        zc = shape.zeta_c
+        dzc = shape.dzeta_c
+        self._p_start[:] = (zc.real, zc.imag, shape.alpha, dzc.real, dzc.imag, shape.dalpha,
+                            math.cos(theta), math.sin(theta), dz0.real, dz0.imag, Omega, Psi, dt,
+                            fraction if predict else 1.0, shape.r_c)
+        out = self._out
+        self._first(self.Z, self.K1, self.zeta, self._p_start, h, n, self.S, self.acc, self.r0,
+                    out, predict, n < SERIAL_BELOW)
+        return float(out[0]), int(out[2])
+
+    def next(self, h: float) -> None:
+        """After k2 or k3 (rates in :attr:`K`): acc = acc + 2 K, S = Z + h K."""
+        if self.n:
+            self._next(self.Z, self.K, h, 2.0, self.n, self.S, self.acc, self.n < SERIAL_BELOW)
+
+    def end(self, h: float, shape: Shape, theta: float, z0: complex,
+            fraction: float) -> tuple[np.ndarray, tuple[float, float, int, int]]:
+        """After k4 (rates in :attr:`K`): the new positions Z + h/6 (K1 + 2 K2 + 2 K3 + K4) (a
+        new complex array) and their tests at the end pose (theta, z0, ``shape``): (max radial
+        ratio against r0, min gap |zeta| - r_c, non-finite positions, non-finite ratios); the
+        radial ratio only if ``fraction`` > 0."""
+        n = self.n
+        if not n:
+            return np.empty(0, np.complex128), (0.0, math.inf, 0, 0)
+        zc = shape.zeta_c
+        radial = fraction > 0
+        self._p_end[:] = (z0.real, z0.imag, math.cos(theta), math.sin(theta), zc.real, zc.imag,
+                          shape.alpha, shape.r_c, fraction if radial else 1.0)
+        out = self._out
+        self._last(self.Z, self.K, self.acc, h / 6.0, self.r0, self._p_end, n, self.Z1, out,
+                   radial, n < SERIAL_BELOW)
+        return buffers.to_complex(self.Z1, n), (float(out[0]), float(out[1]), int(out[2]),
+                                                  int(out[3]))
