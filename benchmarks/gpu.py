@@ -3,18 +3,22 @@ arch against the CPU, each arch in its own process (Taichi starts one arch per p
 
 1. Pose agreement: ``scenarios/turning.toml`` to t = 0.5 on both archs (f64 everywhere); prints the
    final (x, y, theta, zeta_y) of each and their largest difference.
-2. Timings: one right-hand side (``Dynamics.evaluate``) on a synthetic wake of N vortices
-   (a noisy trail outside the circle), direct (the fused N x 2N kernel) and fast (treecode),
-   best of a few calls after a warm-up, for N in ``--sizes``; direct only up to ``--max-direct``.
+2. Timings: one right-hand side on a synthetic wake of N vortices (a noisy trail outside the
+   circle), direct (the fused N x 2N kernel) and fast (treecode), best of a few calls after a
+   warm-up, for N in ``--sizes``; direct only up to ``--max-direct``. ``evaluate`` rows: the
+   host-array path (``Dynamics.evaluate``: k1 of a step, records, local refinement), whose
+   numpy arguments a GPU arch copies at every launch; ``stage`` rows: an RK stage as a step
+   runs it (``Dynamics.evaluate_into`` on the buffers of ``model.buffers``, Taichi ndarrays on a
+   GPU arch: only the impulse sums and a few parameters cross).
 
 Not part of the tests or CI: run it by hand whenever a GPU machine is available, e.g.
 
     python benchmarks/gpu.py --arch cuda [--json]
     python benchmarks/gpu.py --arch cpu --sizes 2000,5000 --max-direct 5000   # smoke check
 
-With ``--arch cpu`` both runs are CPU runs (they must agree exactly). Until the wake is resident
-in Taichi memory (issue 15, item 1) a GPU arch copies the numpy arguments at every launch, which
-these timings include.
+With ``--arch cpu`` both runs are CPU runs (they must agree exactly); ``--owned`` gives the
+second run the GPU layout (Taichi ndarrays) on whatever arch it names, e.g. ``--arch cpu --owned``
+to check that layout without a GPU (it then agrees to rounding: the impulse sums' order differs).
 """
 
 from __future__ import annotations
@@ -35,7 +39,11 @@ import json, sys, time
 import numpy as np
 arch, root, sizes, max_direct = sys.argv[1], sys.argv[2], json.loads(sys.argv[3]), int(sys.argv[4])
 from taichi_fish.base import backend
+from taichi_fish.model import buffers
 backend.init(arch)
+if sys.argv[5] == "owned":
+    buffers.TAICHI_OWNED = True
+from taichi_fish.model.wake_stepper import WakeStepper
 from taichi_fish.running import config
 from taichi_fish.running.runner import build
 from taichi_fish.model.dynamics import Dynamics
@@ -65,22 +73,31 @@ for n in sizes:
         dyn = Dynamics(cauchy_sum=None if method == "direct" else make_cauchy_sum("fast", 1e-10))
         Z = dyn.shape(0.1).F(zeta)
         gamma = 0.1 * rng.standard_normal(n) / np.sqrt(n)
-        f = lambda: dyn.evaluate(0.3, 0.5 + 0.2j, 0.1, 0.4, Z, gamma)
-        f()
-        best, reps, t_start = float("inf"), 0, time.perf_counter()
-        while reps < 5 and (reps < 2 or time.perf_counter() - t_start < 20.0):
-            t0 = time.perf_counter()
+        ws = WakeStepper(dyn.owned)
+        ws.reserve(n)
+        buffers.load(ws.S, Z, n)
+        calls = {"evaluate": lambda: dyn.evaluate(0.3, 0.5 + 0.2j, 0.1, 0.4, Z, gamma),
+                 "stage": lambda: dyn.evaluate_into(0.3, 0.5 + 0.2j, 0.1, 0.4, ws.S, n, gamma, ws.K)}
+        for kind, f in calls.items():
             f()
-            best = min(best, time.perf_counter() - t0)
-            reps += 1
-        out["evaluate_s"][f"{method} N={n}"] = best
+            best, reps, t_start = float("inf"), 0, time.perf_counter()
+            while reps < 5 and (reps < 2 or time.perf_counter() - t_start < 20.0):
+                t0 = time.perf_counter()
+                f()
+                best = min(best, time.perf_counter() - t0)
+                reps += 1
+            out["evaluate_s"][f"{kind} {method} N={n}"] = best
+        if method == "direct":  # the two paths run the same kernels: the same velocities
+            out.setdefault("stage_vs_evaluate", {})[f"N={n}"] = float(np.abs(
+                buffers.to_complex(ws.K, n) - dyn.evaluate(0.3, 0.5 + 0.2j, 0.1, 0.4, Z, gamma).dZ).max())
 print(json.dumps(out))
 """
 
 
-def run_arch(arch: str, sizes: list[int], max_direct: int, timeout: float) -> dict:
+def run_arch(arch: str, sizes: list[int], max_direct: int, timeout: float, owned: bool = False) -> dict:
     env = dict(os.environ)
-    r = subprocess.run([sys.executable, "-c", WORKER, arch, str(ROOT), json.dumps(sizes), str(max_direct)],
+    r = subprocess.run([sys.executable, "-c", WORKER, arch, str(ROOT), json.dumps(sizes), str(max_direct),
+                        "owned" if owned else "auto"],
                        capture_output=True, text=True, env=env, cwd=tempfile.gettempdir(), timeout=timeout)
     if r.returncode:
         raise RuntimeError(f"{arch} worker failed:\n{r.stderr[-3000:]}")
@@ -95,25 +112,28 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cpu-max-direct", type=int, default=100_000,
                     help="largest N timed with direct sums on the cpu (1e6 takes minutes there)")
     ap.add_argument("--timeout", type=float, default=540.0, help="seconds per arch")
+    ap.add_argument("--owned", action="store_true",
+                    help="the --arch run uses Taichi-owned buffers even on a CPU arch")
     ap.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None, metavar="PATH",
                     help="merge results into PATH under 'gpu'")
     args = ap.parse_args(argv)
     sizes = [int(float(v)) for v in args.sizes.split(",")]
     res = {"cpu": run_arch("cpu", sizes, min(args.max_direct, args.cpu_max_direct), args.timeout)}
-    other = run_arch(args.arch, sizes, args.max_direct, args.timeout)
+    other = run_arch(args.arch, sizes, args.max_direct, args.timeout, args.owned)
     cpu = res["cpu"]
     diff = max(abs(a - b) for a, b in zip(cpu["pose"], other["pose"], strict=True))
     print(f"turning, t = 0.5 (f64): N = {cpu['n_vortices']} / {other['n_vortices']} vortices")
     print(f"  cpu  pose (x, y, theta, zeta_y) = {cpu['pose']}  ({cpu['turning_wall_s']:.1f} s)")
     print(f"  {args.arch:<4} pose (x, y, theta, zeta_y) = {other['pose']}  ({other['turning_wall_s']:.1f} s)")
     print(f"  largest difference {diff:.3g}")
-    print(f"\n{'evaluation':>18} {'cpu ms':>10} {args.arch + ' ms':>10} {'speed-up':>9}")
+    print(f"  stage vs evaluate, largest |dZ| difference: {other.get('stage_vs_evaluate')}")
+    print(f"\n{'evaluation':>26} {'cpu ms':>10} {args.arch + ' ms':>10} {'speed-up':>9}")
     for key in other["evaluate_s"]:
         g = other["evaluate_s"][key]
         c = cpu["evaluate_s"].get(key)
         cs = f"{c * 1e3:10.2f}" if c is not None else f"{'-':>10}"
         sp = f"{c / g:8.1f}x" if c is not None else f"{'-':>9}"
-        print(f"{key:>18} {cs} {g * 1e3:10.2f} {sp}")
+        print(f"{key:>26} {cs} {g * 1e3:10.2f} {sp}")
     if args.json:
         sys.path.insert(0, str(HERE))
         from _results import merge

@@ -15,6 +15,9 @@ shared machine the CPU time is the steadier one (all these cases run their kerne
 - ``seeking 2 s``: the Fig. 4 source-seeking scenario, 2 s simulated at dt = 1e-3 (400 vortices
   at the end), wall time of ``Simulation.run``, with ``[output] forces = false`` where the code
   has the loads (their cost is ``benchmarks/forces.py``'s);
+- ``direct N=10000``, ``fast N=20000``, ``step N=2000`` (``--cases ...,large``): kernel-bound
+  evaluations (direct, parallel; the treecode) and whole unrefined RK4 steps at N = 2 000
+  (direct sums, per RK stage), best of 3;
 - ``near set N=4000``: one near-set evaluation of local refinement (all 4 000 vortices are
   sources and enter the impulse, 80 near ones are targets; as the simulation calls it, without
   the circle-plane positions where the code can leave them out), best of 5 x 40 calls.
@@ -121,10 +124,28 @@ if "near" in cases:
     out["near set N=4000"] = best(
         lambda i=0: dyn.evaluate(0.2, 0j, 0.1 + 1e-6 * i, 0.5, Z, gamma, near, **kw), 40)
     out["near targets"] = int(near.size)
+
+if "large" in cases:  # kernel-bound: issue 15's "no loss at large N"
+    from taichi_fish.vortex_sums.summation import make_cauchy_sum
+    for label, n, summed in (("direct N=10000", 10000, None),
+                             ("fast N=20000", 20000, make_cauchy_sum("fast", 1e-10))):
+        dyn = Dynamics(cauchy_sum=summed)
+        Z, gamma = wake(dyn, n, 1.2, 60.0)
+        out[label] = best(lambda i=0: dyn.evaluate(0.2, 0j, 0.1 + 1e-6 * i, 0.5, Z, gamma), 2, 3)
+    dyn = Dynamics()
+    Z, gamma = wake(dyn, 2000, 2.0, 40.0)
+    state = SimState(zeta_y=0.0, ctrl=np.zeros(0), Z=Z.astype(np.complex128), gamma=gamma,
+                     t_shed=np.zeros(2000))
+    sim = Simulation(dyn, SinusoidalGait(0.3, 20.0), dt=1e-3, shed_interval=None, state=state,
+                     record_every=10)
+    sim.step()
+    out["step N=2000"] = best(lambda i=0: sim.step(), 5, 3)
+    out["step N=2000"] = [v / 4 for v in out["step N=2000"]]  # per RK stage
 print(json.dumps(out))
 """
 
-CASES = ("stage N=0", "stage N=10", "stage N=100", "step N=100", "seeking 2 s", "near set N=4000")
+CASES = ("stage N=0", "stage N=10", "stage N=100", "step N=100", "seeking 2 s", "near set N=4000",
+         "direct N=10000", "fast N=20000", "step N=2000")
 
 
 def _env(pythonpath: str | None) -> dict[str, str]:
@@ -196,7 +217,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--new-rev", default=None,
                     help="compare against this commit instead of the checkout (e.g. a bit-identical one)")
     ap.add_argument("--repeat", type=int, default=3, help="rounds of old/new (default 3)")
-    ap.add_argument("--cases", default="stage,step,seeking,near", help="subset of stage,step,seeking,near")
+    ap.add_argument("--cases", default="stage,step,seeking,near",
+                    help="subset of stage,step,seeking,near,large (large: direct N = 1e4 and fast "
+                         "N = 2e4 evaluations, whole steps at N = 2 000)")
     ap.add_argument("--identity", nargs="?", type=float, const=0.3, default=None, metavar="T",
                     help="also byte-compare trajectory.csv of the scenarios run to T (default 0.3)")
     ap.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None, metavar="PATH",

@@ -123,7 +123,7 @@ class Dynamics:
         self._gamma_stage: tuple = (None, None)
         self._partial = self._sums = None
         self._dZ_bufs: dict[int, np.ndarray] = {}  # (m, 2) subset velocity outputs by target count
-        self._view_cache: tuple | None = None  # see _views
+        self._view_n, self._view_cache = -1, ()  # see _views
         self._shapes: dict = {}
         self._systems: dict = {}
 
@@ -159,6 +159,7 @@ class Dynamics:
             self._wake_buf = np.empty((self._wake.WAKE_ROWS, cap))
             self._dZ_all = np.empty((cap, 2))
             self._dZ_bufs.clear()
+            self._view_n = -1
             if self.owned:
                 from ..kernels.buffers import BLOCK
 
@@ -183,7 +184,8 @@ class Dynamics:
                   n: int, gamma: np.ndarray, stage: bool = False) -> tuple[np.ndarray, float, complex]:
         """Kernel 1 on the (>= n, 2) positions ``Zv`` into the packed wake buffer (valid until
         the next evaluation; its first n columns are the wake) and the vortex impulse."""
-        self._buffers(n)
+        if n > self._cap or not self._cap:
+            self._buffers(n)
         wake = self._wake_stage if stage else self._wake_buf
         if n == 0:
             return wake, 0.0, 0j
@@ -224,20 +226,20 @@ class Dynamics:
     def _staged(self, Z: np.ndarray) -> np.ndarray:
         """World positions Z copied into the positions buffer (the kernels' (n, 2) layout)."""
         n = Z.shape[0]
-        self._buffers(n)
+        if n > self._cap or not self._cap:
+            self._buffers(n)
         np.copyto(self._views(n)[0], Z)
         return self._Zv
 
     def _views(self, n: int) -> tuple:
-        """Views of the first n vortices in the buffers, made once per (capacity, n): the staged
-        positions, the full velocity output (complex), the impulse rows, the zeta rows."""
-        v = self._view_cache
-        if v is None or v[0] != (n, self._cap):
+        """Views of the first n vortices in the buffers, made once per n (and capacity): the
+        staged positions, the full velocity output (complex), the impulse rows, the zeta rows."""
+        if self._view_n != n:
             w = self._wake_buf
-            v = self._view_cache = ((n, self._cap), self._Z[:n],
-                                    self._dZ_all.view(np.complex128)[:n, 0],
-                                    w[self._wake.IMP_A:, :n], w[0, :n], w[1, :n])
-        return v[1:]
+            self._view_n = n
+            self._view_cache = (self._Z[:n], self._dZ_all.view(np.complex128)[:n, 0],
+                                w[self._wake.IMP_A:, :n], w[0, :n], w[1, :n])
+        return self._view_cache
 
     def geometry(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
                  gamma: np.ndarray) -> tuple[np.ndarray, float, complex]:
