@@ -19,7 +19,7 @@ import taichi as ti
 
 from .cauchy import V2
 from .complex_ops import cabs2, cdiv, cmul, vec2
-from .wake import F1, inverse_map
+from .wake import F1, F2, inverse_map
 
 
 @ti.func
@@ -29,9 +29,10 @@ def nonfinite(x: ti.f64) -> ti.i32:
 
 
 @ti.kernel
-def stage_first(Z: V2, K: V2, zeta: V2, p: F1, h: ti.f64, n: ti.i32, S: V2, acc: V2, r0: F1,
+def stage_first(Z: V2, K: V2, wake: F2, p: F1, h: ti.f64, n: ti.i32, S: V2, acc: V2, r0: F1,
                 out: F1, predict: ti.template(), serial: ti.template()):
-    """After k1: acc = K1, the stage positions S = Z + h K1 and the start radii r0 = |zeta_k|;
+    """After k1: acc = K1, the stage positions S = Z + h K1 and the start radii r0 = |zeta_k|
+    (zeta_k: rows 0-1 of k1's packed ``wake``, ``kernels.wake.wake_geometry``);
     with ``predict``, the k1 prediction of the radial test, out[0] = max_k |d|zeta_k|/dt| dt /
     (fraction (r0_k - r_c)) (MODEL.md section 5, ``model.simulation.radial_rate``), and
     out[2] the count of non-finite ratios.
@@ -57,7 +58,7 @@ def stage_first(Z: V2, K: V2, zeta: V2, p: F1, h: ti.f64, n: ti.i32, S: V2, acc:
     for k in range(n):
         acc[k] = K[k]
         S[k] = Z[k] + h * K[k]
-        zk = zeta[k]
+        zk = vec2(wake[0, k], wake[1, k])
         r = ti.sqrt(cabs2(zk))
         r0[k] = r
         if ti.static(predict):

@@ -140,16 +140,23 @@ def test_predicted_unresolved_step_skips_to_local_refinement(wake_state, monkeyp
 
     monkeypatch.setattr(simulation.WakeStepper, "begin", alarmed)
     calls = []
-    evaluate = sim.dyn.evaluate
+    evaluate, evaluate_into = sim.dyn.evaluate, sim.dyn.evaluate_into
 
     def counting(*args):
         calls.append(args[6] is None)
         return evaluate(*args)
 
+    def counting_into(*args, **kw):  # the RK stages on the stepper's buffers (k1 among them)
+        calls.append("k1" if kw.get("first") else "stage")
+        return evaluate_into(*args, **kw)
+
     monkeypatch.setattr(sim.dyn, "evaluate", counting)
+    monkeypatch.setattr(sim.dyn, "evaluate_into", counting_into)
     sim.step()
     assert sim.n_refined == 1 and sim.n_local == 1
-    assert sum(calls) == 1 and len(calls) == 1 + 3 + 2 * (4 * 2 - 1)  # k1, far stages, 2 passes
+    # k1 once (kept), no stages 2-4, then the far stages and the two passes' near sets
+    assert calls.count("k1") == 1 and "stage" not in calls and True not in calls
+    assert len(calls) == 1 + 3 + 2 * (4 * 2 - 1)
 
 
 def test_step_refines_locally_then_falls_back_to_full(wake_state):

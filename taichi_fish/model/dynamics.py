@@ -66,6 +66,54 @@ class Evaluation:
         return float(self.q[2])
 
 
+class BufferEvaluation(Evaluation):
+    """An :class:`Evaluation` whose ``zeta`` and ``dZ`` stay in kernel buffers until read
+    (issue 15: off the CPU each read is a transfer, and most steps never read them).
+
+    The buffers are reused: whoever overwrites them first calls :meth:`materialize`
+    (``WakeStepper`` does so before the next k1). The host arrays are those
+    :meth:`Dynamics.evaluate` returns, bit for bit.
+    """
+
+    def __init__(self, system: MomentumSystem, Psi: float, q: np.ndarray, A_v: float,
+                 P_v: complex, n: int, wake, dZ):
+        self._source = (n, wake, dZ)
+        self._zeta = self._dZ = None
+        super().__init__(system, Psi, q, A_v, P_v, None, None)
+
+    def _get_zeta(self) -> np.ndarray | None:
+        n, wake, _ = self._source
+        if self._zeta is None and wake is not None:
+            w = buffers.to_host(wake)
+            self._zeta = w[0, :n] + 1j * w[1, :n]  # as Dynamics.evaluate forms it
+        return self._zeta
+
+    def _get_dZ(self) -> np.ndarray:
+        n, _, dZ = self._source
+        if self._dZ is None:
+            self._dZ = buffers.to_complex(dZ, n) if n else np.empty(0, np.complex128)
+        return self._dZ
+
+    def _set_zeta(self, value) -> None:
+        self._zeta = value
+
+    def _set_dZ(self, value) -> None:
+        self._dZ = value
+
+    zeta = property(_get_zeta, _set_zeta)
+    dZ = property(_get_dZ, _set_dZ)
+
+    def materialize(self) -> None:
+        """Read both arrays now (their buffers are about to be overwritten)."""
+        self._get_zeta()
+        self._get_dZ()
+        self._source = (self._source[0], None, None)
+
+
+#: Buffer slots of Dynamics (see Dynamics.__init__).
+HOST, STAGE, FIRST = 0, 1, 2
+
+
 class Dynamics:
     """Evaluates (Omega, U, V) and dZ_k/dt for a given state (the kernels do the vortex work).
 
@@ -97,16 +145,15 @@ class Dynamics:
         self.blob = float(blob)  # Krasny blob radius delta in the circle plane (0: point vortices)
         # Host-path state (issue 15): prepared launches, parameter buffers filled in place, wake
         # buffers grown by doubling, and the shape-only systems of recent cambers.
-        # [0]: evaluate()'s numpy buffers, [1]: the RK stages' (evaluate_into) buffers of
-        # model.buffers (Taichi ndarrays off the CPU): each launcher keeps its arrays bound, so
-        # the two callers do not re-point each other's arguments every stage.
-        self.owned = buffers.taichi_owned()  # the stages' buffers are Taichi ndarrays
-        fast = not self.owned
-        self._launch_geometry = (Launcher(wake.wake_geometry), Launcher(wake.wake_geometry, fast))
-        self._launch_direct = (Launcher(wake.wake_velocity_direct),
-                               Launcher(wake.wake_velocity_direct, fast))
+        # One launcher per buffer slot (HOST: evaluate()'s numpy buffers; STAGE, FIRST: an RK
+        # step's later stages and its k1 on the buffers of model.buffers, Taichi ndarrays off
+        # the CPU): each keeps its arrays bound, so the callers do not re-point each other's.
+        self.owned = buffers.taichi_owned()  # the STAGE and FIRST buffers are Taichi ndarrays
+        fast = (True, not self.owned, not self.owned)
+        self._launch_geometry = tuple(Launcher(wake.wake_geometry, f) for f in fast)
+        self._launch_direct = tuple(Launcher(wake.wake_velocity_direct, f) for f in fast)
         self._launch_subset = Launcher(wake.wake_velocity_direct_subset)
-        self._launch_velocity = (Launcher(wake.wake_velocity), Launcher(wake.wake_velocity, fast))
+        self._launch_velocity = tuple(Launcher(wake.wake_velocity, f) for f in fast)
         self._launch_edge = Launcher(wake.edge_sum)
         self._geo = np.empty(14)
         self._vel = np.empty(12)
@@ -117,9 +164,10 @@ class Dynamics:
         self._cap = 0
         self._Zv = self._wake_buf = self._dZ_all = np.empty((0, 2))
         self._Z = np.empty(0, np.complex128)
-        # the stages' packed wake (the same array as _wake_buf unless Taichi-owned), its
-        # gamma row's source (Taichi-owned: the host array it was loaded from) and row sums
-        self._wake_stage = self._wake_buf
+        # the packed wake of each slot (STAGE shares HOST's unless Taichi-owned; FIRST is
+        # kept until the next k1: its zeta rows are read later), the device copy of gamma
+        # (Taichi-owned: with the host array it was loaded from) and the row sums
+        self._wakes = (self._wake_buf,) * 3
         self._gamma_stage: tuple = (None, None)
         self._partial = self._sums = None
         self._dZ_bufs: dict[int, np.ndarray] = {}  # (m, 2) subset velocity outputs by target count
@@ -160,15 +208,15 @@ class Dynamics:
             self._dZ_all = np.empty((cap, 2))
             self._dZ_bufs.clear()
             self._view_n = -1
+            rows = (self._wake.WAKE_ROWS, cap)
+            stage = buffers.empty(rows, True) if self.owned else self._wake_buf
+            self._wakes = (self._wake_buf, stage, buffers.empty(rows, self.owned))
             if self.owned:
                 from ..kernels.buffers import BLOCK
 
-                self._wake_stage = buffers.empty((self._wake.WAKE_ROWS, cap), True)
                 self._partial = buffers.empty((3, cap // BLOCK + 1), True)
                 self._sums = np.empty(3)
                 self._gamma_stage = (None, buffers.empty((cap,), True))
-            else:
-                self._wake_stage = self._wake_buf
 
     def _dZ_buffer(self, m: int) -> tuple[np.ndarray, np.ndarray]:
         """The (m, 2) velocity output of the kernels and its complex view."""
@@ -181,12 +229,12 @@ class Dynamics:
         return bufs
 
     def _geometry(self, system: MomentumSystem, theta: float, z0: complex, Zv: np.ndarray,
-                  n: int, gamma: np.ndarray, stage: bool = False) -> tuple[np.ndarray, float, complex]:
+                  n: int, gamma: np.ndarray, slot: int = HOST) -> tuple[np.ndarray, float, complex]:
         """Kernel 1 on the (>= n, 2) positions ``Zv`` into the packed wake buffer (valid until
         the next evaluation; its first n columns are the wake) and the vortex impulse."""
         if n > self._cap or not self._cap:
             self._buffers(n)
-        wake = self._wake_stage if stage else self._wake_buf
+        wake = self._wakes[slot]
         if n == 0:
             return wake, 0.0, 0j
         sh = system.shape
@@ -198,10 +246,10 @@ class Dynamics:
         )
         if gamma.dtype != np.float64 or not gamma.flags.c_contiguous:
             gamma = np.ascontiguousarray(gamma, dtype=np.float64)
-        owned = stage and self.owned
+        owned = slot != HOST and self.owned
         if owned:
             gamma = self._stage_gamma(gamma)
-        self._launch_geometry[stage](Zv, gamma, self._geo, wake, n, n < SERIAL_BELOW_GEOMETRY)
+        self._launch_geometry[slot](Zv, gamma, self._geo, wake, n, n < SERIAL_BELOW_GEOMETRY)
         if owned:  # three numbers cross, summed in a fixed order on the device
             from ..kernels.buffers import wake_row_sums
 
@@ -290,27 +338,37 @@ class Dynamics:
         return Evaluation(system, Psi, q, A_v, P_v, zeta, dZ_complex.copy())
 
     def evaluate_into(self, theta: float, z0: complex, zeta_y: float, Psi: float, Zv: np.ndarray,
-                      n: int, gamma: np.ndarray, dZ: np.ndarray) -> np.ndarray:
+                      n: int, gamma: np.ndarray, dZ: np.ndarray,
+                      first: bool = False) -> Evaluation:
         """:meth:`evaluate` of all n vortices on kernel buffers (an RK stage of
         ``model.wake_stepper``): positions read from the (>= n, 2) ``Zv``, world velocities
-        written into the (>= n, 2) ``dZ``, nothing copied. Returns (Omega, U, V)."""
+        written into the (>= n, 2) ``dZ``, nothing copied. The Evaluation reads its ``zeta``
+        (from :attr:`first_wake`, with ``first``: a step's k1) and ``dZ`` from the buffers
+        when first asked for them (:class:`BufferEvaluation`)."""
         system = self.system(zeta_y)
-        wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, stage=True)
+        slot = FIRST if first else STAGE
+        wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
         q = system.solve(Psi, A_v, P_v)
         if n:
-            self._velocities(system, wake, n, q, Psi, theta, None, dZ, stage=True)
-        return q
+            self._velocities(system, wake, n, q, Psi, theta, None, dZ, slot)
+        return BufferEvaluation(system, Psi, q, A_v, P_v, n, wake if first else None, dZ)
+
+    @property
+    def first_wake(self):
+        """The packed wake of the last k1 (``evaluate_into(..., first=True)``), kept until the
+        next: ``kernels.stepping.stage_first`` reads its zeta rows."""
+        return self._wakes[FIRST]
 
     def _velocities(self, system: MomentumSystem, wake: np.ndarray, n: int, q: np.ndarray,
                     Psi: float, theta: float, targets: np.ndarray | None, dZ: np.ndarray,
-                    stage: bool = False) -> None:
+                    slot: int = HOST) -> None:
         """Kernel 2: the world velocities of all n vortices, or of ``targets``, into ``dZ``."""
         vel = self._fill_velocity_params(self._vel, system, q, Psi, theta)
         m = n if targets is None else targets.shape[0]
         if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
             serial = 2 * n * m < SERIAL_BELOW_PAIRS
             if targets is None:
-                self._launch_direct[stage](wake, vel, dZ, n, serial)
+                self._launch_direct[slot](wake, vel, dZ, n, serial)
             else:
                 idx = np.asarray(targets, np.int32)  # the same object while the near set holds
                 self._launch_subset(wake, idx, vel, dZ, n, serial)
@@ -318,7 +376,7 @@ class Dynamics:
             zeta, sources, weights = cauchy_sources(buffers.to_host(wake)[:, :n])
             own = wake if targets is None else np.ascontiguousarray(wake[:, targets])
             pair = self.cauchy_sum(zeta if targets is None else zeta[targets], sources, weights)
-            self._launch_velocity[stage](own, as_vec2(pair), vel, dZ, m, m < SERIAL_BELOW_GEOMETRY)
+            self._launch_velocity[slot](own, as_vec2(pair), vel, dZ, m, m < SERIAL_BELOW_GEOMETRY)
 
     def edge_vortex_sum(self, zeta_te: complex, wake: np.ndarray) -> complex:
         """Vortex part of w'(zeta_te): sum_j i gamma_j [1/(zeta_te - zeta_j) - 1/(zeta_te - image_j)]."""

@@ -137,7 +137,7 @@ class Simulation:
         self.n_refined = 0  # steps that had to be redone in substeps (see MAX_SUBSTEPS)
         self.n_local = 0  # of those, steps finished by local refinement (see REFINEMENTS)
         self.refinement = refinement
-        self._k1: tuple | None = None  # ((step, t), (k1, evaluation, pose)) of the current step
+        self._k1: tuple | None = None  # ((step, t), (k1, evaluation, pose), buffer generation)
         self._zeta_memo: list | None = None  # the last _circle_plane: [pose, Z copy, zeta, |zeta|]
         self._clear: tuple | None = None  # (pose, Z copy) of a state known clear of the body
         self._stepper: WakeStepper | None = None  # the wake's RK4 half (made at the first step)
@@ -166,8 +166,27 @@ class Simulation:
         rates go to the stepper's K buffer (the tuple has an empty wake in their place)."""
         theta, z0, zeta_y, ctrl, _ = y
         Psi, dctrl = self.gait.rates(Pose(t, theta, z0, zeta_y), ctrl)
-        q = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, S, n, self.state.gamma, self._stepper.K)
-        return _rates(q, theta, Psi, dctrl, _NO_WAKE)
+        ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, S, n, self.state.gamma, self._stepper.K)
+        return _rates(ev.q, theta, Psi, dctrl, _NO_WAKE)
+
+    def _rhs_first(self, t: float, theta: float, z0: complex, zeta_y: float, ctrl: np.ndarray,
+                   Z: np.ndarray) -> tuple:
+        """:meth:`_rhs` of a step's k1 on the stepper's buffers: the rates (with an empty wake
+        slot: dZ/dt is in ``WakeStepper.K1`` and read from ``ev.dZ`` on demand), the
+        evaluation and the pose."""
+        pose = Pose(t, theta, z0, zeta_y)
+        Psi, dctrl = self.gait.rates(pose, ctrl)
+        ws = self._wake_stepper()
+        ws.load(Z)
+        ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, ws.Z, ws.n, self.state.gamma, ws.K1,
+                                    first=True)
+        ws.keep(ev)
+        return _rates(ev.q, theta, Psi, dctrl, _NO_WAKE), ev, pose
+
+    def _wake_stepper(self) -> WakeStepper:
+        if self._stepper is None:  # made late: Taichi is started by then
+            self._stepper = WakeStepper(self.dyn.owned)
+        return self._stepper
 
     def step(self) -> None:
         """One dt: RK4 (refined into substeps if it fails), then shedding and vortex removal.
@@ -260,13 +279,13 @@ class Simulation:
         # a local-refinement run foresees an unresolved step from k1 (see _rk4)
         predict = substeps == 1 and self.refinement == "local"
         for i in range(substeps):
-            zeta0 = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0,
-                              predict=predict)
-            self._end_check(zeta0, radial=substeps < MAX_SUBSTEPS)
+            ev = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0,
+                           predict=predict)
+            self._end_check(ev, radial=substeps < MAX_SUBSTEPS)
         self._end_step()
 
-    def _end_check(self, zeta0: np.ndarray, radial: bool) -> None:
-        """After an RK4 (sub)step from circle-plane positions ``zeta0``: the radial test (if
+    def _end_check(self, ev: Evaluation, radial: bool) -> None:
+        """After an RK4 (sub)step with k1 ``ev``: the radial test (if
         ``radial``; raises _Unresolved) and the removal of vortices that reached the body.
 
         The kernel tests (``WakeStepper.end``) return four numbers; only a value within
@@ -281,7 +300,7 @@ class Simulation:
                 or gap < TOUCH_DISTANCE + GAP_MARGIN):
             zeta1, r1 = self._circle_radius()
             if radial:
-                r0 = np.abs(zeta0)
+                r0 = np.abs(ev.zeta)
                 self._check_radial(r0, np.abs(r1 - r0))
             self._remove_touching(zeta1, r1)
         else:
@@ -327,21 +346,18 @@ class Simulation:
         rechecked by the host's :func:`radial_rate` near the threshold."""
         s = self.state
         k1, ev = self._first_stage(t, (s.theta, s.z0, s.zeta_y, s.ctrl, s.Z), record)
-        if self._stepper is None:
-            self._stepper = WakeStepper(self.dyn.owned)
         ws = self._stepper
-        n = s.Z.size
-        ws.reserve(n)
+        n = ws.n
         fraction = self.resolve_fraction
         predict = predict and fraction > 0 and n > 0
         shape = ev.system.shape
-        ratio, bad = ws.begin(s.Z, k1[4], ev.zeta, 0.5 * dt, shape, s.theta, k1, dt, fraction,
+        ratio, bad = ws.begin(self.dyn.first_wake, 0.5 * dt, shape, s.theta, k1, dt, fraction,
                               predict)
         if predict and (bad or ratio > 1.0 - RATIO_MARGIN):
-            rate = radial_rate(shape, s.theta, s.z0, ev.zeta, k1)
+            rate = radial_rate(shape, s.theta, s.z0, ev.zeta, k1[:4] + (ev.dZ,))
             self._check_radial(np.abs(ev.zeta), np.abs(rate) * dt)
         y = (s.theta, s.z0, s.zeta_y, s.ctrl, _NO_WAKE)
-        a = k1[:4] + (_NO_WAKE,)
+        a = k1
         b = self._stage(t + 0.5 * dt, _shifted(y, a, 0.5 * dt), ws.S, n)
         ws.next(0.5 * dt)
         c = self._stage(t + 0.5 * dt, _shifted(y, b, 0.5 * dt), ws.S, n)
@@ -350,20 +366,27 @@ class Simulation:
         theta, z0, zeta_y, ctrl, _ = self._project(_rk4_combine(y, a, b, c, d, dt))
         s.theta, s.z0, s.zeta_y, s.ctrl = float(theta), complex(z0), float(zeta_y), ctrl
         s.Z, self._tests = ws.end(dt, self.dyn.shape(s.zeta_y), s.theta, s.z0, fraction)
-        return ev.zeta
+        return ev
 
-    def _first_stage(self, t: float, y: tuple, record: bool) -> tuple[tuple, Evaluation]:
-        """k1 of an RK4 step (all vortices), with the momentum-balance check and the record.
+    def _first_stage(self, t: float, y: tuple, record: bool,
+                     on_buffers: bool = True) -> tuple[tuple, Evaluation]:
+        """k1 of an RK4 step (all vortices, on the stepper's buffers: :meth:`_rhs_first`),
+        with the momentum-balance check and the record. The rates' wake slot is empty: the
+        vortex rates are ``ev.dZ``.
 
         The k1 at the start of a step is kept for the retries of that step (:meth:`step`
-        restores the same state, so it is the same k1)."""
+        restores the same state, so it is the same k1); ``on_buffers``: the caller needs it in
+        the stepper's buffers too, so a kept k1 whose buffers a later k1 took is evaluated
+        again (bit for bit the same; only a retried fully refined step does that)."""
         key = (self.state.step, t)
-        if self._k1 is not None and self._k1[0] == key:
-            k1, ev, pose = self._k1[1]
+        kept = self._k1
+        if (kept is not None and kept[0] == key
+                and (not on_buffers or kept[2] == self._wake_stepper().generation)):
+            k1, ev, pose = kept[1]
         else:
-            k1, ev, pose = self._rhs(t, *y)
+            k1, ev, pose = self._rhs_first(t, *y)
             if t == self.t:
-                self._k1 = (key, (k1, ev, pose))
+                self._k1 = (key, (k1, ev, pose), self._stepper.generation)
         if not ev.residual <= RESIDUAL_TOLERANCE:
             raise SimulationFault("momentum-balance residual", t, f"{ev.residual:.3g}")
         if record:
@@ -410,9 +433,11 @@ class Simulation:
         C, R = np.flatnonzero(near).astype(np.int32), np.flatnonzero(~near).astype(np.int32)
         Z0 = s.Z
         y0 = (s.theta, s.z0, s.zeta_y, s.ctrl, Z0)
-        k1, _ = self._first_stage(t0, y0, record=s.step % self.record_every == 0)
-        k1_fast = k1[:4] + (k1[4][C],)
-        ZR0, vR0 = Z0[R], k1[4][R]
+        k1, ev1 = self._first_stage(t0, y0, record=s.step % self.record_every == 0,
+                                    on_buffers=False)
+        dZ1 = ev1.dZ
+        k1_fast = k1[:4] + (dZ1[C],)
+        ZR0, vR0 = Z0[R], dZ1[R]
 
         def whole(ZC: np.ndarray, ZR: np.ndarray) -> np.ndarray:
             Z = np.empty_like(Z0)

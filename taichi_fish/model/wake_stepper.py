@@ -16,6 +16,7 @@ results are those of the numpy expressions they replace, bit for bit.
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 
@@ -36,10 +37,11 @@ GAP_MARGIN = 1e-9
 class WakeStepper:
     """Stage combinations, the RK4 sum and the radial tests of the wake as kernel launches.
 
-    Per RK4 step: :meth:`begin` (after k1), :meth:`next` (after k2 and k3), :meth:`end`
-    (after k4); the stage rates go into :attr:`K` and the stage positions are :attr:`S`. The
-    step's inputs are copied into the stepper's own buffers, so every launch binds the same
-    arrays (re-pointing an argument costs more than the copy at small N).
+    Per RK4 step: :meth:`load` (the start positions, before k1 is evaluated into :attr:`K1`),
+    :meth:`begin` (after k1), :meth:`next` (after k2 and k3), :meth:`end` (after k4); the stage
+    rates go into :attr:`K` and the stage positions are :attr:`S`. The start positions are
+    copied into the stepper's own buffer, so every launch binds the same arrays (re-pointing
+    an argument costs more than the copy at small N).
     """
 
     def __init__(self, owned: bool | None = None) -> None:
@@ -56,6 +58,8 @@ class WakeStepper:
         self._out = np.zeros(4)
         self.capacity = 0
         self.n = 0
+        self.generation = 0  # counts k1 loads: a kept k1 is on the buffers while it matches
+        self._k1_ev = None
         self.reserve(0)
 
     def reserve(self, n: int) -> None:
@@ -64,25 +68,41 @@ class WakeStepper:
         if n > self.capacity or not self.capacity:
             cap = max(n, 2 * self.capacity, 64)
             self.capacity = cap
-            # Z, K1 and zeta: the step's start positions, k1 rates and circle-plane positions;
-            # S, K: a stage's positions and rates; acc: the running RK4 sum; Z1: the result
-            for name in ("Z", "K1", "zeta", "S", "K", "acc", "Z1"):
+            # Z, K1: the step's start positions and k1 rates; S, K: a stage's positions and
+            # rates; acc: the running RK4 sum; Z1: the result
+            for name in ("Z", "K1", "S", "K", "acc", "Z1"):
                 setattr(self, name, buffers.empty_vec2(cap, self.owned))
             self.r0 = buffers.empty((cap,), self.owned)
 
-    def begin(self, Z: np.ndarray, K1: np.ndarray, zeta: np.ndarray, h: float, shape: Shape,
-              theta: float, k1: tuple, dt: float, fraction: float,
-              predict: bool) -> tuple[float, int]:
-        """After k1 (complex Z, K1 = k1's dZ/dt, zeta = k1's circle-plane positions): acc = K1,
+    def load(self, Z: np.ndarray) -> int:
+        """Before a k1 (into :attr:`K1`, its wake into ``Dynamics.first_wake``): the start
+        positions ``Z`` into :attr:`Z`, after the previous k1's evaluation has read what it
+        still needs from those buffers. Returns the generation of this k1's buffers."""
+        ev = self._k1_ev() if self._k1_ev is not None else None
+        if ev is not None:
+            ev.materialize()
+        self._k1_ev = None
+        self.reserve(Z.shape[0])
+        if self.n:
+            buffers.load(self.Z, Z, self.n)
+        self.generation += 1
+        return self.generation
+
+    def keep(self, ev) -> None:
+        """``ev`` (a BufferEvaluation) reads K1 and the first wake lazily: materialize it
+        before the next :meth:`load` overwrites them (a weak reference: a dropped one costs
+        nothing)."""
+        self._k1_ev = weakref.ref(ev)
+
+    def begin(self, first_wake, h: float, shape: Shape, theta: float, k1: tuple, dt: float,
+              fraction: float, predict: bool) -> tuple[float, int]:
+        """After k1 (rates in :attr:`K1`, its packed wake ``first_wake``): acc = K1,
         S = Z + h K1, the start radii r0 = |zeta| kept for :meth:`end`, and with ``predict``
         the k1 prediction of the radial test (``Simulation._rk4``). Returns (max ratio,
         non-finite count) of the prediction."""
         n = self.n
         if not n:
             return 0.0, 0
-        buffers.load(self.Z, Z, n)
-        buffers.load(self.K1, K1, n)
-        buffers.load(self.zeta, zeta, n)
         Omega, dz0, Psi, _, _ = k1
         zc = shape.zeta_c
         dzc = shape.dzeta_c
@@ -90,7 +110,7 @@ class WakeStepper:
                             math.cos(theta), math.sin(theta), dz0.real, dz0.imag, Omega, Psi, dt,
                             fraction if predict else 1.0, shape.r_c)
         out = self._out
-        self._first(self.Z, self.K1, self.zeta, self._p_start, h, n, self.S, self.acc, self.r0,
+        self._first(self.Z, self.K1, first_wake, self._p_start, h, n, self.S, self.acc, self.r0,
                     out, predict, n < SERIAL_BELOW)
         return float(out[0]), int(out[2])
 
