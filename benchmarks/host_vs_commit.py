@@ -17,7 +17,7 @@ shared machine the CPU time is the steadier one (all these cases run their kerne
   has the loads (their cost is ``benchmarks/forces.py``'s);
 - ``direct N=10000``, ``fast N=20000``, ``step N=2000`` (``--cases ...,large``): kernel-bound
   evaluations (direct, parallel; the treecode) and whole unrefined RK4 steps at N = 2 000
-  (direct sums, per RK stage), best of 3;
+  (a Vogel-spiral wake, direct sums, per RK stage), best of 3;
 - ``near set N=4000``: one near-set evaluation of local refinement (all 4 000 vortices are
   sources and enter the impulse, 80 near ones are targets; as the simulation calls it, without
   the circle-plane positions where the code can leave them out), best of 5 x 40 calls.
@@ -132,15 +132,20 @@ if "large" in cases:  # kernel-bound: issue 15's "no loss at large N"
         dyn = Dynamics(cauchy_sum=summed)
         Z, gamma = wake(dyn, n, 1.2, 60.0)
         out[label] = best(lambda i=0: dyn.evaluate(0.2, 0j, 0.1 + 1e-6 * i, 0.5, Z, gamma), 2, 3)
+    # unrefined steps: a Vogel spiral (no close pairs, which random points have and which
+    # make local refinement, and so the realization, the thing timed)
     dyn = Dynamics()
-    Z, gamma = wake(dyn, 2000, 2.0, 40.0)
-    state = SimState(zeta_y=0.0, ctrl=np.zeros(0), Z=Z.astype(np.complex128), gamma=gamma,
+    k = np.arange(2000)
+    zeta = (2.0 + 38.0 * np.sqrt((k + 0.5) / 2000)) * np.exp(2.399963j * k)
+    Z = dyn.system(0.0).shape.F(zeta)
+    state = SimState(zeta_y=0.0, ctrl=np.zeros(0), Z=Z, gamma=0.02 * np.cos(0.37 * k),
                      t_shed=np.zeros(2000))
     sim = Simulation(dyn, SinusoidalGait(0.3, 20.0), dt=1e-3, shed_interval=None, state=state,
                      record_every=10)
     sim.step()
     out["step N=2000"] = best(lambda i=0: sim.step(), 5, 3)
     out["step N=2000"] = [v / 4 for v in out["step N=2000"]]  # per RK stage
+    assert sim.n_refined == 0, "step N=2000: a step was refined; the case times whole steps only"
 print(json.dumps(out))
 """
 
