@@ -35,9 +35,8 @@ def _stepped(rng, n, predict=True):
     ws = WakeStepper()
     ws.load(Z)
     complex_view(ws.K1)[:n] = k1[4]  # as k1's evaluation writes them
-    wake = np.zeros((8, ws.capacity))
-    wake[0, :n], wake[1, :n] = zeta.real, zeta.imag
-    first = ws.begin(wake, 0.5 * dt, dyn.shape(zy), theta, k1, dt, f, predict)
+    ws.wake1[0, :n], ws.wake1[1, :n] = zeta.real, zeta.imag
+    first = ws.begin(0.5 * dt, dyn.shape(zy), theta, k1, dt, f, predict)
     return ws, dyn, dict(zy=zy, theta=theta, z0=z0, dt=dt, f=f, zeta=zeta, Z=Z, k1=k1), first
 
 
@@ -155,19 +154,22 @@ def test_taichi_owned_buffers_agree_with_numpy_buffers(monkeypatch):
 
 def test_k1_on_buffers_is_evaluate_and_survives_the_next_k1(rng):
     """A k1 evaluated into the stepper's buffers reads zeta and dZ lazily: they equal
-    Dynamics.evaluate's bit for bit, and an evaluation still held when the next k1 takes the
-    buffers keeps its own values (materialized first)."""
+    Dynamics.evaluate's bit for bit; an evaluation still held when the next k1 takes the
+    buffers keeps its own values (materialized first), and another stepper's k1 on the same
+    Dynamics does not touch them (each stepper has its own k1 buffers)."""
     dyn = Dynamics()
-    ws = WakeStepper()
+    ws, other = WakeStepper(), WakeStepper()
     held = []
     for zy, theta in ((0.1, 0.2), (0.3, -0.4)):
         zeta, Z = _wake(rng, dyn, zy, theta, 0.5j, 50)
         gamma = rng.normal(0, 0.1, 50)
         ws.load(Z)
-        ev = dyn.evaluate_into(theta, 0.5j, zy, 0.3, ws.Z, ws.n, gamma, ws.K1, first=True)
+        ev = dyn.evaluate_into(theta, 0.5j, zy, 0.3, ws.Z, ws.n, gamma, ws.K1, ws.wake1)
         ws.keep(ev)
         ref = dyn.evaluate(theta, 0.5j, zy, 0.3, Z, gamma)
         held.append((ev, ref))
+        other.load(Z[::-1].copy())
+        dyn.evaluate_into(theta, 0.5j, zy, 0.3, other.Z, other.n, gamma, other.K1, other.wake1)
     for ev, ref in held:  # the first was materialized by the second load
         assert np.array_equal(ev.q, ref.q) and (ev.A_v, ev.P_v) == (ref.A_v, ref.P_v)
         assert np.array_equal(ev.zeta, ref.zeta) and np.array_equal(ev.dZ, ref.dZ)

@@ -164,10 +164,10 @@ class Dynamics:
         self._cap = 0
         self._Zv = self._wake_buf = self._dZ_all = np.empty((0, 2))
         self._Z = np.empty(0, np.complex128)
-        # the packed wake of each slot (STAGE shares HOST's unless Taichi-owned; FIRST is
-        # kept until the next k1: its zeta rows are read later), the device copy of gamma
+        # the packed wake of the HOST and STAGE slots (STAGE shares HOST's unless
+        # Taichi-owned; FIRST's is the caller's, kept with its k1), the device copy of gamma
         # (Taichi-owned: with the host array it was loaded from) and the row sums
-        self._wakes = (self._wake_buf,) * 3
+        self._wakes = (self._wake_buf,) * 2
         self._gamma_stage: tuple = (None, None)
         self._partial = self._sums = None
         self._dZ_bufs: dict[int, np.ndarray] = {}  # (m, 2) subset velocity outputs by target count
@@ -208,9 +208,8 @@ class Dynamics:
             self._dZ_all = np.empty((cap, 2))
             self._dZ_bufs.clear()
             self._view_n = -1
-            rows = (self._wake.WAKE_ROWS, cap)
-            stage = buffers.empty(rows, True) if self.owned else self._wake_buf
-            self._wakes = (self._wake_buf, stage, buffers.empty(rows, self.owned))
+            stage = buffers.empty((self._wake.WAKE_ROWS, cap), True) if self.owned else self._wake_buf
+            self._wakes = (self._wake_buf, stage)
             if self.owned:
                 from ..kernels.buffers import BLOCK
 
@@ -229,12 +228,14 @@ class Dynamics:
         return bufs
 
     def _geometry(self, system: MomentumSystem, theta: float, z0: complex, Zv: np.ndarray,
-                  n: int, gamma: np.ndarray, slot: int = HOST) -> tuple[np.ndarray, float, complex]:
+                  n: int, gamma: np.ndarray, slot: int = HOST,
+                  wake=None) -> tuple[np.ndarray, float, complex]:
         """Kernel 1 on the (>= n, 2) positions ``Zv`` into the packed wake buffer (valid until
         the next evaluation; its first n columns are the wake) and the vortex impulse."""
         if n > self._cap or not self._cap:
             self._buffers(n)
-        wake = self._wakes[slot]
+        if wake is None:
+            wake = self._wakes[slot]
         if n == 0:
             return wake, 0.0, 0j
         sh = system.shape
@@ -339,25 +340,20 @@ class Dynamics:
 
     def evaluate_into(self, theta: float, z0: complex, zeta_y: float, Psi: float, Zv: np.ndarray,
                       n: int, gamma: np.ndarray, dZ: np.ndarray,
-                      first: bool = False) -> Evaluation:
+                      first_wake=None) -> Evaluation:
         """:meth:`evaluate` of all n vortices on kernel buffers (an RK stage of
         ``model.wake_stepper``): positions read from the (>= n, 2) ``Zv``, world velocities
-        written into the (>= n, 2) ``dZ``, nothing copied. The Evaluation reads its ``zeta``
-        (from :attr:`first_wake`, with ``first``: a step's k1) and ``dZ`` from the buffers
-        when first asked for them (:class:`BufferEvaluation`)."""
+        written into the (>= n, 2) ``dZ``, nothing copied. ``first_wake``: a step's k1, whose
+        packed wake goes into that (8, >= n) buffer of the caller (``WakeStepper.wake1``)
+        and stays there. The Evaluation reads its ``zeta`` (k1 only) and ``dZ`` from the
+        buffers when first asked for them (:class:`BufferEvaluation`)."""
         system = self.system(zeta_y)
-        slot = FIRST if first else STAGE
-        wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
+        slot = STAGE if first_wake is None else FIRST
+        wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot, first_wake)
         q = system.solve(Psi, A_v, P_v)
         if n:
             self._velocities(system, wake, n, q, Psi, theta, None, dZ, slot)
-        return BufferEvaluation(system, Psi, q, A_v, P_v, n, wake if first else None, dZ)
-
-    @property
-    def first_wake(self):
-        """The packed wake of the last k1 (``evaluate_into(..., first=True)``), kept until the
-        next: ``kernels.stepping.stage_first`` reads its zeta rows."""
-        return self._wakes[FIRST]
+        return BufferEvaluation(system, Psi, q, A_v, P_v, n, first_wake, dZ)
 
     def _velocities(self, system: MomentumSystem, wake: np.ndarray, n: int, q: np.ndarray,
                     Psi: float, theta: float, targets: np.ndarray | None, dZ: np.ndarray,

@@ -179,7 +179,7 @@ class Simulation:
         ws = self._wake_stepper()
         ws.load(Z)
         ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, ws.Z, ws.n, self.state.gamma, ws.K1,
-                                    first=True)
+                                    first_wake=ws.wake1)
         ws.keep(ev)
         return _rates(ev.q, theta, Psi, dctrl, _NO_WAKE), ev, pose
 
@@ -351,8 +351,7 @@ class Simulation:
         fraction = self.resolve_fraction
         predict = predict and fraction > 0 and n > 0
         shape = ev.system.shape
-        ratio, bad = ws.begin(self.dyn.first_wake, 0.5 * dt, shape, s.theta, k1, dt, fraction,
-                              predict)
+        ratio, bad = ws.begin(0.5 * dt, shape, s.theta, k1, dt, fraction, predict)
         if predict and (bad or ratio > 1.0 - RATIO_MARGIN):
             rate = radial_rate(shape, s.theta, s.z0, ev.zeta, k1[:4] + (ev.dZ,))
             self._check_radial(np.abs(ev.zeta), np.abs(rate) * dt)

@@ -46,6 +46,7 @@ class WakeStepper:
 
     def __init__(self, owned: bool | None = None) -> None:
         from ..kernels import stepping  # late: Taichi is initialised by then
+        from ..kernels.wake import WAKE_ROWS
 
         # Taichi ndarrays (True) or numpy buffers; None: model.buffers' choice
         self.owned = buffers.taichi_owned() if owned is None else owned
@@ -56,6 +57,7 @@ class WakeStepper:
         self._p_start = np.empty(15)
         self._p_end = np.empty(9)
         self._out = np.zeros(4)
+        self._wake_rows = WAKE_ROWS
         self.capacity = 0
         self.n = 0
         self.generation = 0  # counts k1 loads: a kept k1 is on the buffers while it matches
@@ -73,9 +75,11 @@ class WakeStepper:
             for name in ("Z", "K1", "S", "K", "acc", "Z1"):
                 setattr(self, name, buffers.empty_vec2(cap, self.owned))
             self.r0 = buffers.empty((cap,), self.owned)
+            # k1's packed wake (kernels.wake rows), kept for begin() and a lazy ev.zeta
+            self.wake1 = buffers.empty((self._wake_rows, cap), self.owned)
 
     def load(self, Z: np.ndarray) -> int:
-        """Before a k1 (into :attr:`K1`, its wake into ``Dynamics.first_wake``): the start
+        """Before a k1 (into :attr:`K1`, its packed wake into :attr:`wake1`): the start
         positions ``Z`` into :attr:`Z`, after the previous k1's evaluation has read what it
         still needs from those buffers. Returns the generation of this k1's buffers."""
         ev = self._k1_ev() if self._k1_ev is not None else None
@@ -94,9 +98,9 @@ class WakeStepper:
         nothing)."""
         self._k1_ev = weakref.ref(ev)
 
-    def begin(self, first_wake, h: float, shape: Shape, theta: float, k1: tuple, dt: float,
+    def begin(self, h: float, shape: Shape, theta: float, k1: tuple, dt: float,
               fraction: float, predict: bool) -> tuple[float, int]:
-        """After k1 (rates in :attr:`K1`, its packed wake ``first_wake``): acc = K1,
+        """After k1 (rates in :attr:`K1`, its packed wake in :attr:`wake1`): acc = K1,
         S = Z + h K1, the start radii r0 = |zeta| kept for :meth:`end`, and with ``predict``
         the k1 prediction of the radial test (``Simulation._rk4``). Returns (max ratio,
         non-finite count) of the prediction."""
@@ -110,7 +114,7 @@ class WakeStepper:
                             math.cos(theta), math.sin(theta), dz0.real, dz0.imag, Omega, Psi, dt,
                             fraction if predict else 1.0, shape.r_c)
         out = self._out
-        self._first(self.Z, self.K1, first_wake, self._p_start, h, n, self.S, self.acc, self.r0,
+        self._first(self.Z, self.K1, self.wake1, self._p_start, h, n, self.S, self.acc, self.r0,
                     out, predict, n < SERIAL_BELOW)
         return float(out[0]), int(out[2])
 
