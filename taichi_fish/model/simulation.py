@@ -3,7 +3,8 @@
 State (world frame): heading theta, body-frame origin z0, camber zeta_y, controller states,
 vortex positions Z_k with fixed strengths gamma_k. After the step that ends at each multiple of
 the shedding interval a vortex is added (:func:`shed_vortex`); vortices that reach the body are
-removed with their images and counted.
+removed with their images and counted. The host owns the state and combines the body's RK4;
+the wake's stages, RK4 sum and tests run on kernel buffers (:mod:`.wake_stepper`, issue 15).
 """
 
 from __future__ import annotations
@@ -333,13 +334,13 @@ class Simulation:
             if not ratio <= 1.0:  # also catches NaN
                 raise _Unresolved(ratio if np.isfinite(ratio) else MAX_SUBSTEPS)
 
-    def _rk4(self, t: float, dt: float, record: bool, predict: bool = False) -> np.ndarray:
+    def _rk4(self, t: float, dt: float, record: bool, predict: bool = False) -> Evaluation:
         """One classic RK4 step of length dt from time t (the state is updated in place).
 
         The body state (theta, z0, zeta_y, ctrl) is combined here; the wake's stage positions,
         rates and RK4 sum stay in the kernel buffers of :class:`WakeStepper`, which also keeps
-        the start radii for :meth:`_end_check`. Returns the circle-plane positions zeta of the
-        vortices at the start of the step (k1's). With ``predict``, a step whose k1 already
+        the start radii for :meth:`_end_check`. Returns k1's evaluation (its ``zeta``, read
+        only if a test needs the host's numbers). With ``predict``, a step whose k1 already
         moves a vortex radially by more than resolve_fraction of its gap raises _Unresolved
         before stages 2-4 are spent (a local refinement costs no more than the full step it
         replaces, so a false alarm is cheap); as in :meth:`_end_check`, the kernel's ratio is
