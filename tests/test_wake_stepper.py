@@ -138,14 +138,16 @@ def test_wake_row_sums_kernel_equals_numpy(rng):
 
 
 def test_taichi_owned_buffers_agree_with_numpy_buffers(monkeypatch):
-    """The GPU layout (Taichi ndarrays, impulse sums on the device), run on the CPU, against the
-    default layout: the same step to rounding (only the impulse sums' order differs)."""
+    """The GPU layout (Taichi ndarrays, impulse sums on the device; the stages and
+    Dynamics.evaluate's local-refinement and shedding evaluations), run on the CPU, against
+    the default layout: the same steps to rounding (only the impulse sums' order differs)."""
     from taichi_fish.model import buffers
 
-    ref = _run("local", steps=12)
+    ref = _run("local", steps=32)
     monkeypatch.setattr(buffers, "TAICHI_OWNED", True)
-    owned = _run("local", steps=12)
+    owned = _run("local", steps=32)
     assert owned.dyn.owned and not isinstance(owned._stepper.S, np.ndarray)
+    assert owned.n_local > 0 and not isinstance(owned.dyn._Zdev, np.ndarray)  # evaluate() too
     assert (owned.n_refined, owned.state.Z.size) == (ref.n_refined, ref.state.Z.size)
     assert abs(owned.state.theta - ref.state.theta) < 1e-12
     assert abs(owned.state.z0 - ref.state.z0) < 1e-12

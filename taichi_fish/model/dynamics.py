@@ -152,7 +152,7 @@ class Dynamics:
         fast = (True, not self.owned, not self.owned)
         self._launch_geometry = tuple(Launcher(wake.wake_geometry, f) for f in fast)
         self._launch_direct = tuple(Launcher(wake.wake_velocity_direct, f) for f in fast)
-        self._launch_subset = Launcher(wake.wake_velocity_direct_subset)
+        self._launch_subset = tuple(Launcher(wake.wake_velocity_direct_subset, f) for f in fast)
         self._launch_velocity = tuple(Launcher(wake.wake_velocity, f) for f in fast)
         self._launch_edge = Launcher(wake.edge_sum)
         self._geo = np.empty(14)
@@ -170,6 +170,8 @@ class Dynamics:
         self._wakes = (self._wake_buf,) * 2
         self._gamma_stage: tuple = (None, None)
         self._partial = self._sums = None
+        # Taichi-owned: evaluate()'s positions and velocity output on the device as well
+        self._Zdev = self._dZdev = None
         self._dZ_bufs: dict[int, np.ndarray] = {}  # (m, 2) subset velocity outputs by target count
         self._view_n, self._view_cache = -1, ()  # see _views
         self._shapes: dict = {}
@@ -214,6 +216,8 @@ class Dynamics:
                 from ..kernels.buffers import BLOCK
 
                 self._partial = buffers.empty((3, cap // BLOCK + 1), True)
+                self._Zdev = buffers.empty_vec2(cap, True)
+                self._dZdev = buffers.empty_vec2(cap, True)
                 self._sums = np.empty(3)
                 self._gamma_stage = (None, buffers.empty((cap,), True))
 
@@ -295,8 +299,20 @@ class Dynamics:
         """Kernel 1: the packed wake (rows zeta_k, image_k, gamma_k, impulse contributions, as
         named in ``kernels.wake``; one column per vortex) and the vortex impulse (A_v, P_v)."""
         n = Z.shape[0]
+        if self.owned:
+            wake, A_v, P_v = self._geometry(system, theta, z0, self._loaded(Z), n, gamma, STAGE)
+            return buffers.to_host(wake)[:, :n].copy(), A_v, P_v
         wake, A_v, P_v = self._geometry(system, theta, z0, self._staged(Z), n, gamma)
         return wake[:, :n].copy(), A_v, P_v
+
+    def _loaded(self, Z: np.ndarray):
+        """Taichi-owned: world positions Z uploaded into the device positions buffer."""
+        n = Z.shape[0]
+        if n > self._cap or not self._cap:
+            self._buffers(n)
+        if n:
+            buffers.load(self._Zdev, Z, n)
+        return self._Zdev
 
     def _fill_velocity_params(self, out: np.ndarray, system: MomentumSystem, q: np.ndarray,
                               Psi: float, theta: float) -> np.ndarray:
@@ -327,6 +343,8 @@ class Dynamics:
         """
         system = self.system(zeta_y)
         n = Z.shape[0]
+        if self.owned:
+            return self._evaluate_owned(system, theta, z0, Psi, Z, gamma, targets, with_zeta)
         wake, A_v, P_v = self._geometry(system, theta, z0, self._staged(Z), n, gamma)
         q = system.solve(Psi, A_v, P_v)
         views = self._views(n)
@@ -337,6 +355,24 @@ class Dynamics:
         dZ, dZ_complex = (self._dZ_all, views[1]) if targets is None else self._dZ_buffer(m)
         self._velocities(system, wake, n, q, Psi, theta, targets, dZ)
         return Evaluation(system, Psi, q, A_v, P_v, zeta, dZ_complex.copy())
+
+    def _evaluate_owned(self, system: MomentumSystem, theta: float, z0: complex, Psi: float,
+                        Z: np.ndarray, gamma: np.ndarray, targets: np.ndarray | None,
+                        with_zeta: bool) -> Evaluation:
+        """:meth:`evaluate` on the Taichi-owned buffers: Z goes up, (A_v, P_v) and the m
+        velocities come down (and zeta, if asked for), not every array at every launch."""
+        n = Z.shape[0]
+        wake, A_v, P_v = self._geometry(system, theta, z0, self._loaded(Z), n, gamma, STAGE)
+        q = system.solve(Psi, A_v, P_v)
+        zeta = None
+        if with_zeta:
+            w = buffers.to_host(wake)
+            zeta = w[0, :n] + 1j * w[1, :n]
+        m = n if targets is None else targets.shape[0]
+        if not m:
+            return Evaluation(system, Psi, q, A_v, P_v, zeta, np.empty(0, np.complex128))
+        self._velocities(system, wake, n, q, Psi, theta, targets, self._dZdev, STAGE)
+        return Evaluation(system, Psi, q, A_v, P_v, zeta, buffers.to_complex(self._dZdev, m))
 
     def evaluate_into(self, theta: float, z0: complex, zeta_y: float, Psi: float, Zv: np.ndarray,
                       n: int, gamma: np.ndarray, dZ: np.ndarray,
@@ -367,10 +403,11 @@ class Dynamics:
                 self._launch_direct[slot](wake, vel, dZ, n, serial)
             else:
                 idx = np.asarray(targets, np.int32)  # the same object while the near set holds
-                self._launch_subset(wake, idx, vel, dZ, n, serial)
+                self._launch_subset[slot](wake, idx, vel, dZ, n, serial)
         else:
-            zeta, sources, weights = cauchy_sources(buffers.to_host(wake)[:, :n])
-            own = wake if targets is None else np.ascontiguousarray(wake[:, targets])
+            host = buffers.to_host(wake)
+            zeta, sources, weights = cauchy_sources(host[:, :n])
+            own = wake if targets is None else np.ascontiguousarray(host[:, targets])
             pair = self.cauchy_sum(zeta if targets is None else zeta[targets], sources, weights)
             self._launch_velocity[slot](own, as_vec2(pair), vel, dZ, m, m < SERIAL_BELOW_GEOMETRY)
 
