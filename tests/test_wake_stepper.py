@@ -147,7 +147,7 @@ def test_taichi_owned_buffers_agree_with_numpy_buffers(monkeypatch):
     monkeypatch.setattr(buffers, "TAICHI_OWNED", True)
     owned = _run("local", steps=32)
     assert owned.dyn.owned and not isinstance(owned._stepper.S, np.ndarray)
-    assert owned.n_local > 0 and not isinstance(owned.dyn._Zdev, np.ndarray)  # evaluate() too
+    assert owned.n_local > 0 and not isinstance(owned.dyn._Zv, np.ndarray)  # evaluate() too
     assert (owned.n_refined, owned.state.Z.size) == (ref.n_refined, ref.state.Z.size)
     assert abs(owned.state.theta - ref.state.theta) < 1e-12
     assert abs(owned.state.z0 - ref.state.z0) < 1e-12

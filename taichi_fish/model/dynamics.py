@@ -84,8 +84,7 @@ class BufferEvaluation(Evaluation):
     def _get_zeta(self) -> np.ndarray | None:
         n, wake, _ = self._source
         if self._zeta is None and wake is not None:
-            w = buffers.to_host(wake)
-            self._zeta = w[0, :n] + 1j * w[1, :n]  # as Dynamics.evaluate forms it
+            self._zeta = zeta_rows(wake, n)
         return self._zeta
 
     def _get_dZ(self) -> np.ndarray:
@@ -112,6 +111,13 @@ class BufferEvaluation(Evaluation):
 
 #: Buffer slots of Dynamics (see Dynamics.__init__).
 HOST, STAGE, FIRST = 0, 1, 2
+
+
+def zeta_rows(wake, n: int) -> np.ndarray:
+    """The circle-plane positions of the first n vortices of a packed wake (``kernels.wake``
+    rows 0-1; a numpy or Taichi buffer) as a new complex array."""
+    w = buffers.to_host(wake)
+    return w[0, :n] + 1j * w[1, :n]
 
 
 class Dynamics:
@@ -159,21 +165,18 @@ class Dynamics:
         self._vel = np.empty(12)
         self._edge_t = np.empty(2)
         self._edge_out = np.empty((1, 2))
-        # Wake buffers for up to `_cap` vortices, grown by doubling (the kernels take N): the
-        # staged positions, the packed wake and the full velocity output.
+        # Wake buffers for up to `_cap` vortices, grown by doubling (the kernels take N), in
+        # evaluate()'s layout (numpy; Taichi ndarrays if owned): its staged positions and its
+        # velocity output (all vortices, or the first m rows for m targets)
         self._cap = 0
-        self._Zv = self._wake_buf = self._dZ_all = np.empty((0, 2))
-        self._Z = np.empty(0, np.complex128)
+        self._Zv = self._dZ_out = None
         # the packed wake of the HOST and STAGE slots (STAGE shares HOST's unless
         # Taichi-owned; FIRST's is the caller's, kept with its k1), the device copy of gamma
         # (Taichi-owned: with the host array it was loaded from) and the row sums
+        self._wake_buf = np.empty((self._wake.WAKE_ROWS, 0))
         self._wakes = (self._wake_buf,) * 2
         self._gamma_stage: tuple = (None, None)
         self._partial = self._sums = None
-        # Taichi-owned: evaluate()'s positions and velocity output on the device as well
-        self._Zdev = self._dZdev = None
-        self._dZ_bufs: dict[int, np.ndarray] = {}  # (m, 2) subset velocity outputs by target count
-        self._view_n, self._view_cache = -1, ()  # see _views
         self._shapes: dict = {}
         self._systems: dict = {}
 
@@ -204,40 +207,24 @@ class Dynamics:
         if n > self._cap or not self._cap:
             cap = max(n, 2 * self._cap, 64)
             self._cap = cap
-            self._Zv = np.empty((cap, 2))
-            self._Z = self._Zv.view(np.complex128).reshape(cap)
+            self._Zv = buffers.empty_vec2(cap, self.owned)
+            self._dZ_out = buffers.empty_vec2(cap, self.owned)
             self._wake_buf = np.empty((self._wake.WAKE_ROWS, cap))
-            self._dZ_all = np.empty((cap, 2))
-            self._dZ_bufs.clear()
-            self._view_n = -1
             stage = buffers.empty((self._wake.WAKE_ROWS, cap), True) if self.owned else self._wake_buf
             self._wakes = (self._wake_buf, stage)
             if self.owned:
                 from ..kernels.buffers import BLOCK
 
                 self._partial = buffers.empty((3, cap // BLOCK + 1), True)
-                self._Zdev = buffers.empty_vec2(cap, True)
-                self._dZdev = buffers.empty_vec2(cap, True)
                 self._sums = np.empty(3)
                 self._gamma_stage = (None, buffers.empty((cap,), True))
-
-    def _dZ_buffer(self, m: int) -> tuple[np.ndarray, np.ndarray]:
-        """The (m, 2) velocity output of the kernels and its complex view."""
-        bufs = self._dZ_bufs.get(m)
-        if bufs is None:
-            if len(self._dZ_bufs) > 8:
-                self._dZ_bufs.clear()
-            buf = np.empty((m, 2))
-            bufs = self._dZ_bufs[m] = (buf, buf.view(np.complex128).reshape(m))
-        return bufs
 
     def _geometry(self, system: MomentumSystem, theta: float, z0: complex, Zv: np.ndarray,
                   n: int, gamma: np.ndarray, slot: int = HOST,
                   wake=None) -> tuple[np.ndarray, float, complex]:
         """Kernel 1 on the (>= n, 2) positions ``Zv`` into the packed wake buffer (valid until
         the next evaluation; its first n columns are the wake) and the vortex impulse."""
-        if n > self._cap or not self._cap:
-            self._buffers(n)
+        self._buffers(n)
         if wake is None:
             wake = self._wakes[slot]
         if n == 0:
@@ -263,8 +250,7 @@ class Dynamics:
         else:
             # numpy's pairwise sum of the N x 3 impulse contributions, in place: the order
             # every earlier release used (a deterministic result)
-            tot = (self._views(n)[2] if wake is self._wake_buf
-                   else wake[self._wake.IMP_A:, :n]).sum(axis=1)
+            tot = wake[self._wake.IMP_A:, :n].sum(axis=1)
         return wake, float(tot[0]), complex(tot[1], tot[2])
 
     def _stage_gamma(self, gamma: np.ndarray):
@@ -276,43 +262,23 @@ class Dynamics:
             self._gamma_stage = (gamma, dev)
         return dev
 
-    def _staged(self, Z: np.ndarray) -> np.ndarray:
-        """World positions Z copied into the positions buffer (the kernels' (n, 2) layout)."""
+    def _staged(self, Z: np.ndarray) -> tuple:
+        """World positions Z in evaluate()'s positions buffer (copied, or uploaded if
+        Taichi-owned) and the buffer slot that goes with that layout."""
         n = Z.shape[0]
-        if n > self._cap or not self._cap:
-            self._buffers(n)
-        np.copyto(self._views(n)[0], Z)
-        return self._Zv
-
-    def _views(self, n: int) -> tuple:
-        """Views of the first n vortices in the buffers, made once per n (and capacity): the
-        staged positions, the full velocity output (complex), the impulse rows, the zeta rows."""
-        if self._view_n != n:
-            w = self._wake_buf
-            self._view_n = n
-            self._view_cache = (self._Z[:n], self._dZ_all.view(np.complex128)[:n, 0],
-                                w[self._wake.IMP_A:, :n], w[0, :n], w[1, :n])
-        return self._view_cache
+        self._buffers(n)
+        if n:
+            buffers.load(self._Zv, Z, n)
+        return self._Zv, STAGE if self.owned else HOST
 
     def geometry(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
                  gamma: np.ndarray) -> tuple[np.ndarray, float, complex]:
         """Kernel 1: the packed wake (rows zeta_k, image_k, gamma_k, impulse contributions, as
         named in ``kernels.wake``; one column per vortex) and the vortex impulse (A_v, P_v)."""
         n = Z.shape[0]
-        if self.owned:
-            wake, A_v, P_v = self._geometry(system, theta, z0, self._loaded(Z), n, gamma, STAGE)
-            return buffers.to_host(wake)[:, :n].copy(), A_v, P_v
-        wake, A_v, P_v = self._geometry(system, theta, z0, self._staged(Z), n, gamma)
-        return wake[:, :n].copy(), A_v, P_v
-
-    def _loaded(self, Z: np.ndarray):
-        """Taichi-owned: world positions Z uploaded into the device positions buffer."""
-        n = Z.shape[0]
-        if n > self._cap or not self._cap:
-            self._buffers(n)
-        if n:
-            buffers.load(self._Zdev, Z, n)
-        return self._Zdev
+        Zv, slot = self._staged(Z)
+        wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
+        return buffers.to_host(wake)[:, :n].copy(), A_v, P_v
 
     def _fill_velocity_params(self, out: np.ndarray, system: MomentumSystem, q: np.ndarray,
                               Psi: float, theta: float) -> np.ndarray:
@@ -340,39 +306,21 @@ class Dynamics:
         has one row per target. Every vortex is still a source and enters the impulse, so the
         body velocities are the same as with all targets. ``with_zeta=False`` leaves
         ``Evaluation.zeta`` None (the RK stages after the first do not read it).
+
+        On Taichi-owned buffers Z goes up and (A_v, P_v), the m velocities and zeta (if asked
+        for) come down, not every array at every launch.
         """
         system = self.system(zeta_y)
         n = Z.shape[0]
-        if self.owned:
-            return self._evaluate_owned(system, theta, z0, Psi, Z, gamma, targets, with_zeta)
-        wake, A_v, P_v = self._geometry(system, theta, z0, self._staged(Z), n, gamma)
+        Zv, slot = self._staged(Z)
+        wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
         q = system.solve(Psi, A_v, P_v)
-        views = self._views(n)
-        zeta = views[3] + 1j * views[4] if with_zeta else None
+        zeta = zeta_rows(wake, n) if with_zeta else None
         m = n if targets is None else targets.shape[0]
         if not m:
             return Evaluation(system, Psi, q, A_v, P_v, zeta, np.empty(0, np.complex128))
-        dZ, dZ_complex = (self._dZ_all, views[1]) if targets is None else self._dZ_buffer(m)
-        self._velocities(system, wake, n, q, Psi, theta, targets, dZ)
-        return Evaluation(system, Psi, q, A_v, P_v, zeta, dZ_complex.copy())
-
-    def _evaluate_owned(self, system: MomentumSystem, theta: float, z0: complex, Psi: float,
-                        Z: np.ndarray, gamma: np.ndarray, targets: np.ndarray | None,
-                        with_zeta: bool) -> Evaluation:
-        """:meth:`evaluate` on the Taichi-owned buffers: Z goes up, (A_v, P_v) and the m
-        velocities come down (and zeta, if asked for), not every array at every launch."""
-        n = Z.shape[0]
-        wake, A_v, P_v = self._geometry(system, theta, z0, self._loaded(Z), n, gamma, STAGE)
-        q = system.solve(Psi, A_v, P_v)
-        zeta = None
-        if with_zeta:
-            w = buffers.to_host(wake)
-            zeta = w[0, :n] + 1j * w[1, :n]
-        m = n if targets is None else targets.shape[0]
-        if not m:
-            return Evaluation(system, Psi, q, A_v, P_v, zeta, np.empty(0, np.complex128))
-        self._velocities(system, wake, n, q, Psi, theta, targets, self._dZdev, STAGE)
-        return Evaluation(system, Psi, q, A_v, P_v, zeta, buffers.to_complex(self._dZdev, m))
+        self._velocities(system, wake, n, q, Psi, theta, targets, self._dZ_out, slot)
+        return Evaluation(system, Psi, q, A_v, P_v, zeta, buffers.to_complex(self._dZ_out, m))
 
     def evaluate_into(self, theta: float, z0: complex, zeta_y: float, Psi: float, Zv: np.ndarray,
                       n: int, gamma: np.ndarray, dZ: np.ndarray,
