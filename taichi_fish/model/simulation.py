@@ -142,7 +142,6 @@ class Simulation:
         self._zeta_memo: list | None = None  # the last _circle_plane: [pose, Z copy, zeta, |zeta|]
         self._clear: tuple | None = None  # (pose, Z copy) of a state known clear of the body
         self._stepper: WakeStepper | None = None  # the wake's RK4 half (made at the first step)
-        self._tests: tuple = ()  # the last WakeStepper.end tests, read by _end_check
         #: radial step-refinement threshold (0: refine only on NaN/Inf)
         self.resolve_fraction = RESOLVE_FRACTION if resolve_fraction is None else float(resolve_fraction)
         #: loads (force, torque, power, shed impulses) per row, or None (off)
@@ -280,23 +279,24 @@ class Simulation:
         # a local-refinement run foresees an unresolved step from k1 (see _rk4)
         predict = substeps == 1 and self.refinement == "local"
         for i in range(substeps):
-            ev = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0,
-                           predict=predict)
-            self._end_check(ev, radial=substeps < MAX_SUBSTEPS)
+            ev, tests = self._rk4(t0 + i * h, h, record=i == 0 and s.step % self.record_every == 0,
+                                  predict=predict)
+            self._end_check(ev, tests, radial=substeps < MAX_SUBSTEPS)
         self._end_step()
 
-    def _end_check(self, ev: Evaluation, radial: bool) -> None:
+    def _end_check(self, ev: Evaluation, tests: tuple, radial: bool) -> None:
         """After an RK4 (sub)step with k1 ``ev``: the radial test (if
         ``radial``; raises _Unresolved) and the removal of vortices that reached the body.
 
-        The kernel tests (``WakeStepper.end``) return four numbers; only a value within
-        RATIO_MARGIN / GAP_MARGIN of its threshold, or a non-finite one, brings the host's own
-        map of the new positions in, which then decides exactly as the host code always has."""
+        ``tests``: the step's kernel tests (``WakeStepper.end``), four numbers. Only a value
+        within RATIO_MARGIN / GAP_MARGIN of its threshold, or a non-finite one, brings the
+        host's own map of the new positions in, which then decides exactly as the host code
+        always has."""
         s = self.state
         if not s.Z.size:
             return
         radial = radial and self.resolve_fraction > 0
-        ratio, gap, bad_Z, bad_ratio = self._tests  # of this (sub)step's WakeStepper.end
+        ratio, gap, bad_Z, bad_ratio = tests
         if (bad_Z or (radial and (bad_ratio or ratio > 1.0 - RATIO_MARGIN))
                 or gap < TOUCH_DISTANCE + GAP_MARGIN):
             zeta1, r1 = self._circle_radius()
@@ -334,13 +334,14 @@ class Simulation:
             if not ratio <= 1.0:  # also catches NaN
                 raise _Unresolved(ratio if np.isfinite(ratio) else MAX_SUBSTEPS)
 
-    def _rk4(self, t: float, dt: float, record: bool, predict: bool = False) -> Evaluation:
+    def _rk4(self, t: float, dt: float, record: bool, predict: bool = False) -> tuple[Evaluation, tuple]:
         """One classic RK4 step of length dt from time t (the state is updated in place).
 
         The body state (theta, z0, zeta_y, ctrl) is combined here; the wake's stage positions,
         rates and RK4 sum stay in the kernel buffers of :class:`WakeStepper`, which also keeps
         the start radii for :meth:`_end_check`. Returns k1's evaluation (its ``zeta``, read
-        only if a test needs the host's numbers). With ``predict``, a step whose k1 already
+        only if a test needs the host's numbers) and the kernel tests of the new positions
+        (``WakeStepper.end``). With ``predict``, a step whose k1 already
         moves a vortex radially by more than resolve_fraction of its gap raises _Unresolved
         before stages 2-4 are spent (a local refinement costs no more than the full step it
         replaces, so a false alarm is cheap); as in :meth:`_end_check`, the kernel's ratio is
@@ -365,8 +366,8 @@ class Simulation:
         d = self._stage(t + dt, _shifted(y, c, dt), ws.S, n)
         theta, z0, zeta_y, ctrl, _ = self._project(_rk4_combine(y, a, b, c, d, dt))
         s.theta, s.z0, s.zeta_y, s.ctrl = float(theta), complex(z0), float(zeta_y), ctrl
-        s.Z, self._tests = ws.end(dt, self.dyn.shape(s.zeta_y), s.theta, s.z0, fraction)
-        return ev
+        s.Z, tests = ws.end(dt, self.dyn.shape(s.zeta_y), s.theta, s.z0, fraction)
+        return ev, tests
 
     def _first_stage(self, t: float, y: tuple, record: bool,
                      on_buffers: bool = True) -> tuple[tuple, Evaluation]:
