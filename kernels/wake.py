@@ -91,12 +91,15 @@ def wake_geometry(Z: V2, gamma: F1, geo: F1, wake: F2, n: ti.i32, serial: ti.tem
 
 
 @ti.func
-def pair_sum(t: vec2, wake: ti.template(), n: ti.i32, delta2: ti.f64) -> vec2:
+def pair_sum(t: vec2, wake: ti.template(), n: ti.i32, delta2: ti.f64, blob: ti.template()) -> vec2:
     """sum_{j<n} i gamma_j [1/(t - zeta_j) - 1/(t - image_j)]: the vortex part of w'(t).
 
     A vortex exactly at t (the target's own singular term) contributes zero; images never coincide
     with a point outside the circle. i gamma/d = gamma (dy + i dx)/|d|^2, and with a Krasny
-    blob of radius delta (delta2 = delta^2 > 0) every |d|^2 becomes |d|^2 + delta^2.
+    blob of radius delta (``blob`` True, delta2 = delta^2 > 0) every |d|^2 becomes
+    |d|^2 + delta^2. ``blob`` is compile-time: point vortices skip the two additions of 0 (the
+    loop is bound by its arithmetic; x + 0.0 == x for the sums of squares here, so the result
+    is the same bits).
     """
     acc_re = 0.0
     acc_im = 0.0
@@ -108,8 +111,12 @@ def pair_sum(t: vec2, wake: ti.template(), n: ti.i32, delta2: ti.f64) -> vec2:
         dy2 = t[1] - wake[3, j]
         # The target's own term has dx1 = dy1 = 0: the 1e-200 makes it 0 * finite = 0 without a
         # branch (a branch stops LLVM vectorising the loop); it is far below any real |d|^2.
-        r1 = dx1 * dx1 + dy1 * dy1 + delta2 + 1e-200
-        r2 = dx2 * dx2 + dy2 * dy2 + delta2
+        r1 = dx1 * dx1 + dy1 * dy1
+        r2 = dx2 * dx2 + dy2 * dy2
+        if ti.static(blob):
+            r1 = r1 + delta2
+            r2 = r2 + delta2
+        r1 = r1 + 1e-200
         # One division for both terms: 1/r1 = r2 q, 1/r2 = r1 q with q = 1/(r1 r2). Division
         # throughput is the limit of this loop; r1 r2 stays far inside the f64 range.
         q = g / (r1 * r2)
@@ -145,17 +152,19 @@ def world_velocity(zk: vec2, g: ti.f64, s: vec2, vel: ti.template()) -> vec2:
 
 
 @ti.kernel
-def wake_velocity_direct(wake: F2, vel: F1, dZ: V2, n: ti.i32, serial: ti.template()):
-    """World-frame vortex velocities with the pair sum done directly (N targets x 2N sources)."""
+def wake_velocity_direct(wake: F2, vel: F1, dZ: V2, n: ti.i32, serial: ti.template(),
+                         blob: ti.template()):
+    """World-frame vortex velocities with the pair sum done directly (N targets x 2N sources);
+    ``blob``: regularise with delta^2 = vel[11] (see :func:`pair_sum`)."""
     ti.loop_config(serialize=serial)
     for k in range(n):
         zk = vec2(wake[0, k], wake[1, k])
-        dZ[k] = world_velocity(zk, wake[4, k], pair_sum(zk, wake, n, vel[11]), vel)
+        dZ[k] = world_velocity(zk, wake[4, k], pair_sum(zk, wake, n, vel[11], blob), vel)
 
 
 @ti.kernel
 def wake_velocity_direct_subset(wake: F2, targets: I1, vel: F1, dZ: V2, n: ti.i32,
-                                serial: ti.template()):
+                                serial: ti.template(), blob: ti.template()):
     """As :func:`wake_velocity_direct` for the vortices ``targets`` only (dZ[i] is the velocity
     of vortex targets[i]); every vortex and image is still a source. Locally refined steps use
     it for the few vortices near the body (``taichi_fish.model.simulation``)."""
@@ -163,7 +172,7 @@ def wake_velocity_direct_subset(wake: F2, targets: I1, vel: F1, dZ: V2, n: ti.i3
     for i in range(targets.shape[0]):
         k = targets[i]
         zk = vec2(wake[0, k], wake[1, k])
-        dZ[i] = world_velocity(zk, wake[4, k], pair_sum(zk, wake, n, vel[11]), vel)
+        dZ[i] = world_velocity(zk, wake[4, k], pair_sum(zk, wake, n, vel[11], blob), vel)
 
 
 @ti.kernel
@@ -180,4 +189,5 @@ def edge_sum(wake: F2, t: F1, out: V2, n: ti.i32):
     condition). ``t`` is an array, not a vec2 argument: Taichi packs a vector argument in ~0.1 ms."""
     ti.loop_config(serialize=True)
     for _ in range(1):
-        out[0] = pair_sum(vec2(t[0], t[1]), wake, n, 0.0)  # the edge sees the exact (unregularised) flow
+        # the edge sees the exact (unregularised) flow
+        out[0] = pair_sum(vec2(t[0], t[1]), wake, n, 0.0, False)

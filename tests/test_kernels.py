@@ -61,7 +61,7 @@ def test_parallel_and_serial_loops_agree(rng):
     outs = []
     for serial in (True, False):
         out = np.empty((400, 2))
-        wake.wake_velocity_direct(packed, vel, out, 400, serial)
+        wake.wake_velocity_direct(packed, vel, out, 400, serial, False)
         outs.append(out)
     assert np.abs(outs[0] - outs[1]).max() < 1e-13
 

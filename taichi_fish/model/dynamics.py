@@ -348,10 +348,10 @@ class Dynamics:
         if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
             serial = 2 * n * m < SERIAL_BELOW_PAIRS
             if targets is None:
-                self._launch_direct[slot](wake, vel, dZ, n, serial)
+                self._launch_direct[slot](wake, vel, dZ, n, serial, self.blob > 0)
             else:
                 idx = np.asarray(targets, np.int32)  # the same object while the near set holds
-                self._launch_subset[slot](wake, idx, vel, dZ, n, serial)
+                self._launch_subset[slot](wake, idx, vel, dZ, n, serial, self.blob > 0)
         else:
             host = buffers.to_host(wake)
             zeta, sources, weights = cauchy_sources(host[:, :n])
