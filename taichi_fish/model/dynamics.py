@@ -160,7 +160,7 @@ class Dynamics:
         self._launch_direct = tuple(Launcher(wake.wake_velocity_direct, f) for f in fast)
         self._launch_subset = tuple(Launcher(wake.wake_velocity_direct_subset, f) for f in fast)
         self._launch_velocity = tuple(Launcher(wake.wake_velocity, f) for f in fast)
-        self._launch_edge = Launcher(wake.edge_sum)
+        self._launch_edge = tuple(Launcher(wake.edge_sum, f) for f in fast)
         self._geo = np.empty(14)
         self._vel = np.empty(12)
         self._edge_t = np.empty(2)
@@ -359,14 +359,21 @@ class Dynamics:
             pair = self.cauchy_sum(zeta if targets is None else zeta[targets], sources, weights)
             self._launch_velocity[slot](own, as_vec2(pair), vel, dZ, m, m < SERIAL_BELOW_GEOMETRY)
 
-    def edge_vortex_sum(self, zeta_te: complex, wake: np.ndarray) -> complex:
-        """Vortex part of w'(zeta_te): sum_j i gamma_j [1/(zeta_te - zeta_j) - 1/(zeta_te - image_j)]."""
-        if wake.shape[1] == 0:
-            return 0j
+    def edge_sums(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
+                  gamma: np.ndarray, zeta_te: complex) -> tuple[float, complex, complex]:
+        """The vortex impulse (A_v, P_v) and the vortex part of w'(zeta_te),
+        sum_j i gamma_j [1/(zeta_te - zeta_j) - 1/(zeta_te - image_j)], of the wake (Z, gamma):
+        what a shed needs (``model.shedding``, MODEL.md section 6). The edge sum reads the packed
+        wake where the geometry kernel wrote it; only the five numbers come back."""
+        n = Z.shape[0]
+        if not n:
+            return 0.0, 0j, 0j
+        Zv, slot = self._staged(Z)
+        wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
         self._edge_t[:] = (zeta_te.real, zeta_te.imag)
         out = self._edge_out
-        self._launch_edge(np.ascontiguousarray(wake), self._edge_t, out, wake.shape[1])
-        return complex(out[0, 0], out[0, 1])
+        self._launch_edge[slot](wake, self._edge_t, out, n)
+        return A_v, P_v, complex(out[0, 0], out[0, 1])
 
 
 #: Distinct cambers whose Shape / MomentumSystem a Dynamics keeps (a step visits 4 new ones).

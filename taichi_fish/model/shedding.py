@@ -32,15 +32,15 @@ def shed_vortex(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, Psi: fl
     """Strength and position of the vortex shed at this instant (nothing is modified)."""
     system = dyn.system(zeta_y)
     shape = system.shape
-    wake, A_v, P_v = dyn.geometry(system, theta, z0, Z, gamma)
     zeta_te = shape.zeta_te
+    A_v, P_v, edge = dyn.edge_sums(system, theta, z0, Z, gamma, zeta_te)
     zeta_n = placement * zeta_te
     A_n, P_n = vortex_impulse(system, np.array([zeta_n]), np.array([1.0]))
 
     q0 = system.solve(Psi, A_v, P_v)
     q1 = system.solve(0.0, A_n, P_n)  # linear in gamma_n; Psi enters q0 only
     image_n = shape.r_c**2 / np.conj(zeta_n)
-    E0 = system.body_potential(*q0, Psi).derivative(zeta_te) + dyn.edge_vortex_sum(zeta_te, wake)
+    E0 = system.body_potential(*q0, Psi).derivative(zeta_te) + edge
     E1 = system.body_potential(*q1, 0.0).derivative(zeta_te) + 1j * (
         1.0 / (zeta_te - zeta_n) - 1.0 / (zeta_te - image_n)
     )
