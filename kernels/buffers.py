@@ -8,7 +8,7 @@ meet numpy arrays: a host array in, a few sums out.
 import taichi as ti
 
 from .cauchy import V2
-from .wake import F1, F2
+from .wake import F1, F2, I1
 
 #: Vortices per block of :func:`wake_row_sums`' first (parallel) pass.
 BLOCK = 256
@@ -17,6 +17,20 @@ BLOCK = 256
 @ti.kernel
 def load_vec2(src: V2, n: ti.i32, dst: V2):
     """dst[k] = src[k] for k < n (``src`` a host array: one transfer)."""
+    for k in range(n):
+        dst[k] = src[k]
+
+
+@ti.kernel
+def load_f1(src: F1, n: ti.i32, dst: F1):
+    """dst[k] = src[k] for k < n (float64)."""
+    for k in range(n):
+        dst[k] = src[k]
+
+
+@ti.kernel
+def load_i1(src: I1, n: ti.i32, dst: I1):
+    """dst[k] = src[k] for k < n (int32 indices)."""
     for k in range(n):
         dst[k] = src[k]
 

@@ -147,7 +147,10 @@ def test_predicted_unresolved_step_skips_to_local_refinement(wake_state, monkeyp
         return evaluate(*args)
 
     def counting_into(*args, **kw):  # the RK stages on the stepper's buffers (k1 among them)
-        calls.append("k1" if kw.get("first_wake") is not None else "stage")
+        if kw.get("targets") is not None:  # the local step's subset evaluations (model.local_wake)
+            calls.append(False)
+        else:
+            calls.append("k1" if kw.get("first_wake") is not None else "stage")
         return evaluate_into(*args, **kw)
 
     monkeypatch.setattr(sim.dyn, "evaluate", counting)

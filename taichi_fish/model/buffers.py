@@ -45,6 +45,15 @@ def empty_vec2(m: int, owned: bool) -> Any:
     return ti.Vector.ndarray(2, ti.f64, shape=(m,))
 
 
+def empty_index(m: int, owned: bool) -> Any:
+    """m int32 indices: numpy, or a Taichi ndarray if ``owned``."""
+    if not owned:
+        return np.empty(m, np.int32)
+    import taichi as ti
+
+    return ti.ndarray(ti.i32, (m,))
+
+
 def complex_view(a: np.ndarray) -> np.ndarray:
     """An (m, 2) float64 numpy buffer as a complex128 vector (no copy)."""
     return a.view(np.complex128)[:, 0]
@@ -59,6 +68,20 @@ def load(dst: Any, src: np.ndarray, n: int) -> None:
 
     src = np.ascontiguousarray(src, dtype=np.complex128)
     buffers.load_vec2(src.view(np.float64).reshape(n, 2), n, dst)
+
+
+def load_array(dst: Any, src: np.ndarray, n: int) -> None:
+    """The first n entries of the 1-D buffer ``dst`` (float64 or int32) = the host array ``src``."""
+    if isinstance(dst, np.ndarray):
+        np.copyto(dst[:n], src)
+        return
+    if n:
+        import taichi as ti
+
+        from ..kernels import buffers
+
+        load = buffers.load_i1 if dst.dtype == ti.i32 else buffers.load_f1
+        load(np.ascontiguousarray(src), n, dst)
 
 
 def to_complex(src: Any, n: int) -> np.ndarray:

@@ -76,21 +76,22 @@ class BufferEvaluation(Evaluation):
     """
 
     def __init__(self, system: MomentumSystem, Psi: float, q: np.ndarray, A_v: float,
-                 P_v: complex, n: int, wake, dZ):
-        self._source = (n, wake, dZ)
+                 P_v: complex, n: int, wake, dZ, rows: int | None = None):
+        # n vortices (zeta: n columns of wake), ``rows`` velocity rows in dZ (n if None)
+        self._source = (n, wake, dZ, n if rows is None else rows)
         self._zeta = self._dZ = None
         super().__init__(system, Psi, q, A_v, P_v, None, None)
 
     def _get_zeta(self) -> np.ndarray | None:
-        n, wake, _ = self._source
+        n, wake, _, _ = self._source
         if self._zeta is None and wake is not None:
             self._zeta = zeta_rows(wake, n)
         return self._zeta
 
     def _get_dZ(self) -> np.ndarray:
-        n, _, dZ = self._source
+        _, _, dZ, rows = self._source
         if self._dZ is None:
-            self._dZ = buffers.to_complex(dZ, n) if n else np.empty(0, np.complex128)
+            self._dZ = buffers.to_complex(dZ, rows) if rows else np.empty(0, np.complex128)
         return self._dZ
 
     def _set_zeta(self, value) -> None:
@@ -106,7 +107,7 @@ class BufferEvaluation(Evaluation):
         """Read both arrays now (their buffers are about to be overwritten)."""
         self._get_zeta()
         self._get_dZ()
-        self._source = (self._source[0], None, None)
+        self._source = (self._source[0], None, None, 0)
 
 
 #: Buffer slots of Dynamics (see Dynamics.__init__).
@@ -324,10 +325,11 @@ class Dynamics:
 
     def evaluate_into(self, theta: float, z0: complex, zeta_y: float, Psi: float, Zv: np.ndarray,
                       n: int, gamma: np.ndarray, dZ: np.ndarray,
-                      first_wake=None) -> Evaluation:
-        """:meth:`evaluate` of all n vortices on kernel buffers (an RK stage of
-        ``model.wake_stepper``): positions read from the (>= n, 2) ``Zv``, world velocities
-        written into the (>= n, 2) ``dZ``, nothing copied. ``first_wake``: a step's k1, whose
+                      first_wake=None, targets: np.ndarray | None = None) -> Evaluation:
+        """:meth:`evaluate` on kernel buffers (an RK stage of ``model.wake_stepper``, an
+        evaluation of ``model.local_wake``): positions read from the (>= n, 2) ``Zv``, world
+        velocities of all n vortices (or of ``targets``, one row each) written into the
+        (>= n, 2) ``dZ``, nothing copied. ``first_wake``: a step's k1, whose
         packed wake goes into that (8, >= n) buffer of the caller (``WakeStepper.wake1``)
         and stays there. The Evaluation reads its ``zeta`` (k1 only) and ``dZ`` from the
         buffers when first asked for them (:class:`BufferEvaluation`)."""
@@ -335,9 +337,10 @@ class Dynamics:
         slot = STAGE if first_wake is None else FIRST
         wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot, first_wake)
         q = system.solve(Psi, A_v, P_v)
-        if n:
-            self._velocities(system, wake, n, q, Psi, theta, None, dZ, slot)
-        return BufferEvaluation(system, Psi, q, A_v, P_v, n, first_wake, dZ)
+        if n and (targets is None or targets.shape[0]):
+            self._velocities(system, wake, n, q, Psi, theta, targets, dZ, slot)
+        rows = None if targets is None else targets.shape[0]
+        return BufferEvaluation(system, Psi, q, A_v, P_v, n, first_wake, dZ, rows)
 
     def _velocities(self, system: MomentumSystem, wake: np.ndarray, n: int, q: np.ndarray,
                     Psi: float, theta: float, targets: np.ndarray | None, dZ: np.ndarray,

@@ -20,6 +20,7 @@ from ..base import faults
 from .dynamics import Dynamics, Evaluation
 from .inputs import Gait, Pose
 from .loads import LoadRecorder
+from .local_wake import LocalWake
 from .shape import Shape
 from .shedding import shed_vortex
 from .wake_stepper import GAP_MARGIN, RATIO_MARGIN, WakeStepper
@@ -142,6 +143,7 @@ class Simulation:
         self._zeta_memo: list | None = None  # the last _circle_plane: [pose, Z copy, zeta, |zeta|]
         self._clear: tuple | None = None  # (pose, Z copy) of a state known clear of the body
         self._stepper: WakeStepper | None = None  # the wake's RK4 half (made at the first step)
+        self._local: LocalWake | None = None  # a locally refined step's far wake (made when needed)
         #: radial step-refinement threshold (0: refine only on NaN/Inf)
         self.resolve_fraction = RESOLVE_FRACTION if resolve_fraction is None else float(resolve_fraction)
         #: loads (force, torque, power, shed impulses) per row, or None (off)
@@ -438,30 +440,42 @@ class Simulation:
                                     on_buffers=False)
         dZ1 = ev1.dZ
         k1_fast = k1[:4] + (dZ1[C],)
-        ZR0, vR0 = Z0[R], dZ1[R]
+        lw = self._local_wake()
+        lw.start(Z0, dZ1, C, R, r0)
+        n, gamma = Z0.shape[0], s.gamma
 
-        def whole(ZC: np.ndarray, ZR: np.ndarray) -> np.ndarray:
-            Z = np.empty_like(Z0)
-            Z[C], Z[R] = ZC, ZR
-            return Z
+        def rates(t: float, y: tuple, targets: np.ndarray, out) -> tuple:
+            """Body rates at (t, y) with y's near positions and the far ones already in lw.P;
+            vortex rates of ``targets`` into ``out``."""
+            lw.near(y[4])
+            theta, z0, zeta_y, ctrl = y[:4]
+            Psi, dctrl = self.gait.rates(Pose(t, theta, z0, zeta_y), ctrl)
+            ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, lw.P, n, gamma, out,
+                                        targets=targets)
+            return ev.q, theta, Psi, dctrl
 
-        def fast_rates(t: float, y: tuple, ZR: np.ndarray) -> tuple:
-            return self._rhs(t, *y[:4], whole(y[4], ZR), targets=C, with_zeta=False)[0]
+        def fast_rates(t: float, y: tuple) -> tuple:
+            q, theta, Psi, dctrl = rates(t, y, C, lw.VC)
+            return _rates(q, theta, Psi, dctrl, lw.near_rates())
 
-        def far_rates(t: float, y: tuple, ZR: np.ndarray) -> np.ndarray:
-            return self._rhs(t, *y[:4], whole(y[4], ZR), targets=R, with_zeta=False)[0][4]
-
-        def substepped(ZR_at: Callable[[float], np.ndarray]) -> dict[int, tuple]:
-            """Body and C through the substeps; their state after each substep (1-based)."""
+        def substepped(far_at: Callable[[float], None]) -> dict[int, tuple]:
+            """Body and C through the substeps (the far set placed by ``far_at(t)`` at each
+            evaluation); their state after each substep (1-based)."""
             y = y0[:4] + (Z0[C],)
             zeta = zeta0[C]
             out = {}
             for i in range(substeps):
                 t = t0 + i * h
-                a = k1_fast if i == 0 else fast_rates(t, y, ZR_at(t))
-                b = fast_rates(t + 0.5 * h, _shifted(y, a, 0.5 * h), ZR_at(t + 0.5 * h))
-                c = fast_rates(t + 0.5 * h, _shifted(y, b, 0.5 * h), ZR_at(t + 0.5 * h))
-                d = fast_rates(t + h, _shifted(y, c, h), ZR_at(t + h))
+                if i == 0:
+                    a = k1_fast
+                else:
+                    far_at(t)
+                    a = fast_rates(t, y)
+                far_at(t + 0.5 * h)
+                b = fast_rates(t + 0.5 * h, _shifted(y, a, 0.5 * h))
+                c = fast_rates(t + 0.5 * h, _shifted(y, b, 0.5 * h))
+                far_at(t + h)
+                d = fast_rates(t + h, _shifted(y, c, h))
                 y = self._project(_rk4_combine(y, a, b, c, d, h))
                 zeta1 = circle_plane(self.dyn, *y[:3], y[4])
                 if substeps < MAX_SUBSTEPS:
@@ -472,29 +486,39 @@ class Simulation:
                 out[i + 1] = y
             return out
 
-        first = substepped(lambda t: ZR0 + (t - t0) * vR0)
+        # pass 1: the far set on its initial velocity
+        first = substepped(lambda t: lw.far_line(t - t0))
         mid, end = first[substeps // 2], first[substeps]
-        vR2 = far_rates(t0 + 0.5 * H, mid, ZR0 + 0.5 * H * vR0)
-        vR3 = far_rates(t0 + 0.5 * H, mid, ZR0 + 0.5 * H * vR2)
-        vR4 = far_rates(t0 + H, end, ZR0 + H * vR3)
-        ZR1 = ZR0 + H / 6.0 * (vR0 + 2.0 * vR2 + 2.0 * vR3 + vR4)
-        zetaR1 = circle_plane(self.dyn, *end[:3], ZR1)
-        try:
-            self._check_resolved(zeta0[R], zetaR1)
-        except _Unresolved:
-            raise _LocalFailed from None
-        vR1 = vR4  # the end velocity of the Hermite curve (at the RK4 estimate of the end)
-
-        def hermite(t: float) -> np.ndarray:
-            u = (t - t0) / H
-            return ((1 + 2 * u) * (1 - u) ** 2 * ZR0 + u * (1 - u) ** 2 * H * vR0
-                    + u * u * (3 - 2 * u) * ZR1 - u * u * (1 - u) * H * vR1)
-
-        theta, z0, zeta_y, ctrl, ZC1 = substepped(hermite)[substeps]
+        # pass 2: one RK4 step of the far set against the body and C of pass 1
+        lw.far_line(0.5 * H)
+        rates(t0 + 0.5 * H, mid, R, lw.VR)
+        lw.far_stage(0.5 * H, first=True)
+        rates(t0 + 0.5 * H, mid, R, lw.VR)
+        lw.far_stage(H, first=False)
+        rates(t0 + H, end, R, lw.VR)
+        fraction = self.resolve_fraction
+        ratio, bad_Z, bad_ratio = lw.far_end(H, self.dyn.shape(end[2]), end[0], end[1], fraction)
+        if bad_Z or (fraction > 0 and (bad_ratio or ratio > 1.0 - RATIO_MARGIN)):
+            # near the threshold or non-finite: the host's own map decides
+            zetaR1 = circle_plane(self.dyn, *end[:3], lw.far_positions())
+            try:
+                self._check_resolved(zeta0[R], zetaR1)
+            except _Unresolved:
+                raise _LocalFailed from None
+        # pass 3: body and C again, the far set on the Hermite curve of pass 2 (its end
+        # velocity is that of the RK4 estimate of the end)
+        theta, z0, zeta_y, ctrl, ZC1 = substepped(lambda t: lw.far_hermite((t - t0) / H, H))[substeps]
         s.theta, s.z0, s.zeta_y, s.ctrl = float(theta), complex(z0), float(zeta_y), ctrl
-        s.Z = whole(ZC1, ZR1)
+        Z = np.empty_like(Z0)
+        Z[C], Z[R] = ZC1, lw.far_positions()
+        s.Z = Z
         self._remove_touching()
         self._end_step()
+
+    def _local_wake(self) -> LocalWake:
+        if self._local is None:  # made late: Taichi is started by then
+            self._local = LocalWake(self.dyn.owned)
+        return self._local
 
     def _shed(self) -> None:
         s = self.state
