@@ -20,9 +20,9 @@ indexed by ``k = R[i]`` hold all vortices (start positions ``Z0``, k1's rates ``
 import taichi as ti
 
 from .cauchy import V2
-from .complex_ops import cabs2, cmul, vec2
-from .stepping import nonfinite
-from .wake import F1, I1, inverse_map
+from .complex_ops import vec2
+from .stepping import circle_radius, max_or_count, nonfinite
+from .wake import F1, I1
 
 
 @ti.kernel
@@ -82,12 +82,8 @@ def far_last(Z0: V2, V: V2, acc: V2, R: I1, w: ti.f64, r0: F1, p: F1, m: ti.i32,
         if nonfinite(Zi[0]) + nonfinite(Zi[1]):
             ti.atomic_add(out[1], 1.0)
         if ti.static(radial):
-            r = ti.sqrt(cabs2(inverse_map(cmul(rot_inv, Zi - z0), zeta_c, alpha)))
-            ratio = ti.abs(r - r0[i]) / (fraction * (r0[i] - r_c))
-            if nonfinite(ratio):
-                ti.atomic_add(out[2], 1.0)
-            else:
-                ti.atomic_max(out[0], ratio)
+            r = circle_radius(Zi, z0, rot_inv, zeta_c, alpha)
+            max_or_count(ti.abs(r - r0[i]) / (fraction * (r0[i] - r_c)), out, 0, 2)
 
 
 @ti.kernel

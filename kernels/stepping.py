@@ -28,6 +28,21 @@ def nonfinite(x: ti.f64) -> ti.i32:
     return ti.i32((ti.bit_cast(x, ti.u64) >> ti.u64(52)) & ti.u64(0x7FF) == ti.u64(0x7FF))
 
 
+@ti.func
+def circle_radius(Zk: vec2, z0: vec2, rot_inv: vec2, zeta_c: vec2, alpha: ti.f64) -> ti.f64:
+    """|zeta| of the world position Zk at the pose (z0, e^{-i theta}) of a shape (zeta_c, alpha)."""
+    return ti.sqrt(cabs2(inverse_map(cmul(rot_inv, Zk - z0), zeta_c, alpha)))
+
+
+@ti.func
+def max_or_count(ratio: ti.f64, out: ti.template(), i_max: ti.template(), i_bad: ti.template()):
+    """out[i_max] = max(out[i_max], ratio), or out[i_bad] += 1 if ratio is not finite."""
+    if nonfinite(ratio):
+        ti.atomic_add(out[i_bad], 1.0)
+    else:
+        ti.atomic_max(out[i_max], ratio)
+
+
 @ti.kernel
 def stage_first(Z: V2, K: V2, wake: F2, p: F1, h: ti.f64, n: ti.i32, S: V2, acc: V2, r0: F1,
                 out: F1, predict: ti.template(), serial: ti.template()):
@@ -71,11 +86,7 @@ def stage_first(Z: V2, K: V2, wake: F2, p: F1, h: ti.f64, n: ti.i32, S: V2, acc:
             zdot = cmul(rot_inv, K[k] - dz0) - Omega * vec2(-z[1], z[0])
             zeta_dot = cdiv(zdot - Psi * dF_dzeta_y, dF)
             rate = (zk[0] * zeta_dot[0] + zk[1] * zeta_dot[1]) / r
-            ratio = ti.abs(rate) * dt / (fraction * (r - r_c))
-            if nonfinite(ratio):
-                ti.atomic_add(out[2], 1.0)
-            else:
-                ti.atomic_max(out[0], ratio)
+            max_or_count(ti.abs(rate) * dt / (fraction * (r - r_c)), out, 0, 2)
 
 
 @ti.kernel
@@ -113,14 +124,10 @@ def stage_last(Z: V2, K: V2, acc: V2, w: ti.f64, r0: F1, p: F1, n: ti.i32, Z1: V
     for k in range(n):
         Zk = Z[k] + w * (acc[k] + K[k])
         Z1[k] = Zk
-        r = ti.sqrt(cabs2(inverse_map(cmul(rot_inv, Zk - z0), zeta_c, alpha)))
+        r = circle_radius(Zk, z0, rot_inv, zeta_c, alpha)
         if nonfinite(Zk[0]) + nonfinite(Zk[1]):
             ti.atomic_add(out[2], 1.0)
         else:
             ti.atomic_min(out[1], r - r_c)
         if ti.static(radial):
-            ratio = ti.abs(r - r0[k]) / (fraction * (r0[k] - r_c))
-            if nonfinite(ratio):
-                ti.atomic_add(out[3], 1.0)
-            else:
-                ti.atomic_max(out[0], ratio)
+            max_or_count(ti.abs(r - r0[k]) / (fraction * (r0[k] - r_c)), out, 0, 3)
