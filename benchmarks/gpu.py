@@ -9,7 +9,9 @@ arch against the CPU, each arch in its own process (Taichi starts one arch per p
    host-array path (``Dynamics.evaluate``: k1 of a step, records, local refinement), whose
    numpy arguments a GPU arch copies at every launch; ``stage`` rows: an RK stage as a step
    runs it (``Dynamics.evaluate_into`` on the buffers of ``model.buffers``, Taichi ndarrays on a
-   GPU arch: only the impulse sums and a few parameters cross).
+   GPU arch: only the impulse sums and a few parameters cross); ``near`` rows: a near-set
+   evaluation of local refinement (80 targets, all N sources) on ``model.local_wake``'s buffers
+   (the 80 positions in, their rates out).
 
 Not part of the tests or CI: run it by hand whenever a GPU machine is available, e.g.
 
@@ -43,6 +45,7 @@ from taichi_fish.model import buffers
 backend.init(arch)
 if sys.argv[5] == "owned":
     buffers.TAICHI_OWNED = True
+from taichi_fish.model.local_wake import LocalWake
 from taichi_fish.model.wake_stepper import WakeStepper
 from taichi_fish.running import config
 from taichi_fish.running.runner import build
@@ -76,8 +79,20 @@ for n in sizes:
         ws = WakeStepper(dyn.owned)
         ws.reserve(n)
         buffers.load(ws.S, Z, n)
+        near = np.argsort(np.abs(zeta))[:80].astype(np.int32)  # a near set of local refinement
+        lw = LocalWake(dyn.owned)
+        lw.start(Z, np.zeros_like(Z), near, np.setdiff1d(np.arange(n), near).astype(np.int32),
+                 np.abs(zeta))
+        lw.far_line(0.0)
+
+        def near_set():
+            lw.near(Z[near])
+            dyn.evaluate_into(0.3, 0.5 + 0.2j, 0.1, 0.4, lw.P, n, gamma, lw.VC, targets=near)
+            return lw.near_rates()
+
         calls = {"evaluate": lambda: dyn.evaluate(0.3, 0.5 + 0.2j, 0.1, 0.4, Z, gamma),
-                 "stage": lambda: dyn.evaluate_into(0.3, 0.5 + 0.2j, 0.1, 0.4, ws.S, n, gamma, ws.K)}
+                 "stage": lambda: dyn.evaluate_into(0.3, 0.5 + 0.2j, 0.1, 0.4, ws.S, n, gamma, ws.K),
+                 "near": near_set}
         for kind, f in calls.items():
             f()
             best, reps, t_start = float("inf"), 0, time.perf_counter()

@@ -18,9 +18,13 @@ shared machine the CPU time is the steadier one (all these cases run their kerne
 - ``direct N=10000``, ``fast N=20000``, ``step N=2000`` (``--cases ...,large``): kernel-bound
   evaluations (direct, parallel; the treecode) and whole unrefined RK4 steps at N = 2 000
   (a Vogel-spiral wake, direct sums, per RK stage), best of 3;
+- ``Fig. 4 20 s`` (``--cases ...,fig4``): the whole Fig. 4 scenario as configured (loads on), wall
+  time of ``Simulation.run``, and its final state compared between the codes;
 - ``near set N=4000``: one near-set evaluation of local refinement (all 4 000 vortices are
-  sources and enter the impulse, 80 near ones are targets; as the simulation calls it, without
-  the circle-plane positions where the code can leave them out), best of 5 x 40 calls.
+  sources and enter the impulse, 80 near ones are targets) as the simulation calls it: where
+  the code has ``model.local_wake``, the near positions into its buffer, the evaluation there and
+  the near rates out; before, ``evaluate`` of the assembled positions (without the circle-plane
+  positions where the code can leave them out); best of 5 x 40 calls.
 
 Prints the best time of each code over all rounds and the speed-up old/new. ``--identity`` also
 runs the scenarios (``taichi-fish run ... --t-end T``) with both codes and byte-compares
@@ -113,16 +117,45 @@ if "seeking" in cases:
     s = sim.state
     out["seeking pose"] = [s.z0.real, s.z0.imag, s.theta, s.zeta_y, int(s.Z.size)]
 
+if "fig4" in cases:  # the whole Fig. 4 scenario as configured (20 s, 4 000 vortices, loads on)
+    from taichi_fish.running import config
+    from taichi_fish.running.runner import build
+    cfg = config.load(root + "/scenarios/source_seeking.toml")
+    sim = build(config.resolve(cfg))
+    t0, c0 = time.perf_counter(), time.process_time()
+    sim.run(cfg["run"]["t_end"])
+    out["Fig. 4 20 s"] = [time.perf_counter() - t0, time.process_time() - c0]
+    s = sim.state
+    out["Fig. 4 pose"] = [s.z0.real, s.z0.imag, s.theta, s.zeta_y, int(s.Z.size), sim.n_refined]
+
 if "near" in cases:
     dyn = Dynamics()
     Z, gamma = wake(dyn, 4000, 1.05, 30.0)
     zeta = dyn.system(0.1).shape.F_inv(Z)
     near = np.flatnonzero(np.abs(zeta) < 2.0).astype(np.int32)[:80]
-    # as local refinement calls it: without forming zeta where the code can leave it out
+    # as local refinement calls it: on model.local_wake's buffers where the code has them (the
+    # near positions in, their rates out), else without forming zeta where it can leave it out
+    import importlib.util
     import inspect
-    kw = {"with_zeta": False} if "with_zeta" in inspect.signature(dyn.evaluate).parameters else {}
-    out["near set N=4000"] = best(
-        lambda i=0: dyn.evaluate(0.2, 0j, 0.1 + 1e-6 * i, 0.5, Z, gamma, near, **kw), 40)
+    if importlib.util.find_spec("taichi_fish.model.local_wake") is not None:
+        from taichi_fish.model.local_wake import LocalWake
+        lw = LocalWake()
+        far = np.setdiff1d(np.arange(Z.size), near).astype(np.int32)
+        lw.start(Z, np.zeros_like(Z), near, far, np.abs(zeta))
+        lw.far_line(0.0)
+        ZC = Z[near]
+
+        def near_eval(i=0):
+            lw.near(ZC)
+            dyn.evaluate_into(0.2, 0j, 0.1 + 1e-6 * i, 0.5, lw.P, Z.size, gamma, lw.VC,
+                              targets=near)
+            return lw.near_rates()
+    else:
+        kw = {"with_zeta": False} if "with_zeta" in inspect.signature(dyn.evaluate).parameters else {}
+
+        def near_eval(i=0):
+            return dyn.evaluate(0.2, 0j, 0.1 + 1e-6 * i, 0.5, Z, gamma, near, **kw).dZ
+    out["near set N=4000"] = best(near_eval, 40)
     out["near targets"] = int(near.size)
 
 if "large" in cases:  # kernel-bound: issue 15's "no loss at large N"
@@ -150,7 +183,9 @@ print(json.dumps(out))
 """
 
 CASES = ("stage N=0", "stage N=10", "stage N=100", "step N=100", "seeking 2 s", "near set N=4000",
-         "direct N=10000", "fast N=20000", "step N=2000")
+         "direct N=10000", "fast N=20000", "step N=2000", "Fig. 4 20 s")
+#: The runs whose final state (pose, N, ...) is compared between the codes.
+POSES = ("seeking pose", "Fig. 4 pose")
 
 
 def _env(pythonpath: str | None) -> dict[str, str]:
@@ -223,8 +258,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="compare against this commit instead of the checkout (e.g. a bit-identical one)")
     ap.add_argument("--repeat", type=int, default=3, help="rounds of old/new (default 3)")
     ap.add_argument("--cases", default="stage,step,seeking,near",
-                    help="subset of stage,step,seeking,near,large (large: direct N = 1e4 and fast "
-                         "N = 2e4 evaluations, whole steps at N = 2 000)")
+                    help="subset of stage,step,seeking,near,large,fig4 (large: direct N = 1e4 and "
+                         "fast N = 2e4 evaluations, whole steps at N = 2 000; fig4: the whole 20 s "
+                         "Fig. 4 run, ~80 s a round and code)")
     ap.add_argument("--identity", nargs="?", type=float, const=0.3, default=None, metavar="T",
                     help="also byte-compare trajectory.csv of the scenarios run to T (default 0.3)")
     ap.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None, metavar="PATH",
@@ -240,7 +276,9 @@ def main(argv: list[str] | None = None) -> int:
         for _ in range(args.repeat if cases else 0):
             for tag, path in (("old", str(old)), ("new", new)):
                 res = run_code(path, cases)
-                poses[tag] = res.pop("seeking pose", None)
+                for key in POSES:
+                    if key in res:
+                        poses.setdefault(key, {})[tag] = res.pop(key)
                 res.pop("near targets", None)
                 for k, v in res.items():
                     prev = best[tag].get(k, [float("inf")] * 2)
@@ -259,10 +297,10 @@ def main(argv: list[str] | None = None) -> int:
                          "speedup_wall": ow / nw, "speedup_cpu": oc / nc})
             print(f"{k:>18} {ow * 1e3:9.3f} {nw * 1e3:9.3f} {ow / nw:7.2f}x   "
                   f"{oc * 1e3:9.3f} {nc * 1e3:9.3f} {oc / nc:7.2f}x")
-        if poses.get("new"):
-            same = poses["old"] == poses["new"]
-            print(f"seeking 2 s final pose (x, y, theta, zeta_y, N): old {poses['old']}\n"
-                  f"{'':29}new {poses['new']}  {'identical' if same else 'DIFFERENT'}")
+        for key, pose in poses.items():
+            same = pose["old"] == pose["new"]
+            print(f"{key} at the end (x, y, theta, zeta_y, N, ...): old {pose['old']}\n"
+                  f"{'':>{len(key) + 37}}new {pose['new']}  {'identical' if same else 'DIFFERENT'}")
         identity = {}
         if args.identity is not None:
             print(f"\ntrajectory.csv at t_end = {args.identity}, old vs new (where they differ, also old"
@@ -296,7 +334,7 @@ def main(argv: list[str] | None = None) -> int:
 
         merge("host_vs_commit" + (f"_{args.new_rev}" if args.new_rev else ""),
               {"rev": args.rev, "new_rev": args.new_rev or "checkout", "repeat": args.repeat,
-               "load_start": load0[0], "rows": rows, "seeking_pose": poses, "identity": identity}, args.json)
+               "load_start": load0[0], "rows": rows, "final_states": poses, "identity": identity}, args.json)
     return 0
 
 
