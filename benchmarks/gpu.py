@@ -18,6 +18,9 @@ Not part of the tests or CI: run it by hand whenever a GPU machine is available,
     python benchmarks/gpu.py --arch cuda [--json]
     python benchmarks/gpu.py --arch cpu --sizes 2000,5000 --max-direct 5000   # smoke check
 
+``--fast-launch`` runs the GPU's kernels through ``base.launch.Launcher``'s fast path (the CPU
+always uses it; off the CPU it has not run yet): compare its timings and pose with a run without.
+
 With ``--arch cpu`` both runs are CPU runs (they must agree exactly); ``--owned`` gives the
 second run the GPU layout (Taichi ndarrays) on whatever arch it names, e.g. ``--arch cpu --owned``
 to check that layout without a GPU (it then agrees to rounding: the impulse sums' order differs).
@@ -45,6 +48,9 @@ from taichi_fish.model import buffers
 backend.init(arch)
 if sys.argv[5] == "owned":
     buffers.TAICHI_OWNED = True
+if sys.argv[6] == "fast":
+    from taichi_fish.base import launch
+    launch.FAST_OFF_CPU = True
 from taichi_fish.model.local_wake import LocalWake
 from taichi_fish.model.wake_stepper import WakeStepper
 from taichi_fish.running import config
@@ -109,10 +115,11 @@ print(json.dumps(out))
 """
 
 
-def run_arch(arch: str, sizes: list[int], max_direct: int, timeout: float, owned: bool = False) -> dict:
+def run_arch(arch: str, sizes: list[int], max_direct: int, timeout: float, owned: bool = False,
+             fast_launch: bool = False) -> dict:
     env = dict(os.environ)
     r = subprocess.run([sys.executable, "-c", WORKER, arch, str(ROOT), json.dumps(sizes), str(max_direct),
-                        "owned" if owned else "auto"],
+                        "owned" if owned else "auto", "fast" if fast_launch else "public"],
                        capture_output=True, text=True, env=env, cwd=tempfile.gettempdir(), timeout=timeout)
     if r.returncode:
         raise RuntimeError(f"{arch} worker failed:\n{r.stderr[-3000:]}")
@@ -129,12 +136,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--timeout", type=float, default=540.0, help="seconds per arch")
     ap.add_argument("--owned", action="store_true",
                     help="the --arch run uses Taichi-owned buffers even on a CPU arch")
+    ap.add_argument("--fast-launch", action="store_true",
+                    help="the --arch run launches kernels through base.launch's fast path even off "
+                         "the CPU (launch.FAST_OFF_CPU; its pose must still agree)")
     ap.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None, metavar="PATH",
                     help="merge results into PATH under 'gpu'")
     args = ap.parse_args(argv)
     sizes = [int(float(v)) for v in args.sizes.split(",")]
     res = {"cpu": run_arch("cpu", sizes, min(args.max_direct, args.cpu_max_direct), args.timeout)}
-    other = run_arch(args.arch, sizes, args.max_direct, args.timeout, args.owned)
+    other = run_arch(args.arch, sizes, args.max_direct, args.timeout, args.owned, args.fast_launch)
     cpu = res["cpu"]
     diff = max(abs(a - b) for a, b in zip(cpu["pose"], other["pose"], strict=True))
     print(f"turning, t = 0.5 (f64): N = {cpu['n_vortices']} / {other['n_vortices']} vortices")

@@ -5,6 +5,7 @@ of the run spent within 2 and 4 units and the longest stretch within 2, the vort
 the wall time. For the path field "distance" is the nose's distance to the path, so
 ``--scenario scenarios/path_following.toml`` measures path following the same way.
 ``--json`` merges the numbers into benchmarks/results.json (key: the scenario's name).
+``--kernels`` adds where the time goes: each prepared kernel's total and the rest (host work).
 """
 
 from __future__ import annotations
@@ -27,6 +28,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", nargs="?", const=str(ROOT / "benchmarks" / "results.json"),
                    default=None, help="merge results into this JSON file")
     p.add_argument("--summation", choices=("direct", "fast", "auto"), default=None)
+    p.add_argument("--kernels", action="store_true",
+                   help="also time every prepared kernel launch (base.launch.Launcher) and print "
+                        "where the run's time goes, kernel by kernel and the rest (host)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a config key (TOML value), e.g. controller.seed=2; repeatable")
     args = p.parse_args(argv)
@@ -51,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
             parsed = value
         cfg.setdefault(section, {})[name] = parsed
     cfg = config.resolve(cfg)
+    kernel_times = _time_launches() if args.kernels else None
     sim = build(cfg)
     bar = ProgressBar(cfg["run"]["t_end"])
     start = time.perf_counter()
@@ -84,15 +89,46 @@ def main(argv: list[str] | None = None) -> int:
         "steps_per_s": sim.state.step / wall,
         "summation": cfg["solver"]["summation"],
     }
+    if kernel_times is not None:
+        row["kernels_s"] = {k: v[0] for k, v in sorted(kernel_times.items(), key=lambda kv: -kv[1][0])}
+        row["kernel_launches"] = {k: kernel_times[k][1] for k in row["kernels_s"]}
     w = max(len(k) for k in row)
     for k, v in row.items():
+        if isinstance(v, dict):
+            continue
         print(f"{k:<{w}}  {v:.4g}" if isinstance(v, float) else f"{k:<{w}}  {v}")
+    if kernel_times is not None:
+        total = sum(row["kernels_s"].values())
+        print(f"\n{'kernel':<28} {'s':>8} {'launches':>9} {'us each':>9}")
+        for k, v in row["kernels_s"].items():
+            n = row["kernel_launches"][k]
+            print(f"{k:<28} {v:8.2f} {n:9d} {1e6 * v / n:9.1f}")
+        print(f"{'all kernels':<28} {total:8.2f}\n{'the rest (host)':<28} {wall - total:8.2f}")
     if args.json:
         from _results import merge
 
         stem = Path(args.scenario).stem
         merge("source_seeking" if stem == "source_seeking" else f"seeking:{stem}", row, args.json)
     return 0
+
+
+def _time_launches() -> dict[str, list]:
+    """Wrap every prepared kernel launch with a timer: {kernel name: [seconds, launches]}
+    (launches of the public path, e.g. one-off kernels, are not counted)."""
+    from taichi_fish.base import launch
+
+    times: dict[str, list] = {}
+    call = launch.Launcher.__call__
+
+    def timed(self, *args):
+        t0 = time.perf_counter()
+        call(self, *args)
+        entry = times.setdefault(getattr(self.kernel, "__name__", str(self.kernel)), [0.0, 0])
+        entry[0] += time.perf_counter() - t0
+        entry[1] += 1
+
+    launch.Launcher.__call__ = timed
+    return times
 
 
 if __name__ == "__main__":

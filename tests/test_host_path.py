@@ -65,6 +65,31 @@ def test_launcher_refuses_what_a_raw_pointer_cannot_take(rng):
         launch(Zv, gamma, geo, out.ravel(), 8, True)
 
 
+def test_launcher_binds_taichi_ndarrays_as_the_public_call_does(rng):
+    """The GPU layout's buffers (``model.buffers``, Taichi ndarrays) mixed with numpy arrays:
+    the same bits as Taichi's own call, a new ndarray object re-bound, a wrong one refused."""
+    from taichi_fish.kernels import wake
+
+    from taichi_fish.model import buffers
+
+    launch = Launcher(wake.wake_geometry)
+    assert launch.fast
+    for n in (13, 40):
+        Zv, gamma, geo = _wake_inputs(rng, n)
+        Zd = buffers.empty_vec2(n, True)
+        Zd.from_numpy(Zv)
+        out_d = buffers.empty((8, n), True)
+        ref = np.empty((8, n))
+        wake.wake_geometry(Zv, gamma, geo, ref, n, True)
+        for _ in range(3):  # the same ndarrays again (a launch consumes an ndarray argument)
+            launch(Zd, gamma, geo, out_d, n, True)
+            assert np.array_equal(out_d.to_numpy(), ref)
+    with pytest.raises(TypeError, match="dtype"):
+        launch(Zd, gamma, geo, buffers.empty_index(8 * n, True), n, True)
+    with pytest.raises(TypeError, match="ndim"):  # an (n, 2) array of floats, not n vec2's
+        launch(buffers.empty((n, 2), True), gamma, geo, out_d, n, True)
+
+
 def test_launcher_public_fallback(rng):
     from taichi_fish.kernels import wake
 

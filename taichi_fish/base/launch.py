@@ -8,9 +8,13 @@ different array object is passed (it holds a reference to each bound array, so a
 identity means an unchanged pointer and shape). A launch with unchanged arguments is then one
 C++ call (~2 us).
 
+Array arguments are numpy arrays (bound by pointer: used in place on the CPU) or Taichi
+ndarrays (bound as ndarrays, the layout of ``taichi_fish.model.buffers`` off the CPU), set on
+the launch context exactly as Taichi's own call sets them.
+
 The fast path uses Taichi 1.7 internals (``Kernel.compiled_kernels``, the launch context's
-setters); it is taken on the CPU arch only, where numpy arrays are used in place. Elsewhere (a
-GPU arch, which copies external arrays per launch through the public path) or if those
+setters); it is taken on the CPU arch, and on other archs only with :data:`FAST_OFF_CPU` (not
+yet run on a GPU: ``benchmarks/gpu.py --fast-launch`` turns it on there). Otherwise, or if those
 internals are missing, a :class:`Launcher` calls the kernel the ordinary way. Either way the
 same compiled kernel runs, so results are bit-identical.
 """
@@ -23,11 +27,14 @@ import numpy as np
 
 from . import backend
 
+#: Take the fast path on non-CPU archs too (off by default until it has run on a GPU).
+FAST_OFF_CPU = False
+
 
 class _Prepared:
     """One template instance: the compiled kernel, its launch context and the bound arguments."""
 
-    __slots__ = ("prog", "data", "ctx", "bound", "slots")
+    __slots__ = ("prog", "data", "ctx", "bound", "slots", "device")
 
     def __init__(self, prog: Any, data: Any, ctx: Any, slots: list[tuple[int, int, Any]]):
         self.prog = prog
@@ -35,22 +42,24 @@ class _Prepared:
         self.ctx = ctx
         self.slots = slots  # per non-template argument: (position in the call, element ndim, annotation)
         self.bound: list[Any] = [None] * len(slots)
+        self.device = [False] * len(slots)  # the bound array is a Taichi ndarray
 
 
 class Launcher:
     """``Launcher(kernel)(*args)`` runs ``kernel(*args)``, bit for bit, with less Python per call.
 
-    Array arguments must be C-contiguous numpy arrays of the annotated dtype and ndim (checked
-    when an array is first bound); scalar arguments are floats or ints; ``ti.template()``
-    arguments select the compiled instance as in Taichi.
+    Array arguments must be C-contiguous numpy arrays or Taichi ndarrays of the annotated dtype
+    and ndim (checked when an array is first bound); scalar arguments are floats or ints;
+    ``ti.template()`` arguments select the compiled instance as in Taichi. ``fast=False``
+    always takes Taichi's own call.
     """
 
     def __init__(self, kernel: Any, fast: bool = True):
         self.kernel = kernel
         self._primal = getattr(kernel, "_primal", None)
         self._instances: dict[tuple, _Prepared] = {}
-        # fast=False: the caller passes Taichi ndarrays (``model.buffers``), which take the public path
-        fast = fast and backend.current_arch() in backend.CPU_ARCHS and self._primal is not None
+        on_cpu = backend.current_arch() in backend.CPU_ARCHS
+        fast = fast and (on_cpu or FAST_OFF_CPU) and self._primal is not None
         self._templates: tuple[int, ...] = ()
         if fast:
             try:
@@ -74,6 +83,8 @@ class Launcher:
         for j, (i, element_dim, anno) in enumerate(inst.slots):
             v = args[i]
             if v is bound[j]:
+                if inst.device[j]:  # a launch turns an ndarray argument into its raw pointer:
+                    ctx.set_arg_ndarray((j,), v.arr)  # set it again (else the next one crashes)
                 continue
             if element_dim < 0:  # a scalar: cheap to set every time
                 if element_dim == -1:
@@ -81,10 +92,16 @@ class Launcher:
                 else:
                     ctx.set_arg_int((j,), int(v))
                 continue
-            _check_array(v, anno, element_dim)
-            shape = v.shape[: v.ndim - element_dim]
-            ctx.set_arg_external_array_with_shape((j,), int(v.ctypes.data), v.nbytes, shape, 0)
-            bound[j] = v  # the reference keeps the pointer valid
+            if isinstance(v, np.ndarray):
+                _check_array(v, anno, element_dim)
+                shape = v.shape[: v.ndim - element_dim]
+                ctx.set_arg_external_array_with_shape((j,), int(v.ctypes.data), v.nbytes, shape, 0)
+                inst.device[j] = False
+            else:
+                _check_ndarray(v, anno, element_dim)
+                ctx.set_arg_ndarray((j,), v.arr)
+                inst.device[j] = True
+            bound[j] = v  # the reference keeps the pointer (the ndarray) valid
         inst.prog.launch_kernel(inst.data, ctx)
 
     def _prepare(self, args: tuple) -> _Prepared:
@@ -113,6 +130,23 @@ class Launcher:
                 raise TypeError(f"Launcher: unsupported argument {a.name!r} of {primal.func.__name__}")
             slots.append((i, element_dim, anno))
         return _Prepared(prog, data, t_kernel.make_launch_context(), slots)
+
+
+def _check_ndarray(v: Any, anno: Any, element_dim: int) -> None:
+    """As :func:`_check_array`, for a Taichi ndarray."""
+    from taichi.lang._ndarray import Ndarray
+
+    if not isinstance(v, Ndarray) or v.grad is not None:
+        raise TypeError("Launcher: array arguments must be numpy arrays or Taichi ndarrays (no grad)")
+    dt = anno.dtype if element_dim == 0 else anno.dtype.dtype
+    have, want_dt = v.dtype.to_string(), dt.to_string()
+    if have != want_dt:
+        raise TypeError(f"Launcher: ndarray of dtype {have} where {want_dt} is annotated")
+    if anno.ndim is not None and len(v.shape) != anno.ndim:
+        raise TypeError(f"Launcher: ndarray of ndim {len(v.shape)} where {anno.ndim} is annotated")
+    want = tuple(anno.dtype.get_shape()) if element_dim else ()
+    if tuple(v.element_shape) != want:
+        raise TypeError(f"Launcher: element shape {tuple(v.element_shape)} does not match {want}")
 
 
 def _check_array(v: Any, anno: Any, element_dim: int) -> None:

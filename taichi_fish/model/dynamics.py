@@ -156,12 +156,12 @@ class Dynamics:
         # step's later stages and its k1 on the buffers of model.buffers, Taichi ndarrays off
         # the CPU): each keeps its arrays bound, so the callers do not re-point each other's.
         self.owned = buffers.taichi_owned()  # the STAGE and FIRST buffers are Taichi ndarrays
-        fast = (True, not self.owned, not self.owned)
-        self._launch_geometry = tuple(Launcher(wake.wake_geometry, f) for f in fast)
-        self._launch_direct = tuple(Launcher(wake.wake_velocity_direct, f) for f in fast)
-        self._launch_subset = tuple(Launcher(wake.wake_velocity_direct_subset, f) for f in fast)
-        self._launch_velocity = tuple(Launcher(wake.wake_velocity, f) for f in fast)
-        self._launch_edge = tuple(Launcher(wake.edge_sum, f) for f in fast)
+        slots = range(3)  # HOST, STAGE, FIRST
+        self._launch_geometry = tuple(Launcher(wake.wake_geometry) for _ in slots)
+        self._launch_direct = tuple(Launcher(wake.wake_velocity_direct) for _ in slots)
+        self._launch_subset = tuple(Launcher(wake.wake_velocity_direct_subset) for _ in slots)
+        self._launch_velocity = tuple(Launcher(wake.wake_velocity) for _ in slots)
+        self._launch_edge = tuple(Launcher(wake.edge_sum) for _ in slots)
         self._geo = np.empty(14)
         self._vel = np.empty(12)
         self._edge_t = np.empty(2)

@@ -35,12 +35,11 @@ class LocalWake:
         from ..kernels import local  # late: Taichi is initialised by then
 
         self.owned = buffers.taichi_owned() if owned is None else owned
-        fast = not self.owned
-        self._line = Launcher(local.far_line, fast)
-        self._stage = Launcher(local.far_stage, fast)
-        self._last = Launcher(local.far_last, fast)
-        self._hermite = Launcher(local.far_hermite, fast)
-        self._scatter = Launcher(local.scatter, fast)
+        self._line = Launcher(local.far_line)
+        self._stage = Launcher(local.far_stage)
+        self._last = Launcher(local.far_last)
+        self._hermite = Launcher(local.far_hermite)
+        self._scatter = Launcher(local.scatter)
         self._head = local.head
         self._p_end = np.empty(9)
         self._out = np.zeros(3)

@@ -50,10 +50,9 @@ class WakeStepper:
 
         # Taichi ndarrays (True) or numpy buffers; None: model.buffers' choice
         self.owned = buffers.taichi_owned() if owned is None else owned
-        fast = not self.owned
-        self._first = Launcher(stepping.stage_first, fast)
-        self._next = Launcher(stepping.stage_next, fast)
-        self._last = Launcher(stepping.stage_last, fast)
+        self._first = Launcher(stepping.stage_first)
+        self._next = Launcher(stepping.stage_next)
+        self._last = Launcher(stepping.stage_last)
         self._p_start = np.empty(15)
         self._p_end = np.empty(9)
         self._out = np.zeros(4)
