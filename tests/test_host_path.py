@@ -63,6 +63,16 @@ def test_launcher_refuses_what_a_raw_pointer_cannot_take(rng):
         launch(Zv, np.repeat(gamma, 2)[::2], geo, out, 8, True)
     with pytest.raises(TypeError, match="ndim"):
         launch(Zv, gamma, geo, out.ravel(), 8, True)
+    # a refused call with one good new array leaves the binding as it was: the next launch with
+    # the bound arrays reads those, not the array of the refused call
+    Zv_new, _, _ = _wake_inputs(rng, 8)
+    with pytest.raises(TypeError, match="dtype"):
+        launch(Zv_new, gamma.astype(np.float32), geo, out, 8, True)
+    del Zv_new
+    ref = np.empty((8, 8))
+    wake.wake_geometry(Zv, gamma, geo, ref, 8, True)
+    launch(Zv, gamma, geo, out, 8, True)
+    assert np.array_equal(out, ref)
 
 
 def test_launcher_binds_taichi_ndarrays_as_the_public_call_does(rng):
