@@ -7,6 +7,8 @@ subprocess each per round, so that both see the same load on this shared machine
 Times are per call (per RK stage for ``step``), wall clock and this process's CPU time; on a
 shared machine the CPU time is the steadier one (all these cases run their kernels serially).
 
+- ``launch`` (``--cases launch,...``): one prepared kernel launch (``base.launch.Launcher``) of a
+  4-argument kernel with nothing to do, best of 5 x 2 000 calls;
 - ``stage N=...``: one right-hand side (``Dynamics.evaluate``) at N = 0, 10, 100 vortices, a new
   camber at every call (as at every RK stage), best of 5 x 400 calls;
 - ``step N=100``: whole RK4 steps of a forward-gait ``Simulation`` holding 100 vortices
@@ -89,6 +91,13 @@ if "stage" in cases:
     for n in (0, 10, 100):
         Z, gamma = wake(dyn, n)
         out[f"stage N={n}"] = best(lambda i=0: dyn.evaluate(0.2, 0j, 0.1 + 1e-6 * i, 0.5, Z, gamma), 400)
+
+if "launch" in cases:  # one prepared launch of a 4-argument kernel with no work (n = 0)
+    from taichi_fish.base.launch import Launcher
+    from taichi_fish.kernels import wake as wake_kernels
+    edge = Launcher(wake_kernels.edge_sum)
+    w, t, o = np.zeros((8, 16)), np.zeros(2), np.zeros((1, 2))
+    out["launch"] = best(lambda i=0: edge(w, t, o, 0), 2000)
 
 if "step" in cases:
     dyn = Dynamics()
@@ -182,7 +191,7 @@ if "large" in cases:  # kernel-bound: issue 15's "no loss at large N"
 print(json.dumps(out))
 """
 
-CASES = ("stage N=0", "stage N=10", "stage N=100", "step N=100", "seeking 2 s", "near set N=4000",
+CASES = ("launch", "stage N=0", "stage N=10", "stage N=100", "step N=100", "seeking 2 s", "near set N=4000",
          "direct N=10000", "fast N=20000", "step N=2000", "Fig. 4 20 s")
 #: The runs whose final state (pose, N, ...) is compared between the codes.
 POSES = ("seeking pose", "Fig. 4 pose")
@@ -258,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="compare against this commit instead of the checkout (e.g. a bit-identical one)")
     ap.add_argument("--repeat", type=int, default=3, help="rounds of old/new (default 3)")
     ap.add_argument("--cases", default="stage,step,seeking,near",
-                    help="subset of stage,step,seeking,near,large,fig4 (large: direct N = 1e4 and "
+                    help="subset of launch,stage,step,seeking,near,large,fig4 (large: direct N = 1e4 and "
                          "fast N = 2e4 evaluations, whole steps at N = 2 000; fig4: the whole 20 s "
                          "Fig. 4 run, ~80 s a round and code)")
     ap.add_argument("--identity", nargs="?", type=float, const=0.3, default=None, metavar="T",

@@ -21,7 +21,6 @@ same compiled kernel runs, so results are bit-identical.
 
 from __future__ import annotations
 
-import operator
 from typing import Any
 
 import numpy as np
@@ -33,29 +32,17 @@ FAST_OFF_CPU = False
 
 
 class _Prepared:
-    """One template instance: the compiled kernel, its launch context and the bound arguments.
+    """One template instance: the compiled kernel, its launch context and the bound arguments."""
 
-    The per-launch work is split by kind: the array arguments are compared with the bound ones
-    in one C-level pass (``operator.is_`` over an ``itemgetter`` of the call), the scalars are
-    set every time, and the arrays bound as Taichi ndarrays are set again (see
-    :meth:`Launcher.__call__`)."""
-
-    __slots__ = ("prog", "data", "ctx", "slots", "arrays", "take", "bound", "scalars", "device")
+    __slots__ = ("prog", "data", "ctx", "bound", "slots", "device")
 
     def __init__(self, prog: Any, data: Any, ctx: Any, slots: list[tuple[int, int, Any]]):
         self.prog = prog
         self.data = data
         self.ctx = ctx
         self.slots = slots  # per non-template argument: (position in the call, element ndim, annotation)
-        # array slots: (slot index, position in the call); a getter of their values as a tuple
-        self.arrays = [(j, i) for j, (i, dim, _) in enumerate(slots) if dim >= 0]
-        positions = [i for _, i in self.arrays]
-        getter = operator.itemgetter(*positions) if positions else (lambda args: ())
-        self.take = getter if len(positions) != 1 else (lambda args, g=getter: (g(args),))
-        self.bound: tuple = (None,) * len(self.arrays)  # the bound arrays, in that order
-        # scalar slots: (key, position in the call, is a float)
-        self.scalars = [((j,), i, dim == -1) for j, (i, dim, _) in enumerate(slots) if dim < 0]
-        self.device: list[tuple[tuple[int], int]] = []  # (key, position) of ndarray-bound slots
+        self.bound: list[Any] = [None] * len(slots)
+        self.device = [False] * len(slots)  # the bound array is a Taichi ndarray
 
 
 class Launcher:
@@ -92,43 +79,30 @@ class Launcher:
         inst = self._instances.get(key)
         if inst is None:
             inst = self._instances[key] = self._prepare(args)
-        ctx = inst.ctx
-        arrays = inst.take(args)
-        if not all(map(operator.is_, arrays, inst.bound)):
-            self._bind(inst, args, arrays)
-        for key, i, is_float in inst.scalars:  # scalars: cheap to set every time
-            if is_float:
-                ctx.set_arg_float(key, float(args[i]))
-            else:
-                ctx.set_arg_int(key, int(args[i]))
-        for key, i in inst.device:  # a launch turns an ndarray argument into its raw pointer:
-            ctx.set_arg_ndarray(key, args[i].arr)  # set it again (else the next launch crashes)
-        inst.prog.launch_kernel(inst.data, ctx)
-
-    @staticmethod
-    def _bind(inst: _Prepared, args: tuple, arrays: tuple) -> None:
-        """Point the launch context at the array arguments that changed: all checked first, so a
-        refused call leaves the context and the bound arrays as they were."""
-        changed = [(j, i, v) for (j, i), v, old in zip(inst.arrays, arrays, inst.bound, strict=True)
-                   if v is not old]
-        for j, _, v in changed:
-            _, element_dim, anno = inst.slots[j]
+        ctx, bound = inst.ctx, inst.bound
+        for j, (i, element_dim, anno) in enumerate(inst.slots):
+            v = args[i]
+            if v is bound[j]:
+                if inst.device[j]:  # a launch turns an ndarray argument into its raw pointer:
+                    ctx.set_arg_ndarray((j,), v.arr)  # set it again (else the next one crashes)
+                continue
+            if element_dim < 0:  # a scalar: cheap to set every time
+                if element_dim == -1:
+                    ctx.set_arg_float((j,), float(v))
+                else:
+                    ctx.set_arg_int((j,), int(v))
+                continue
             if isinstance(v, np.ndarray):
                 _check_array(v, anno, element_dim)
-            else:
-                _check_ndarray(v, anno, element_dim)
-        ctx = inst.ctx
-        moved = {i for _, i, _ in changed}
-        device = [(key, i) for key, i in inst.device if i not in moved]
-        for j, i, v in changed:
-            if isinstance(v, np.ndarray):
-                element_dim = inst.slots[j][1]
                 shape = v.shape[: v.ndim - element_dim]
                 ctx.set_arg_external_array_with_shape((j,), int(v.ctypes.data), v.nbytes, shape, 0)
-            else:  # set at every launch (__call__)
-                device.append(((j,), i))
-        inst.device = device
-        inst.bound = arrays  # the references keep the pointers (the ndarrays) valid
+                inst.device[j] = False
+            else:
+                _check_ndarray(v, anno, element_dim)
+                ctx.set_arg_ndarray((j,), v.arr)
+                inst.device[j] = True
+            bound[j] = v  # the reference keeps the pointer (the ndarray) valid
+        inst.prog.launch_kernel(inst.data, ctx)
 
     def _prepare(self, args: tuple) -> _Prepared:
         """Compile (or load) the template instance of ``args`` and make its launch context."""
