@@ -50,16 +50,15 @@ class Launcher:
 
     Array arguments must be C-contiguous numpy arrays or Taichi ndarrays of the annotated dtype
     and ndim (checked when an array is first bound); scalar arguments are floats or ints;
-    ``ti.template()`` arguments select the compiled instance as in Taichi. ``fast=False``
-    always takes Taichi's own call.
+    ``ti.template()`` arguments select the compiled instance as in Taichi.
     """
 
-    def __init__(self, kernel: Any, fast: bool = True):
+    def __init__(self, kernel: Any):
         self.kernel = kernel
         self._primal = getattr(kernel, "_primal", None)
         self._instances: dict[tuple, _Prepared] = {}
         on_cpu = backend.current_arch() in backend.CPU_ARCHS
-        fast = fast and (on_cpu or FAST_OFF_CPU) and self._primal is not None
+        fast = (on_cpu or FAST_OFF_CPU) and self._primal is not None
         self._templates: tuple[int, ...] = ()
         if fast:
             try:
