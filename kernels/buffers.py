@@ -8,29 +8,24 @@ meet numpy arrays: a host array in, a few sums out.
 import taichi as ti
 
 from .cauchy import V2
-from .wake import F1, F2, I1
+from .wake import F1, F2
 
 #: Vortices per block of :func:`wake_row_sums`' first (parallel) pass.
 BLOCK = 256
 
 
 @ti.kernel
-def load_vec2(src: V2, n: ti.i32, dst: V2):
-    """dst[k] = src[k] for k < n (``src`` a host array: one transfer)."""
+def copy_vec2(src: V2, n: ti.i32, dst: V2):
+    """dst[k] = src[k] for k < n: a host array into a buffer (one transfer), or a buffer's first
+    n rows into a smaller one (read without the rest)."""
     for k in range(n):
         dst[k] = src[k]
 
 
 @ti.kernel
-def load_f1(src: F1, n: ti.i32, dst: F1):
-    """dst[k] = src[k] for k < n (float64)."""
-    for k in range(n):
-        dst[k] = src[k]
-
-
-@ti.kernel
-def load_i1(src: I1, n: ti.i32, dst: I1):
-    """dst[k] = src[k] for k < n (int32 indices)."""
+def copy_1d(src: ti.types.ndarray(ndim=1), n: ti.i32, dst: ti.types.ndarray(ndim=1)):
+    """dst[k] = src[k] for k < n, for 1-D arrays of one scalar dtype (float64 values, int32
+    indices: one compiled instance each)."""
     for k in range(n):
         dst[k] = src[k]
 

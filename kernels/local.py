@@ -20,8 +20,7 @@ indexed by ``k = R[i]`` hold all vortices (start positions ``Z0``, k1's rates ``
 import taichi as ti
 
 from .cauchy import V2
-from .complex_ops import vec2
-from .stepping import circle_radius, max_or_count, nonfinite
+from .stepping import circle_radius, end_pose, max_or_count, nonfinite
 from .wake import F1, I1
 
 
@@ -62,18 +61,13 @@ def far_last(Z0: V2, V: V2, acc: V2, R: I1, w: ti.f64, r0: F1, p: F1, m: ti.i32,
     the step's end pose: out[0] = max_i | |zeta_i| - r0_i | / (fraction (r0_i - r_c)) with
     ``radial``, out[1] the count of non-finite positions, out[2] of non-finite ratios.
 
-    ``p`` = [z0.re, z0.im, cos(theta), sin(theta), zeta_c.re, zeta_c.im, alpha, r_c, fraction];
-    ``r0``: the host's start radii |zeta| of the far set, in R's order.
+    ``p``: the end pose (``kernels.stepping.end_pose``); ``r0``: the host's start radii |zeta|
+    of the far set, in R's order.
     """
     out[0] = 0.0
     out[1] = 0.0
     out[2] = 0.0
-    z0 = vec2(p[0], p[1])
-    rot_inv = vec2(p[2], -p[3])
-    zeta_c = vec2(p[4], p[5])
-    alpha = p[6]
-    r_c = p[7]
-    fraction = p[8]
+    z0, rot_inv, zeta_c, alpha, r_c, fraction = end_pose(p)
     ti.loop_config(serialize=serial)
     for i in range(m):
         Zi = Z0[R[i]] + w * (acc[i] + V[i])
@@ -103,10 +97,3 @@ def scatter(src: V2, C: I1, m: ti.i32, P: V2):
     ti.loop_config(serialize=True)
     for i in range(m):
         P[C[i]] = src[i]
-
-
-@ti.kernel
-def head(src: V2, m: ti.i32, dst: V2):
-    """dst[i] = src[i] for i < m (a Taichi-owned buffer's first rows, read without the rest)."""
-    for i in range(m):
-        dst[i] = src[i]

@@ -43,6 +43,14 @@ def max_or_count(ratio: ti.f64, out: ti.template(), i_max: ti.template(), i_bad:
         ti.atomic_max(out[i_max], ratio)
 
 
+@ti.func
+def end_pose(p: ti.template()):
+    """The end-pose parameters p = [z0.re, z0.im, cos(theta), sin(theta), zeta_c.re, zeta_c.im,
+    alpha, r_c, fraction] (``model.wake_stepper.end_pose_params``) as (z0, e^{-i theta}, zeta_c,
+    alpha, r_c, fraction)."""
+    return vec2(p[0], p[1]), vec2(p[2], -p[3]), vec2(p[4], p[5]), p[6], p[7], p[8]
+
+
 @ti.kernel
 def stage_first(Z: V2, K: V2, wake: F2, p: F1, h: ti.f64, n: ti.i32, S: V2, acc: V2, r0: F1,
                 out: F1, predict: ti.template(), serial: ti.template()):
@@ -114,12 +122,7 @@ def stage_last(Z: V2, K: V2, acc: V2, w: ti.f64, r0: F1, p: F1, n: ti.i32, Z1: V
     out[1] = ti.math.inf
     out[2] = 0.0
     out[3] = 0.0
-    z0 = vec2(p[0], p[1])
-    rot_inv = vec2(p[2], -p[3])
-    zeta_c = vec2(p[4], p[5])
-    alpha = p[6]
-    r_c = p[7]
-    fraction = p[8]
+    z0, rot_inv, zeta_c, alpha, r_c, fraction = end_pose(p)
     ti.loop_config(serialize=serial)
     for k in range(n):
         Zk = Z[k] + w * (acc[k] + K[k])

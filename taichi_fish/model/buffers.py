@@ -67,7 +67,7 @@ def load(dst: Any, src: np.ndarray, n: int) -> None:
     from ..kernels import buffers
 
     src = np.ascontiguousarray(src, dtype=np.complex128)
-    buffers.load_vec2(src.view(np.float64).reshape(n, 2), n, dst)
+    buffers.copy_vec2(src.view(np.float64).reshape(n, 2), n, dst)
 
 
 def load_array(dst: Any, src: np.ndarray, n: int) -> None:
@@ -76,12 +76,9 @@ def load_array(dst: Any, src: np.ndarray, n: int) -> None:
         np.copyto(dst[:n], src)
         return
     if n:
-        import taichi as ti
-
         from ..kernels import buffers
 
-        load = buffers.load_i1 if dst.dtype == ti.i32 else buffers.load_f1
-        load(np.ascontiguousarray(src), n, dst)
+        buffers.copy_1d(np.ascontiguousarray(src), n, dst)
 
 
 def to_complex(src: Any, n: int) -> np.ndarray:

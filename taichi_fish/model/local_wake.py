@@ -15,14 +15,12 @@ Results are those of the numpy expressions they replace, bit for bit (tests/test
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ..base.launch import Launcher
 from . import buffers
 from .shape import Shape
-from .wake_stepper import SERIAL_BELOW
+from .wake_stepper import SERIAL_BELOW, end_pose_params
 
 
 class LocalWake:
@@ -33,6 +31,7 @@ class LocalWake:
 
     def __init__(self, owned: bool | None = None) -> None:
         from ..kernels import local  # late: Taichi is initialised by then
+        from ..kernels.buffers import copy_vec2
 
         self.owned = buffers.taichi_owned() if owned is None else owned
         self._line = Launcher(local.far_line)
@@ -40,7 +39,7 @@ class LocalWake:
         self._last = Launcher(local.far_last)
         self._hermite = Launcher(local.far_hermite)
         self._scatter = Launcher(local.scatter)
-        self._head = local.head
+        self._head = copy_vec2
         self._p_end = np.empty(9)
         self._out = np.zeros(3)
         self.capacity = 0
@@ -98,10 +97,8 @@ class LocalWake:
         ratios); the ratio only if ``fraction`` > 0."""
         if not self.mR:
             return 0.0, 0, 0
-        zc = shape.zeta_c
         radial = fraction > 0
-        self._p_end[:] = (z0.real, z0.imag, math.cos(theta), math.sin(theta), zc.real, zc.imag,
-                          shape.alpha, shape.r_c, fraction if radial else 1.0)
+        end_pose_params(self._p_end, shape, theta, z0, fraction)
         out = self._out
         self._last(self.Z0, self.VR, self.acc, self._R, dt / 6.0, self.r0, self._p_end, self.mR,
                    self.Z1, self.V1, out, radial, self.mR < SERIAL_BELOW)

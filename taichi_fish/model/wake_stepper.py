@@ -131,12 +131,21 @@ class WakeStepper:
         n = self.n
         if not n:
             return np.empty(0, np.complex128), (0.0, math.inf, 0, 0)
-        zc = shape.zeta_c
         radial = fraction > 0
-        self._p_end[:] = (z0.real, z0.imag, math.cos(theta), math.sin(theta), zc.real, zc.imag,
-                          shape.alpha, shape.r_c, fraction if radial else 1.0)
+        end_pose_params(self._p_end, shape, theta, z0, fraction)
         out = self._out
         self._last(self.Z, self.K, self.acc, h / 6.0, self.r0, self._p_end, n, self.Z1, out,
                    radial, n < SERIAL_BELOW)
         return buffers.to_complex(self.Z1, n), (float(out[0]), float(out[1]), int(out[2]),
                                                   int(out[3]))
+
+
+def end_pose_params(out: np.ndarray, shape: Shape, theta: float, z0: complex,
+                    fraction: float) -> np.ndarray:
+    """Fill the 9 end-pose parameters of the tests after a step (``kernels.stepping.end_pose``):
+    the pose (theta, z0), the shape at the step's end and the radial fraction (1 where there is
+    no radial test, ``fraction`` <= 0, so that nothing divides by 0)."""
+    zc = shape.zeta_c
+    out[:] = (z0.real, z0.imag, math.cos(theta), math.sin(theta), zc.real, zc.imag, shape.alpha,
+              shape.r_c, fraction if fraction > 0 else 1.0)
+    return out
