@@ -155,12 +155,13 @@ class Simulation:
 
     # --- one right-hand side -------------------------------------------------------------
     def _rhs(self, t: float, theta: float, z0: complex, zeta_y: float, ctrl: np.ndarray,
-             Z: np.ndarray, targets: np.ndarray | None = None, with_zeta: bool = True):
-        """Rates of (theta, z0, zeta_y, ctrl, Z); with ``targets``, Z rates of those vortices only;
-        ``with_zeta=False``: without the circle-plane positions (only a step's k1 reads them)."""
+             Z: np.ndarray):
+        """Rates of (theta, z0, zeta_y, ctrl, Z) on host arrays, with the evaluation and the
+        pose (the steps use :meth:`_rhs_first`, :meth:`_stage` and ``model.local_wake``'s
+        buffers; this is the plain form, e.g. for checking their pieces)."""
         pose = Pose(t, theta, z0, zeta_y)
         Psi, dctrl = self.gait.rates(pose, ctrl)
-        ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma, targets, with_zeta)
+        ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma)
         return _rates(ev.q, theta, Psi, dctrl, ev.dZ), ev, pose
 
     def _stage(self, t: float, y: tuple, S: np.ndarray, n: int) -> tuple:
