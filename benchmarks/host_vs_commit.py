@@ -96,7 +96,10 @@ if "launch" in cases:  # one prepared launch of a 4-argument kernel with no work
     from taichi_fish.base.launch import Launcher
     from taichi_fish.kernels import wake as wake_kernels
     edge = Launcher(wake_kernels.edge_sum)
-    w, t, o = np.zeros((8, 16)), np.zeros(2), np.zeros((1, 2))
+    w, t = np.zeros((8, 16)), np.zeros(2)
+    # its output: one vec2 in the older codes, two floats after c539a8a
+    out_dtype = edge._primal.arguments[2].annotation.dtype
+    o = np.zeros((1, 2)) if getattr(out_dtype, "ndim", 0) else np.zeros(2)
     out["launch"] = best(lambda i=0: edge(w, t, o, 0), 2000)
 
 if "step" in cases:

@@ -184,10 +184,13 @@ def wake_velocity(wake: F2, pair: V2, vel: F1, dZ: V2, n: ti.i32, serial: ti.tem
 
 
 @ti.kernel
-def edge_sum(wake: F2, t: F1, out: V2, n: ti.i32):
+def edge_sum(wake: F2, t: F1, out: F1, n: ti.i32):
     """The vortex part of w'(t) at one point t = (t[0], t[1]) (the trailing edge, for the Kutta
-    condition). ``t`` is an array, not a vec2 argument: Taichi packs a vector argument in ~0.1 ms."""
+    condition), as out = (re, im). ``t`` is an array, not a vec2 argument: Taichi packs a vector
+    argument in ~0.1 ms."""
     ti.loop_config(serialize=True)
     for _ in range(1):
         # the edge sees the exact (unregularised) flow
-        out[0] = pair_sum(vec2(t[0], t[1]), wake, n, 0.0, False)
+        s = pair_sum(vec2(t[0], t[1]), wake, n, 0.0, False)
+        out[0] = s[0]
+        out[1] = s[1]

@@ -10,7 +10,9 @@ C++ call (~2 us).
 
 Array arguments are numpy arrays (bound by pointer: used in place on the CPU) or Taichi
 ndarrays (bound as ndarrays, the layout of ``taichi_fish.model.buffers`` off the CPU), set on
-the launch context exactly as Taichi's own call sets them.
+the launch context exactly as Taichi's own call sets them. A kernel may return one float or one
+vector of floats (the small results of ``kernels.buffers``): the launch then synchronises, as
+Taichi's call does, and returns a float or a tuple of floats.
 
 The fast path uses Taichi 1.7 internals (``Kernel.compiled_kernels``, the launch context's
 setters); it is taken on the CPU arch, and on other archs only with :data:`FAST_OFF_CPU` (not
@@ -34,15 +36,17 @@ FAST_OFF_CPU = False
 class _Prepared:
     """One template instance: the compiled kernel, its launch context and the bound arguments."""
 
-    __slots__ = ("prog", "data", "ctx", "bound", "slots", "device")
+    __slots__ = ("prog", "data", "ctx", "bound", "slots", "device", "ret")
 
-    def __init__(self, prog: Any, data: Any, ctx: Any, slots: list[tuple[int, int, Any]]):
+    def __init__(self, prog: Any, data: Any, ctx: Any, slots: list[tuple[int, int, Any]],
+                 ret: tuple | None):
         self.prog = prog
         self.data = data
         self.ctx = ctx
         self.slots = slots  # per non-template argument: (position in the call, element ndim, annotation)
         self.bound: list[Any] = [None] * len(slots)
         self.device = [False] * len(slots)  # the bound array is a Taichi ndarray
+        self.ret = ret  # None, or the result-buffer indices of the returned float(s)
 
 
 class Launcher:
@@ -69,10 +73,12 @@ class Launcher:
         # the kernels here have one template argument (``serial``): its value is the key
         self._one_template = self._templates[0] if len(self._templates) == 1 else None
 
-    def __call__(self, *args: Any) -> None:
+    def __call__(self, *args: Any) -> Any:
         if not self.fast:
-            self.kernel(*args)
-            return
+            ret = self.kernel(*args)
+            if ret is None or isinstance(ret, float):
+                return ret
+            return tuple(ret.to_numpy().tolist())
         one = self._one_template
         key = (args[one],) if one is not None else tuple(args[i] for i in self._templates)
         inst = self._instances.get(key)
@@ -102,6 +108,12 @@ class Launcher:
                 inst.device[j] = True
             bound[j] = v  # the reference keeps the pointer (the ndarray) valid
         inst.prog.launch_kernel(inst.data, ctx)
+        if inst.ret is None:
+            return None
+        inst.prog.synchronize()
+        if len(inst.ret) == 1 and len(inst.ret[0]) == 1:
+            return ctx.get_struct_ret_float(inst.ret[0])
+        return tuple(ctx.get_struct_ret_float(i) for i in inst.ret)
 
     def _prepare(self, args: tuple) -> _Prepared:
         """Compile (or load) the template instance of ``args`` and make its launch context."""
@@ -128,7 +140,25 @@ class Launcher:
             else:
                 raise TypeError(f"Launcher: unsupported argument {a.name!r} of {primal.func.__name__}")
             slots.append((i, element_dim, anno))
-        return _Prepared(prog, data, t_kernel.make_launch_context(), slots)
+        return _Prepared(prog, data, t_kernel.make_launch_context(), slots, _returned(primal))
+
+
+def _returned(primal: Any) -> tuple | None:
+    """The result-buffer indices of a kernel's return value: None if it returns nothing, one
+    index for a float, one per entry of a float vector (Taichi's own indexing)."""
+    from taichi.lang.matrix import MatrixType
+    from taichi.types import primitive_types
+
+    ret = primal.return_type
+    if not ret:
+        return None
+    if len(ret) == 1:
+        r = ret[0]
+        if id(r) in primitive_types.real_type_ids:
+            return ((0,),)
+        if isinstance(r, MatrixType) and id(r.dtype) in primitive_types.real_type_ids and r.ndim == 1:
+            return tuple((0, j) for j in range(r.n * r.m))
+    raise TypeError(f"Launcher: unsupported return type of {primal.func.__name__}")
 
 
 def _check_ndarray(v: Any, anno: Any, element_dim: int) -> None:

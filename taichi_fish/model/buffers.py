@@ -6,6 +6,12 @@ release did: bit-identical results). On a GPU arch a numpy argument is copied to
 back at every launch; there the buffers are ``ti.ndarray`` s, allocated once and grown by their
 owners, and only the arrays that must cross do (``kernels.buffers``). :func:`taichi_owned`
 tells which; ``TAICHI_OWNED`` forces it (tests run the GPU layout on the CPU this way).
+
+The kernels' small parameter blocks and results (a pose, a shape, three impulse sums, a test's
+four numbers) are :class:`Params` and :class:`Results`: numpy arrays used in place on the CPU
+layout, and Taichi-owned buffers that cross as a launch's scalar arguments and return value
+elsewhere, so that no numpy array reaches a kernel there but the transfers of
+``kernels.buffers`` (``tests/test_transfers.py``).
 """
 
 from __future__ import annotations
@@ -52,6 +58,62 @@ def empty_index(m: int, owned: bool) -> Any:
     import taichi as ti
 
     return ti.ndarray(ti.i32, (m,))
+
+
+class Params:
+    """A small float64 parameter block the host fills and kernels read (at most
+    ``kernels.buffers.PARAMS_MAX`` values).
+
+    The host writes :attr:`values` in place and passes :meth:`sync` to the launch. On the CPU
+    layout that is :attr:`values` itself, which the prepared launches read in place (nothing to
+    do per launch). Taichi-owned it is a device buffer, written by one ``set_params`` launch
+    whose values travel as scalar arguments.
+    """
+
+    def __init__(self, m: int, owned: bool) -> None:
+        self.values = np.zeros(m)
+        self.owned = owned
+        self.arg = self.values
+        if owned:
+            from ..base.launch import Launcher
+            from ..kernels.buffers import PARAMS_MAX, set_params
+
+            if m > PARAMS_MAX:
+                raise ValueError(f"Params: {m} values, at most {PARAMS_MAX}")
+            self.arg = empty((m,), True)
+            self._set = Launcher(set_params)
+            self._pad = [0.0] * (PARAMS_MAX - m)
+
+    def sync(self) -> Any:
+        """The buffer a launch binds, holding the current :attr:`values`."""
+        if self.owned:
+            self._set(self.arg, self.values.shape[0], *self.values.tolist(), *self._pad)
+        return self.arg
+
+
+class Results:
+    """A small float64 result block a kernel writes (:attr:`arg`) and the host reads (at most
+    ``kernels.buffers.RESULTS_MAX`` values): a numpy array on the CPU layout, which :meth:`read`
+    returns as it is; Taichi-owned, a device buffer that :meth:`read` returns through one
+    ``read_results`` launch (its return value)."""
+
+    def __init__(self, m: int, owned: bool) -> None:
+        self.owned = owned
+        self.arg = np.zeros(m)
+        if owned:
+            from ..base.launch import Launcher
+            from ..kernels.buffers import RESULTS_MAX, read_results
+
+            if m > RESULTS_MAX:
+                raise ValueError(f"Results: {m} values, at most {RESULTS_MAX}")
+            self.arg = empty((m,), True)
+            self._read = Launcher(read_results)
+
+    def read(self) -> Any:
+        """The values the last launch wrote (indexable: a numpy array or a tuple of floats)."""
+        if self.owned:
+            return self._read(self.arg)
+        return self.arg
 
 
 def complex_view(a: np.ndarray) -> np.ndarray:

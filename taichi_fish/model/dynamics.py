@@ -161,11 +161,18 @@ class Dynamics:
         self._launch_direct = tuple(Launcher(wake.wake_velocity_direct) for _ in slots)
         self._launch_subset = tuple(Launcher(wake.wake_velocity_direct_subset) for _ in slots)
         self._launch_velocity = tuple(Launcher(wake.wake_velocity) for _ in slots)
+        from ..kernels.buffers import wake_row_sums
+
+        self._row_sums = Launcher(wake_row_sums)
         self._launch_edge = tuple(Launcher(wake.edge_sum) for _ in slots)
-        self._geo = np.empty(14)
-        self._vel = np.empty(12)
-        self._edge_t = np.empty(2)
-        self._edge_out = np.empty((1, 2))
+        # the kernels' parameter blocks (``geo``, ``vel`` of kernels.wake, the trailing edge)
+        # and the edge sum's result: used in place on the CPU layout, crossing as scalar
+        # arguments and a return value if Taichi-owned (model.buffers.Params / Results)
+        self._geo = buffers.Params(14, self.owned)
+        self._vel = buffers.Params(12, self.owned)
+        self._edge_t = buffers.Params(2, self.owned)
+        self._edge_out = buffers.Results(2, self.owned)
+        self._targets: dict = {}  # Taichi-owned: device copies of recent target index arrays
         # Wake buffers for up to `_cap` vortices, grown by doubling (the kernels take N), in
         # evaluate()'s layout (numpy; Taichi ndarrays if owned): its staged positions and its
         # velocity output (all vortices, or the first m rows for m targets)
@@ -177,7 +184,7 @@ class Dynamics:
         self._wake_buf = np.empty((self._wake.WAKE_ROWS, 0))
         self._wakes = (self._wake_buf,) * 2
         self._gamma_stage: tuple = (None, None)
-        self._partial = self._sums = None
+        self._partial = None
         self._shapes: dict = {}
         self._systems: dict = {}
 
@@ -217,7 +224,6 @@ class Dynamics:
                 from ..kernels.buffers import BLOCK
 
                 self._partial = buffers.empty((3, cap // BLOCK + 1), True)
-                self._sums = np.empty(3)
                 self._gamma_stage = (None, buffers.empty((cap,), True))
 
     def _geometry(self, system: MomentumSystem, theta: float, z0: complex, Zv: np.ndarray,
@@ -232,7 +238,7 @@ class Dynamics:
             return wake, 0.0, 0j
         sh = system.shape
         wO = system.w_Omega
-        self._geo[:] = (  # math.cos/sin: the same libm values as numpy's, 20x cheaper on a float
+        self._geo.values[:] = (  # math.cos/sin: the same libm values as numpy's, 20x cheaper on a float
             z0.real, z0.imag, math.cos(theta), math.sin(theta), sh.zeta_c.real, sh.zeta_c.imag,
             sh.alpha, sh.r_c, self.rho, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag,
             wO.const.imag,
@@ -242,12 +248,10 @@ class Dynamics:
         owned = slot != HOST and self.owned
         if owned:
             gamma = self._stage_gamma(gamma)
-        self._launch_geometry[slot](Zv, gamma, self._geo, wake, n, n < SERIAL_BELOW_GEOMETRY)
+        self._launch_geometry[slot](Zv, gamma, self._geo.sync(), wake, n,
+                                    n < SERIAL_BELOW_GEOMETRY)
         if owned:  # three numbers cross, summed in a fixed order on the device
-            from ..kernels.buffers import wake_row_sums
-
-            wake_row_sums(wake, self._wake.IMP_A, n, self._partial, self._sums)
-            tot = self._sums
+            tot = self._row_sums(wake, self._wake.IMP_A, n, self._partial)
         else:
             # numpy's pairwise sum of the N x 3 impulse contributions, in place: the order
             # every earlier release used (a deterministic result)
@@ -346,14 +350,15 @@ class Dynamics:
                     Psi: float, theta: float, targets: np.ndarray | None, dZ: np.ndarray,
                     slot: int = HOST) -> None:
         """Kernel 2: the world velocities of all n vortices, or of ``targets``, into ``dZ``."""
-        vel = self._fill_velocity_params(self._vel, system, q, Psi, theta)
+        self._fill_velocity_params(self._vel.values, system, q, Psi, theta)
+        vel = self._vel.sync()
         m = n if targets is None else targets.shape[0]
         if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
             serial = 2 * n * m < SERIAL_BELOW_PAIRS
             if targets is None:
                 self._launch_direct[slot](wake, vel, dZ, n, serial, self.blob > 0)
             else:
-                idx = np.asarray(targets, np.int32)  # the same object while the near set holds
+                idx = self._target_index(targets)
                 self._launch_subset[slot](wake, idx, vel, dZ, n, serial, self.blob > 0)
         else:
             host = buffers.to_host(wake)
@@ -373,10 +378,26 @@ class Dynamics:
             return 0.0, 0j, 0j
         Zv, slot = self._staged(Z)
         wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
-        self._edge_t[:] = (zeta_te.real, zeta_te.imag)
-        out = self._edge_out
-        self._launch_edge[slot](wake, self._edge_t, out, n)
-        return A_v, P_v, complex(out[0, 0], out[0, 1])
+        self._edge_t.values[:] = (zeta_te.real, zeta_te.imag)
+        self._launch_edge[slot](wake, self._edge_t.sync(), self._edge_out.arg, n)
+        out = self._edge_out.read()
+        return A_v, P_v, complex(out[0], out[1])
+
+    def _target_index(self, targets: np.ndarray):
+        """The int32 target indices as a launch binds them: a numpy array (the same object
+        while the near set holds), or Taichi-owned, its device copy, uploaded once per index
+        array (local refinement alternates two: its near and far sets)."""
+        idx = np.asarray(targets, np.int32)
+        if not self.owned:
+            return idx
+        kept = self._targets.get(id(targets))
+        if kept is None or kept[0] is not targets:
+            if len(self._targets) >= 2:
+                self._targets.pop(next(iter(self._targets)))
+            dev = buffers.empty_index(max(idx.shape[0], 1), True)
+            buffers.load_array(dev, idx, idx.shape[0])
+            kept = self._targets[id(targets)] = (targets, dev)
+        return kept[1]
 
 
 #: Distinct cambers whose Shape / MomentumSystem a Dynamics keeps (a step visits 4 new ones).

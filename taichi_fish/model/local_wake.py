@@ -40,8 +40,8 @@ class LocalWake:
         self._hermite = Launcher(local.far_hermite)
         self._scatter = Launcher(local.scatter)
         self._head = copy_vec2
-        self._p_end = np.empty(9)
-        self._out = np.zeros(3)
+        self._p_end = buffers.Params(9, self.owned)
+        self._out = buffers.Results(3, self.owned)
         self.capacity = 0
         self.n = self.mC = self.mR = 0
         self.C = self.R = np.empty(0, np.int32)
@@ -98,10 +98,10 @@ class LocalWake:
         if not self.mR:
             return 0.0, 0, 0
         radial = fraction > 0
-        end_pose_params(self._p_end, shape, theta, z0, fraction)
-        out = self._out
-        self._last(self.Z0, self.VR, self.acc, self._R, dt / 6.0, self.r0, self._p_end, self.mR,
-                   self.Z1, self.V1, out, radial, self.mR < SERIAL_BELOW)
+        end_pose_params(self._p_end.values, shape, theta, z0, fraction)
+        self._last(self.Z0, self.VR, self.acc, self._R, dt / 6.0, self.r0, self._p_end.sync(),
+                   self.mR, self.Z1, self.V1, self._out.arg, radial, self.mR < SERIAL_BELOW)
+        out = self._out.read()
         return float(out[0]), int(out[1]), int(out[2])
 
     def far_hermite(self, u: float, dt: float) -> None:

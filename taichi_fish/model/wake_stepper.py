@@ -53,9 +53,10 @@ class WakeStepper:
         self._first = Launcher(stepping.stage_first)
         self._next = Launcher(stepping.stage_next)
         self._last = Launcher(stepping.stage_last)
-        self._p_start = np.empty(15)
-        self._p_end = np.empty(9)
-        self._out = np.zeros(4)
+        # parameter blocks and the tests' four numbers (model.buffers.Params / Results)
+        self._p_start = buffers.Params(15, self.owned)
+        self._p_end = buffers.Params(9, self.owned)
+        self._out = buffers.Results(4, self.owned)
         self._wake_rows = WAKE_ROWS
         self.capacity = 0
         self.n = 0
@@ -109,12 +110,12 @@ class WakeStepper:
         Omega, dz0, Psi, _, _ = k1
         zc = shape.zeta_c
         dzc = shape.dzeta_c
-        self._p_start[:] = (zc.real, zc.imag, shape.alpha, dzc.real, dzc.imag, shape.dalpha,
+        self._p_start.values[:] = (zc.real, zc.imag, shape.alpha, dzc.real, dzc.imag, shape.dalpha,
                             math.cos(theta), math.sin(theta), dz0.real, dz0.imag, Omega, Psi, dt,
                             fraction if predict else 1.0, shape.r_c)
-        out = self._out
-        self._first(self.Z, self.K1, self.wake1, self._p_start, h, n, self.S, self.acc, self.r0,
-                    out, predict, n < SERIAL_BELOW)
+        self._first(self.Z, self.K1, self.wake1, self._p_start.sync(), h, n, self.S, self.acc,
+                    self.r0, self._out.arg, predict, n < SERIAL_BELOW)
+        out = self._out.read()
         return float(out[0]), int(out[2])
 
     def next(self, h: float) -> None:
@@ -132,10 +133,10 @@ class WakeStepper:
         if not n:
             return np.empty(0, np.complex128), (0.0, math.inf, 0, 0)
         radial = fraction > 0
-        end_pose_params(self._p_end, shape, theta, z0, fraction)
-        out = self._out
-        self._last(self.Z, self.K, self.acc, h / 6.0, self.r0, self._p_end, n, self.Z1, out,
-                   radial, n < SERIAL_BELOW)
+        end_pose_params(self._p_end.values, shape, theta, z0, fraction)
+        self._last(self.Z, self.K, self.acc, h / 6.0, self.r0, self._p_end.sync(), n, self.Z1,
+                   self._out.arg, radial, n < SERIAL_BELOW)
+        out = self._out.read()
         return buffers.to_complex(self.Z1, n), (float(out[0]), float(out[1]), int(out[2]),
                                                   int(out[3]))
 

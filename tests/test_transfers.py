@@ -1,0 +1,133 @@
+"""What crosses between the host and Taichi-owned buffers (issue 15, items 1 and 5).
+
+On a GPU arch Taichi copies every numpy argument to the device and back at every launch, with two
+stream synchronisations. In the Taichi-owned layout (``model.buffers``) only the transfer kernels
+of ``kernels.buffers`` and Taichi's own ``from_numpy`` / ``to_numpy`` may take numpy arrays; the
+parameter blocks go in as scalar arguments and the small results come back as return values.
+Checked on the CPU, where the same layout runs (``buffers.TAICHI_OWNED``).
+"""
+
+import numpy as np
+import pytest
+
+from taichi_fish.base import launch
+from taichi_fish.model import buffers
+from taichi_fish.model.dynamics import Dynamics
+from taichi_fish.model.simulation import SimState, Simulation
+from taichi_fish.steering.gaits import SinusoidalGait
+
+#: The kernels through which host arrays may meet Taichi-owned buffers: ours, and the ones
+#: Taichi's ndarray ``from_numpy`` / ``to_numpy`` launch.
+TRANSFERS = {"copy_vec2", "copy_1d", "ext_arr_to_ndarray", "ext_arr_to_ndarray_matrix",
+             "ndarray_to_ext_arr", "ndarray_matrix_to_ext_arr"}
+
+
+@pytest.fixture
+def numpy_arguments(monkeypatch):
+    """Every kernel launch's name and whether a numpy array was among its arguments, through
+    the prepared launches and Taichi's own call alike."""
+    from taichi.lang import kernel_impl
+
+    seen: dict[str, int] = {}
+    launched: set[str] = set()
+
+    def note(name, args):
+        launched.add(name)
+        if any(isinstance(a, np.ndarray) for a in args):
+            seen[name] = seen.get(name, 0) + 1
+
+    prepared = launch.Launcher.__call__
+    public = kernel_impl.Kernel.__call__
+
+    def prepared_call(self, *args):
+        note(self._primal.func.__name__ if self._primal is not None else "?", args)
+        return prepared(self, *args)
+
+    def public_call(self, *args, **kwargs):
+        note(self.func.__name__, args)
+        return public(self, *args, **kwargs)
+
+    monkeypatch.setattr(launch.Launcher, "__call__", prepared_call)
+    monkeypatch.setattr(kernel_impl.Kernel, "__call__", public_call)
+    return seen, launched
+
+
+def _refined_run(steps: int) -> Simulation:
+    """Sheds every other step and a strong wake close to the body: locally refined steps,
+    near-set evaluations and edge sums all run."""
+    dyn = Dynamics()
+    rng = np.random.default_rng(3)
+    shape = dyn.shape(0.0)  # the start pose is theta = 0, z0 = 0: world frame = body frame
+    Z = shape.F(shape.r_c * rng.uniform(1.005, 4.0, 40) * np.exp(1j * rng.uniform(0, 2 * np.pi, 40)))
+    state = SimState(zeta_y=0.0, ctrl=np.zeros(0), Z=Z, gamma=rng.normal(0, 0.2, 40),
+                     t_shed=np.zeros(40))
+    sim = Simulation(dyn, SinusoidalGait(0.3, 20.0), dt=5e-3, shed_interval=1e-2, state=state,
+                     refinement="local")
+    for _ in range(steps):
+        sim.step()
+    return sim
+
+
+def test_no_numpy_array_reaches_a_compute_kernel_on_taichi_owned_buffers(numpy_arguments,
+                                                                          monkeypatch):
+    seen, launched = numpy_arguments
+    monkeypatch.setattr(buffers, "TAICHI_OWNED", True)
+    sim = _refined_run(32)
+    assert sim.n_local > 0 and sim.state.Z.size > 40  # refined steps and sheds happened
+    compute = launched - TRANSFERS
+    assert {"wake_geometry", "wake_velocity_direct", "wake_velocity_direct_subset", "edge_sum",
+            "stage_first", "stage_last", "far_last", "wake_row_sums", "set_params",
+            "read_results"} <= compute
+    assert set(seen) <= TRANSFERS, {k: v for k, v in seen.items() if k not in TRANSFERS}
+
+
+def test_the_numpy_layout_passes_numpy_arrays(numpy_arguments):
+    """The check above can fail: on the CPU layout the same run hands numpy arrays to the
+    compute kernels (which there use them in place)."""
+    seen, _ = numpy_arguments
+    _refined_run(4)
+    assert {"wake_geometry", "wake_velocity_direct", "stage_first"} <= set(seen)
+
+
+@pytest.mark.parametrize("owned", [False, True])
+def test_params_and_results_carry_their_values(owned):
+    from taichi_fish.kernels.buffers import copy_1d
+
+    p = buffers.Params(5, owned)
+    r = buffers.Results(3, owned)
+    for k in range(3):
+        p.values[:] = np.arange(5) * (k + 1.5) - 0.25
+        arg = p.sync()
+        assert (arg is p.values) is not owned
+        copy_1d(arg, 3, r.arg)  # a kernel writes the result block from the parameter block
+        got = r.read()
+        assert (got is r.arg) is not owned
+        assert np.array_equal(np.asarray(got)[:3], p.values[:3])
+
+
+def test_launcher_returns_what_the_public_call_returns(rng):
+    from taichi_fish.kernels.buffers import BLOCK, read_results, wake_row_sums
+
+    from taichi_fish.base.launch import Launcher
+
+    host = rng.normal(0, 1, (8, 3 * BLOCK))
+    wake = buffers.empty(host.shape, True)
+    wake.from_numpy(host)
+    partial = buffers.empty((3, 4), True)
+    sums = Launcher(wake_row_sums)
+    assert sums.fast
+    for n in (BLOCK + 3, 2 * BLOCK):
+        ref = wake_row_sums(wake, 5, n, partial).to_numpy()
+        assert np.array_equal(np.array(sums(wake, 5, n, partial)), ref)
+    src = buffers.empty((2,), True)
+    src.from_numpy(np.array([1.5, -2.0]))
+    assert Launcher(read_results)(src) == (1.5, -2.0, 0.0, 0.0)  # shorter than 4: zeros
+
+
+def test_oversized_blocks_are_refused():
+    from taichi_fish.kernels.buffers import PARAMS_MAX, RESULTS_MAX
+
+    with pytest.raises(ValueError, match="at most"):
+        buffers.Params(PARAMS_MAX + 1, True)
+    with pytest.raises(ValueError, match="at most"):
+        buffers.Results(RESULTS_MAX + 1, True)
