@@ -47,7 +47,7 @@ from taichi_fish.base import backend
 from taichi_fish.model import buffers
 backend.init(arch)
 if sys.argv[5] == "owned":
-    buffers.TAICHI_OWNED = True
+    backend.TAICHI_OWNED = True
 if sys.argv[6] == "fast":
     from taichi_fish.base import launch
     launch.FAST_OFF_CPU = True

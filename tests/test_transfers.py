@@ -4,22 +4,26 @@ On a GPU arch Taichi copies every numpy argument to the device and back at every
 stream synchronisations. In the Taichi-owned layout (``model.buffers``) only the transfer kernels
 of ``kernels.buffers`` and Taichi's own ``from_numpy`` / ``to_numpy`` may take numpy arrays; the
 parameter blocks go in as scalar arguments and the small results come back as return values.
-Checked on the CPU, where the same layout runs (``buffers.TAICHI_OWNED``).
+Checked on the CPU, where the same layout runs (``base.backend.TAICHI_OWNED``).
 """
 
 import numpy as np
 import pytest
 
-from taichi_fish.base import launch
+from taichi_fish.base import backend, launch
 from taichi_fish.model import buffers
 from taichi_fish.model.dynamics import Dynamics
 from taichi_fish.model.simulation import SimState, Simulation
 from taichi_fish.steering.gaits import SinusoidalGait
+from taichi_fish.vortex_sums.summation import cauchy_sum, log_abs_sum, make_cauchy_sum
 
 #: The kernels through which host arrays may meet Taichi-owned buffers: ours, and the ones
 #: Taichi's ndarray ``from_numpy`` / ``to_numpy`` launch.
 TRANSFERS = {"copy_vec2", "copy_1d", "ext_arr_to_ndarray", "ext_arr_to_ndarray_matrix",
              "ndarray_to_ext_arr", "ndarray_matrix_to_ext_arr"}
+#: The fast summation's tree and interaction lists are still built on the host (issue 15, item 1
+#: not finished): these kernels of that build take numpy arrays.
+TREE_BUILD = {"tree_classify", "tree_traverse_serial", "tree_expand", "tree_group"}
 
 
 @pytest.fixture
@@ -33,7 +37,8 @@ def numpy_arguments(monkeypatch):
 
     def note(name, args):
         launched.add(name)
-        if any(isinstance(a, np.ndarray) for a in args):
+        # an empty array is not copied (Taichi's launcher skips it; it has no empty ndarrays)
+        if any(isinstance(a, np.ndarray) and a.size for a in args):
             seen[name] = seen.get(name, 0) + 1
 
     prepared = launch.Launcher.__call__
@@ -52,10 +57,10 @@ def numpy_arguments(monkeypatch):
     return seen, launched
 
 
-def _refined_run(steps: int) -> Simulation:
+def _refined_run(steps: int, fast: bool = False) -> Simulation:
     """Sheds every other step and a strong wake close to the body: locally refined steps,
-    near-set evaluations and edge sums all run."""
-    dyn = Dynamics()
+    near-set evaluations and edge sums all run (``fast``: with the fast summation)."""
+    dyn = Dynamics(cauchy_sum=make_cauchy_sum("fast", 1e-10) if fast else None)
     rng = np.random.default_rng(3)
     shape = dyn.shape(0.0)  # the start pose is theta = 0, z0 = 0: world frame = body frame
     Z = shape.F(shape.r_c * rng.uniform(1.005, 4.0, 40) * np.exp(1j * rng.uniform(0, 2 * np.pi, 40)))
@@ -71,7 +76,7 @@ def _refined_run(steps: int) -> Simulation:
 def test_no_numpy_array_reaches_a_compute_kernel_on_taichi_owned_buffers(numpy_arguments,
                                                                           monkeypatch):
     seen, launched = numpy_arguments
-    monkeypatch.setattr(buffers, "TAICHI_OWNED", True)
+    monkeypatch.setattr(backend, "TAICHI_OWNED", True)
     sim = _refined_run(32)
     assert sim.n_local > 0 and sim.state.Z.size > 40  # refined steps and sheds happened
     compute = launched - TRANSFERS
@@ -79,6 +84,34 @@ def test_no_numpy_array_reaches_a_compute_kernel_on_taichi_owned_buffers(numpy_a
             "stage_first", "stage_last", "far_last", "wake_row_sums", "set_params",
             "read_results"} <= compute
     assert set(seen) <= TRANSFERS, {k: v for k, v in seen.items() if k not in TRANSFERS}
+
+
+def test_the_fast_summation_chains_its_passes_on_device_buffers(numpy_arguments, monkeypatch):
+    seen, launched = numpy_arguments
+    monkeypatch.setattr(backend, "TAICHI_OWNED", True)
+    sim = _refined_run(8, fast=True)
+    assert sim.state.Z.size > 40
+    rng = np.random.default_rng(1)  # and sums big enough for every pass of the tree
+    z = rng.normal(0, 1, 900) + 1j * rng.normal(0, 1, 900)
+    cauchy_sum(z, z, z, method="fast")
+    log_abs_sum(z[:500], z, z, method="fast")
+    assert {"tree_p2m", "tree_m2m", "tree_m2l", "tree_l2l", "tree_eval", "wake_velocity"} <= launched
+    assert set(seen) <= TRANSFERS | TREE_BUILD, {
+        k: v for k, v in seen.items() if k not in TRANSFERS | TREE_BUILD}
+
+
+@pytest.mark.parametrize("same", [True, False])
+def test_fast_sums_on_device_buffers_equal_the_numpy_layout(same, monkeypatch, rng):
+    """The same kernels on the same inputs: the Taichi-owned layout's fast sums (Cauchy, and
+    the log sum's two real-weight passes) are the numpy layout's bit for bit."""
+    s = rng.normal(0, 1, 900) + 1j * rng.normal(0, 1, 900)
+    t = s if same else rng.normal(0, 1, 700) + 1j * rng.normal(0, 1, 700)
+    w = rng.normal(0, 1, 900) + 1j * rng.normal(0, 1, 900)
+    ref = [cauchy_sum(t, s, w, method="fast"), log_abs_sum(t, s, w, method="fast")]
+    monkeypatch.setattr(backend, "TAICHI_OWNED", True)
+    got = [cauchy_sum(t, s, w, method="fast"), log_abs_sum(t, s, w, method="fast")]
+    for a, b in zip(ref, got, strict=True):
+        assert np.array_equal(a, b)
 
 
 def test_the_numpy_layout_passes_numpy_arrays(numpy_arguments):

@@ -140,10 +140,10 @@ def test_taichi_owned_buffers_agree_with_numpy_buffers(monkeypatch):
     """The GPU layout (Taichi ndarrays, impulse sums on the device; the stages and
     Dynamics.evaluate's local-refinement and shedding evaluations), run on the CPU, against
     the default layout: the same steps to rounding (only the impulse sums' order differs)."""
-    from taichi_fish.model import buffers
+    from taichi_fish.base import backend
 
     ref = _run("local", steps=32)
-    monkeypatch.setattr(buffers, "TAICHI_OWNED", True)
+    monkeypatch.setattr(backend, "TAICHI_OWNED", True)
     owned = _run("local", steps=32)
     assert owned.dyn.owned and not isinstance(owned._stepper.S, np.ndarray)
     assert owned.n_local > 0 and not isinstance(owned.dyn._Zv, np.ndarray)  # evaluate() too

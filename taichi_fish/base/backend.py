@@ -140,6 +140,19 @@ def ensure() -> str:
     return _current_arch if _current_arch is not None else init("cpu")
 
 
+#: Where the kernels' buffers live (``taichi_fish.model.buffers``): None: by arch (Taichi
+#: ndarrays off the CPU, numpy arrays used in place on it); True / False: forced (tests run the
+#: GPU layout on the CPU this way, and ``benchmarks/gpu.py --owned``).
+TAICHI_OWNED: bool | None = None
+
+
+def taichi_owned() -> bool:
+    """Whether buffers made now are Taichi ndarrays (see :data:`TAICHI_OWNED`)."""
+    if TAICHI_OWNED is not None:
+        return TAICHI_OWNED
+    return ensure() not in CPU_ARCHS
+
+
 def version() -> str:
     """Taichi's version, e.g. ``"1.7.4"`` (from the installed package's metadata: no import)."""
     from importlib import metadata

@@ -5,7 +5,8 @@ arrays and the host reads them without copies (and sums them with numpy, as ever
 release did: bit-identical results). On a GPU arch a numpy argument is copied to the device and
 back at every launch; there the buffers are ``ti.ndarray`` s, allocated once and grown by their
 owners, and only the arrays that must cross do (``kernels.buffers``). :func:`taichi_owned`
-tells which; ``TAICHI_OWNED`` forces it (tests run the GPU layout on the CPU this way).
+tells which; ``base.backend.TAICHI_OWNED`` forces it (tests run the GPU layout on the CPU this
+way).
 
 The kernels' small parameter blocks and results (a pose, a shape, three impulse sums, a test's
 four numbers) are :class:`Params` and :class:`Results`: numpy arrays used in place on the CPU
@@ -22,15 +23,11 @@ import numpy as np
 
 from ..base import backend
 
-#: None: by arch (Taichi-owned off the CPU); True / False: forced (tests, benchmarks/gpu.py).
-TAICHI_OWNED: bool | None = None
-
 
 def taichi_owned() -> bool:
-    """Whether buffers made now are Taichi ndarrays (see the module docstring)."""
-    if TAICHI_OWNED is not None:
-        return TAICHI_OWNED
-    return backend.ensure() not in backend.CPU_ARCHS
+    """Whether buffers made now are Taichi ndarrays: ``base.backend.taichi_owned`` (by arch, or
+    as ``backend.TAICHI_OWNED`` forces it)."""
+    return backend.taichi_owned()
 
 
 def empty(shape: tuple[int, ...], owned: bool) -> Any:

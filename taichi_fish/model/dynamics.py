@@ -15,7 +15,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..base.arrays import as_vec2
+from ..base.arrays import as_vec2, device_copy
 from ..base.launch import Launcher
 from . import buffers
 from .momentum import MomentumSystem
@@ -360,12 +360,17 @@ class Dynamics:
             else:
                 idx = self._target_index(targets)
                 self._launch_subset[slot](wake, idx, vel, dZ, n, serial, self.blob > 0)
-        else:
+        else:  # the fast sum's tree is built on the host: the wake comes down, the sums go up
             host = buffers.to_host(wake)
             zeta, sources, weights = cauchy_sources(host[:, :n])
             own = wake if targets is None else np.ascontiguousarray(host[:, targets])
-            pair = self.cauchy_sum(zeta if targets is None else zeta[targets], sources, weights)
-            self._launch_velocity[slot](own, as_vec2(pair), vel, dZ, m, m < SERIAL_BELOW_GEOMETRY)
+            pair = as_vec2(self.cauchy_sum(zeta if targets is None else zeta[targets], sources,
+                                           weights))
+            if self.owned and slot != HOST:
+                pair = device_copy(pair, vec2=True)
+                if targets is not None:
+                    own = device_copy(own)
+            self._launch_velocity[slot](own, pair, vel, dZ, m, m < SERIAL_BELOW_GEOMETRY)
 
     def edge_sums(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
                   gamma: np.ndarray, zeta_te: complex) -> tuple[float, complex, complex]:

@@ -218,7 +218,13 @@ def _fast(
 
     ``timings``, if given, receives wall seconds per stage (tree, traverse, prepare, upward,
     m2l, downward, eval).
+
+    The tree and its interaction lists are built on the host. In the Taichi-owned layout of the
+    wake's buffers (``model.buffers``, a GPU arch) each of their arrays goes to the device once,
+    the expansions M, L and the result are device buffers that the passes chain on, and only the
+    result comes back; on the CPU layout the kernels use the numpy arrays in place.
     """
+    from ..base.arrays import device_copy, device_zeros
     from ..kernels import treecode as tc
     from .tree import build_tree, eval_blocks, traverse
 
@@ -261,6 +267,27 @@ def _fast(
     t_pts = s_pts if same else as_vec2(tt.points)
     t_perm = _i32(tt.perm)
     blocks = eval_blocks(tt)
+    p2p_ranges = inter.p2p_ranges
+    owned = backend.taichi_owned()
+    if owned:  # each array to the device once (the target tree is the source tree if same)
+        up: dict[int, object] = {}
+
+        def device(a: np.ndarray, vec2: bool = False):
+            if id(a) not in up:
+                up[id(a)] = device_copy(a, vec2)
+            return up[id(a)]
+
+        s_pts, t_pts = device(s_pts, True), device(t_pts, True)
+        s_geo, s_topo, t_geo, t_topo = device(ts.geo), device(ts.topo), device(tt.geo), device(tt.topo)
+        (s_leaves, up_cells, down_cells, m2l_t, m2l_ptr, m2l_s, p2p_ptr, t_perm, blocks,
+         p2p_ranges, binom, m2l_table) = (
+            device(a) for a in (s_leaves, up_cells, down_cells, m2l_t, m2l_ptr, m2l_s, p2p_ptr,
+                                t_perm, blocks, p2p_ranges, binom, m2l_table))
+    else:
+        s_geo, s_topo, t_geo, t_topo = ts.geo, ts.topo, tt.geo, tt.topo
+
+    def zeros(shape: tuple[int, ...]):
+        return device_zeros(shape, vec2=True) if owned else np.zeros(shape + (2,))
     near = inter.p2p_ranges[:, 1] - inter.p2p_ranges[:, 0]
     leaf_n = tt.end - tt.start
     near_pairs = float(np.dot(np.repeat(leaf_n, np.diff(inter.p2p_ptr)), near))
@@ -274,34 +301,38 @@ def _fast(
         if log and not np.any(wk):
             continue
         sw = as_vec2(np.ascontiguousarray(wk, dtype=np.complex128)[ts.perm])
-        M = np.zeros((ts.n_cells, p1, 2))
-        tc.tree_p2m(s_pts, sw, s_leaves, ts.geo, ts.topo, M, _serial(s.shape[0] * p1 * 2))
+        if owned:
+            sw = device_copy(sw, True)
+        M = zeros((ts.n_cells, p1))
+        tc.tree_p2m(s_pts, sw, s_leaves, s_geo, s_topo, M, _serial(s.shape[0] * p1 * 2))
         for lo, hi, serial in up_plan:
-            tc.tree_m2m(up_cells, lo, hi, ts.geo, ts.topo, binom, M, serial)
+            tc.tree_m2m(up_cells, lo, hi, s_geo, s_topo, binom, M, serial)
         tm.lap("upward")
-        L = np.zeros((tt.n_cells, p1, 2))
-        if m2l_t.size:
-            serial = _serial(m2l_s.size * p1 * p1)
-            tc.tree_m2l(m2l_t, m2l_ptr, m2l_s, tt.geo, ts.geo, M, m2l_table, mode, L, serial)
+        L = zeros((tt.n_cells, p1))
+        if inter.m2l_targets.size:
+            serial = _serial(inter.m2l_sources.size * p1 * p1)
+            tc.tree_m2l(m2l_t, m2l_ptr, m2l_s, t_geo, s_geo, M, m2l_table, mode, L, serial)
         tm.lap("m2l")
         for lo, hi, serial in down_plan:
-            tc.tree_l2l(down_cells, lo, hi, tt.geo, tt.topo, binom, L, serial)
+            tc.tree_l2l(down_cells, lo, hi, t_geo, t_topo, binom, L, serial)
         tm.lap("downward")
-        out = np.zeros((n_t, 2))
+        out = zeros((n_t,))
         tc.tree_eval(
             t_pts,
             t_perm,
             blocks,
-            tt.geo,
+            t_geo,
             L,
             p2p_ptr,
-            inter.p2p_ranges,
+            p2p_ranges,
             s_pts,
             sw,
             mode,
             out,
             eval_serial,
         )
+        if owned:
+            out = out.to_numpy()
         tm.lap("eval")
         if log:
             result += from_vec2(out).real * (1.0 if k == 0 else 1j)
