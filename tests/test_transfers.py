@@ -164,3 +164,48 @@ def test_oversized_blocks_are_refused():
         buffers.Params(PARAMS_MAX + 1, True)
     with pytest.raises(ValueError, match="at most"):
         buffers.Results(RESULTS_MAX + 1, True)
+
+
+def test_off_the_cpu_no_loop_runs_serially_and_results_are_the_same(monkeypatch):
+    """A GPU runs a serial loop on one thread: with ``backend.serial_loops`` False (as off the
+    CPU) no launch asks for ``serial`` (nor the serial traversal and counting sort of the tree
+    build). The fast sums are the serial ones bit for bit; the run agrees to rounding, since
+    LLVM vectorises the direct kernel's pair loop otherwise in its parallel instance (its
+    reduction is summed in another order)."""
+    from taichi.lang import kernel_impl
+
+    z = np.random.default_rng(2).normal(0, 1, 3000) * (1 + 1j)
+    z = z + np.random.default_rng(4).normal(0, 1, 3000) * 1j
+    ref = (_refined_run(32), cauchy_sum(z, z, z, method="fast"),
+           log_abs_sum(z[:900], z, z, method="fast"))
+    monkeypatch.setattr(backend, "serial_loops", lambda: False)
+    serial, names = [], set()
+
+    def watch(name, arguments, args):
+        names.add(name)
+        for a, v in zip(arguments, args, strict=False):
+            if a.name == "serial" and v is True:
+                serial.append(name)
+
+    prepared, public = launch.Launcher.__call__, kernel_impl.Kernel.__call__
+
+    def prepared_call(self, *args):
+        if self.fast:
+            watch(self._primal.func.__name__, self._primal.arguments, args)
+        return prepared(self, *args)
+
+    def public_call(self, *args, **kwargs):
+        watch(self.func.__name__, self.arguments, args)
+        return public(self, *args, **kwargs)
+
+    monkeypatch.setattr(launch.Launcher, "__call__", prepared_call)
+    monkeypatch.setattr(kernel_impl.Kernel, "__call__", public_call)
+    got = (_refined_run(32), cauchy_sum(z, z, z, method="fast"),
+           log_abs_sum(z[:900], z, z, method="fast"))
+    assert not serial, sorted(set(serial))
+    assert {"wake_geometry", "stage_first", "tree_classify", "tree_m2m"} <= names
+    assert not names & {"tree_traverse_serial", "tree_group"}
+    assert ref[0].n_local == got[0].n_local > 0
+    assert np.abs(ref[0].state.Z - got[0].state.Z).max() < 1e-10
+    assert abs(ref[0].state.theta - got[0].state.theta) < 1e-12
+    assert np.array_equal(ref[1], got[1]) and np.array_equal(ref[2], got[2])

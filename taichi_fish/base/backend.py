@@ -140,6 +140,15 @@ def ensure() -> str:
     return _current_arch if _current_arch is not None else init("cpu")
 
 
+def serial_loops() -> bool:
+    """Whether the kernels' small loops may run serially (their compile-time ``serial``): on a
+    CPU arch a parallel launch wakes the thread pool (~0.1 ms), more than a small loop costs;
+    on a GPU a serial loop runs on one GPU thread, slower than any launch, so never there. The
+    results are the same either way (every such loop writes disjoint outputs or reduces
+    exactly)."""
+    return ensure() in CPU_ARCHS
+
+
 #: Where the kernels' buffers live (``taichi_fish.model.buffers``): None: by arch (Taichi
 #: ndarrays off the CPU, numpy arrays used in place on it); True / False: forced (tests run the
 #: GPU layout on the CPU this way, and ``benchmarks/gpu.py --owned``).

@@ -23,13 +23,19 @@ from typing import Protocol
 
 import numpy as np
 
+from ..base import backend
 from ..base.arrays import as_vec2
 from ..model.basis import Laurent
 from ..model.momentum import MomentumSystem
 from ..model.shape import Shape
 
-#: Below this many vortices the wake-mapping loop of the kernel runs serially.
+#: Below this many vortices the wake-mapping loop of the kernel runs serially (on a CPU arch
+#: only: ``base.backend.serial_loops``).
 SERIAL_BELOW = 20000
+
+
+def _serial(n: int) -> bool:
+    return n < SERIAL_BELOW and backend.serial_loops()
 
 
 class FlowLike(Protocol):
@@ -101,7 +107,7 @@ def stream_function(flow: FlowLike, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     Z, gamma, scratch = _wake(flow)
     psi = np.empty((y.size, x.size))
     stream.stream_grid(x, y, Z, gamma, stream_params(flow), scratch, psi,
-                       Z.shape[0] < SERIAL_BELOW)
+                       _serial(Z.shape[0]))
     return psi
 
 
@@ -115,7 +121,7 @@ def stream_at(flow: FlowLike, points: np.ndarray) -> np.ndarray:
     out = np.empty(flat.size)
     if flat.size:
         stream.stream_points(as_vec2(flat), Z, gamma, stream_params(flow), scratch, out,
-                             Z.shape[0] < SERIAL_BELOW)
+                             _serial(Z.shape[0]))
     return out.reshape(P.shape)
 
 

@@ -15,13 +15,15 @@ from functools import cached_property
 
 import numpy as np
 
+from ..base import backend
 from ..base.arrays import as_vec2, device_copy
 from ..base.launch import Launcher
 from . import buffers
 from .momentum import MomentumSystem
 from .shape import Shape, check_foil
 
-#: Below these sizes a kernel loop runs serially: a parallel launch costs 0.1-0.3 ms on CPU.
+#: Below these sizes a kernel loop runs serially: a parallel launch costs 0.1-0.3 ms on CPU (on a
+#: CPU arch only, ``base.backend.serial_loops``: a GPU would run a serial loop on one thread).
 #: Pair terms (targets x 2 N sources): on the 2-vCPU development machine serial and parallel
 #: break even near 2e6 (the near-set evaluations of local refinement, ~4e5, ran 2x slower in
 #: parallel); above, two threads give 1.1-1.8x.
@@ -164,6 +166,10 @@ class Dynamics:
         from ..kernels.buffers import wake_row_sums
 
         self._row_sums = Launcher(wake_row_sums)
+        # serial loops below these sizes, on a CPU arch only (base.backend.serial_loops)
+        cpu = backend.serial_loops()
+        self._serial_geometry = SERIAL_BELOW_GEOMETRY if cpu else 0
+        self._serial_pairs = SERIAL_BELOW_PAIRS if cpu else 0
         self._launch_edge = tuple(Launcher(wake.edge_sum) for _ in slots)
         # the kernels' parameter blocks (``geo``, ``vel`` of kernels.wake, the trailing edge)
         # and the edge sum's result: used in place on the CPU layout, crossing as scalar
@@ -249,7 +255,7 @@ class Dynamics:
         if owned:
             gamma = self._stage_gamma(gamma)
         self._launch_geometry[slot](Zv, gamma, self._geo.sync(), wake, n,
-                                    n < SERIAL_BELOW_GEOMETRY)
+                                    n < self._serial_geometry)
         if owned:  # three numbers cross, summed in a fixed order on the device
             tot = self._row_sums(wake, self._wake.IMP_A, n, self._partial)
         else:
@@ -354,7 +360,7 @@ class Dynamics:
         vel = self._vel.sync()
         m = n if targets is None else targets.shape[0]
         if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
-            serial = 2 * n * m < SERIAL_BELOW_PAIRS
+            serial = 2 * n * m < self._serial_pairs
             if targets is None:
                 self._launch_direct[slot](wake, vel, dZ, n, serial, self.blob > 0)
             else:
@@ -370,7 +376,7 @@ class Dynamics:
                 pair = device_copy(pair, vec2=True)
                 if targets is not None:
                     own = device_copy(own)
-            self._launch_velocity[slot](own, pair, vel, dZ, m, m < SERIAL_BELOW_GEOMETRY)
+            self._launch_velocity[slot](own, pair, vel, dZ, m, m < self._serial_geometry)
 
     def edge_sums(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
                   gamma: np.ndarray, zeta_te: complex) -> tuple[float, complex, complex]:

@@ -20,7 +20,7 @@ import numpy as np
 from ..base.launch import Launcher
 from . import buffers
 from .shape import Shape
-from .wake_stepper import SERIAL_BELOW, end_pose_params
+from .wake_stepper import end_pose_params, serial_below
 
 
 class LocalWake:
@@ -39,6 +39,7 @@ class LocalWake:
         self._last = Launcher(local.far_last)
         self._hermite = Launcher(local.far_hermite)
         self._scatter = Launcher(local.scatter)
+        self._serial_below = serial_below()
         self._head = copy_vec2
         self._p_end = buffers.Params(9, self.owned)
         self._out = buffers.Results(3, self.owned)
@@ -81,14 +82,14 @@ class LocalWake:
         """Far positions Z0 + s V0 (or + s VR, far rates in R's order, with ``by_target``)."""
         if self.mR:
             self._line(self.Z0, self.VR if by_target else self.V0, self._R, s, self.mR, self.P,
-                       by_target, self.mR < SERIAL_BELOW)
+                       by_target, self.mR < self._serial_below)
 
     def far_stage(self, h: float, first: bool) -> None:
         """After far stage 2 (``first``) or 3 (rates in VR): the running RK4 sum and the next
         stage's far positions Z0 + h VR."""
         if self.mR:
             self._stage(self.Z0, self.V0, self.VR, self._R, h, 2.0, self.mR, self.P, self.acc,
-                        first, self.mR < SERIAL_BELOW)
+                        first, self.mR < self._serial_below)
 
     def far_end(self, dt: float, shape: Shape, theta: float, z0: complex,
                 fraction: float) -> tuple[float, int, int]:
@@ -100,7 +101,7 @@ class LocalWake:
         radial = fraction > 0
         end_pose_params(self._p_end.values, shape, theta, z0, fraction)
         self._last(self.Z0, self.VR, self.acc, self._R, dt / 6.0, self.r0, self._p_end.sync(),
-                   self.mR, self.Z1, self.V1, self._out.arg, radial, self.mR < SERIAL_BELOW)
+                   self.mR, self.Z1, self.V1, self._out.arg, radial, self.mR < self._serial_below)
         out = self._out.read()
         return float(out[0]), int(out[1]), int(out[2])
 
@@ -111,7 +112,7 @@ class LocalWake:
             self._hermite(self.Z0, self.V0, self.Z1, self.V1, self._R,
                           (1 + 2 * u) * (1 - u) ** 2, u * (1 - u) ** 2 * dt,
                           u * u * (3 - 2 * u), u * u * (1 - u) * dt, self.mR, self.P,
-                          self.mR < SERIAL_BELOW)
+                          self.mR < self._serial_below)
 
     def near(self, ZC: np.ndarray) -> None:
         """Near positions ``ZC`` (complex, C's order) into P."""

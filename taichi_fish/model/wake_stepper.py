@@ -20,12 +20,19 @@ import weakref
 
 import numpy as np
 
+from ..base import backend
 from ..base.launch import Launcher
 from . import buffers
 from .shape import Shape
 
-#: Below this many vortices the stepping kernels run serially (a parallel launch costs more).
+#: Below this many vortices the stepping kernels run serially (a parallel launch costs more;
+#: on a CPU arch only: ``base.backend.serial_loops``).
 SERIAL_BELOW = 20000
+
+
+def serial_below() -> int:
+    """SERIAL_BELOW on a CPU arch, 0 (never serial) elsewhere."""
+    return SERIAL_BELOW if backend.serial_loops() else 0
 
 #: A kernel's radial ratio or gap this close to its threshold is decided by the host's own
 #: numpy computation instead (the kernel's inverse map may differ from numpy's in the last
@@ -53,6 +60,7 @@ class WakeStepper:
         self._first = Launcher(stepping.stage_first)
         self._next = Launcher(stepping.stage_next)
         self._last = Launcher(stepping.stage_last)
+        self._serial_below = serial_below()
         # parameter blocks and the tests' four numbers (model.buffers.Params / Results)
         self._p_start = buffers.Params(15, self.owned)
         self._p_end = buffers.Params(9, self.owned)
@@ -114,14 +122,15 @@ class WakeStepper:
                             math.cos(theta), math.sin(theta), dz0.real, dz0.imag, Omega, Psi, dt,
                             fraction if predict else 1.0, shape.r_c)
         self._first(self.Z, self.K1, self.wake1, self._p_start.sync(), h, n, self.S, self.acc,
-                    self.r0, self._out.arg, predict, n < SERIAL_BELOW)
+                    self.r0, self._out.arg, predict, n < self._serial_below)
         out = self._out.read()
         return float(out[0]), int(out[2])
 
     def next(self, h: float) -> None:
         """After k2 or k3 (rates in :attr:`K`): acc = acc + 2 K, S = Z + h K."""
         if self.n:
-            self._next(self.Z, self.K, h, 2.0, self.n, self.S, self.acc, self.n < SERIAL_BELOW)
+            self._next(self.Z, self.K, h, 2.0, self.n, self.S, self.acc,
+                       self.n < self._serial_below)
 
     def end(self, h: float, shape: Shape, theta: float, z0: complex,
             fraction: float) -> tuple[np.ndarray, tuple[float, float, int, int]]:
@@ -135,7 +144,7 @@ class WakeStepper:
         radial = fraction > 0
         end_pose_params(self._p_end.values, shape, theta, z0, fraction)
         self._last(self.Z, self.K, self.acc, h / 6.0, self.r0, self._p_end.sync(), n, self.Z1,
-                   self._out.arg, radial, n < SERIAL_BELOW)
+                   self._out.arg, radial, n < self._serial_below)
         out = self._out.read()
         return buffers.to_complex(self.Z1, n), (float(out[0]), float(out[1]), int(out[2]),
                                                   int(out[3]))

@@ -164,7 +164,8 @@ _SERIAL_WORK = 60_000
 
 
 def _serial(work: float) -> bool:
-    return work < _SERIAL_WORK
+    """Serial below _SERIAL_WORK, on a CPU arch only (``base.backend.serial_loops``)."""
+    return work < _SERIAL_WORK and backend.serial_loops()
 
 
 def _launch_plan(keys: np.ndarray, cell_work: float) -> list[tuple[int, int, bool]]:

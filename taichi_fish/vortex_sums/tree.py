@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..base import backend
+
 #: Morton bits per axis: 2 * 30 bits fit a uint64 and resolve 1e-9 of the bounding square.
 MORTON_BITS = 30
 #: Frontiers smaller than this are classified serially: waking the thread pool costs ~50-100 us,
@@ -297,7 +299,8 @@ def traverse(tt: Tree, ts: Tree, theta: float, p2p_pair_limit: float) -> Interac
     otherwise the cell with the larger radius (or the one that is not a leaf) is split.
     The pair frontier is processed breadth-first: a Taichi kernel classifies every pair and
     counts its children, the host takes a prefix sum, a second kernel writes the new frontier.
-    Small trees do all rounds in one serial kernel (same lists, same order).
+    Small trees do all rounds in one serial kernel (same lists, same order), on a CPU arch
+    (``base.backend.serial_loops``: a GPU would run it on one thread).
     """
     from ..kernels.treecode import (
         PAIR_M2L,
@@ -312,7 +315,8 @@ def traverse(tt: Tree, ts: Tree, theta: float, p2p_pair_limit: float) -> Interac
     p2p: list[np.ndarray] = []
     pair_limit = float(p2p_pair_limit)
     n_cells = tt.n_cells + (0 if ts is tt else ts.n_cells)
-    if n_cells <= SERIAL_TRAVERSAL_CELLS:
+    on_cpu = backend.serial_loops()
+    if n_cells <= SERIAL_TRAVERSAL_CELLS and on_cpu:
         cap = SERIAL_TRAVERSAL_CAP * n_cells + 64
         buf = np.empty((2 * cap, 2), dtype=np.int32)
         m2l_buf = np.empty((8 * cap, 2), dtype=np.int32)
@@ -337,7 +341,7 @@ def traverse(tt: Tree, ts: Tree, theta: float, p2p_pair_limit: float) -> Interac
         pairs = np.zeros((1, 2), dtype=np.int32)
         while pairs.shape[0]:
             kn = np.empty(pairs.shape, dtype=np.int32)
-            serial = pairs.shape[0] < SERIAL_PAIRS
+            serial = pairs.shape[0] < SERIAL_PAIRS and on_cpu
             tree_classify(pairs, tt.geo, tt.topo, ts.geo, ts.topo, theta * theta, pair_limit, kn, serial)
             kind = kn[:, 0]
             m2l.append(pairs[kind == PAIR_M2L])
@@ -352,9 +356,13 @@ def traverse(tt: Tree, ts: Tree, theta: float, p2p_pair_limit: float) -> Interac
             pairs = new
 
     def group(keys: np.ndarray, n_rows: int) -> tuple[np.ndarray, np.ndarray]:
-        """CSR row pointer and stable grouping permutation of ``keys`` (counting sort)."""
+        """CSR row pointer and stable grouping permutation of ``keys`` (a counting sort on a CPU
+        arch; elsewhere numpy's stable argsort, the same permutation, since the kernel is
+        serial)."""
         ptr = np.zeros(n_rows + 1, dtype=np.int64)
         np.cumsum(np.bincount(keys, minlength=n_rows), out=ptr[1:])
+        if not on_cpu:
+            return ptr, np.argsort(keys, kind="stable").astype(np.int32)
         perm = np.empty(keys.size, dtype=np.int32)
         if keys.size:
             tree_group(keys, ptr[:-1].astype(np.int32), perm)
