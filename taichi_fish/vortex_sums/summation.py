@@ -154,6 +154,19 @@ def _table(p: int, kind: int) -> np.ndarray:
     return _tables[key]
 
 
+_device_tables: dict[tuple[int, int], object] = {}
+
+
+def _device_table(p: int, kind: int):
+    """:func:`_table` as a Taichi ndarray, uploaded once per (p, kind) (the owned layout)."""
+    from ..base.arrays import device_copy
+
+    key = (p, kind)
+    if key not in _device_tables:
+        _device_tables[key] = device_copy(_table(p, kind))
+    return _device_tables[key]
+
+
 def _i32(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.int32)
 
@@ -281,9 +294,10 @@ def _fast(
         s_pts, t_pts = device(s_pts, True), device(t_pts, True)
         s_geo, s_topo, t_geo, t_topo = device(ts.geo), device(ts.topo), device(tt.geo), device(tt.topo)
         (s_leaves, up_cells, down_cells, m2l_t, m2l_ptr, m2l_s, p2p_ptr, t_perm, blocks,
-         p2p_ranges, binom, m2l_table) = (
+         p2p_ranges) = (
             device(a) for a in (s_leaves, up_cells, down_cells, m2l_t, m2l_ptr, m2l_s, p2p_ptr,
-                                t_perm, blocks, p2p_ranges, binom, m2l_table))
+                                t_perm, blocks, p2p_ranges))
+        binom, m2l_table = _device_table(p, 0), _device_table(p, 2 if log else 1)
     else:
         s_geo, s_topo, t_geo, t_topo = ts.geo, ts.topo, tt.geo, tt.topo
 
