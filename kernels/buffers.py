@@ -27,6 +27,15 @@ def copy_vec2(src: V2, n: ti.i32, dst: V2):
 
 
 @ti.kernel
+def copy_columns(src: F2, first: ti.i32, n: ti.i32, dst: F2):
+    """dst[r, k] = src[first + r, k] for r < dst.shape[0], k < n: the first n columns of some
+    rows of a buffer (the packed wake's), read without the rest of it."""
+    for k in range(n):
+        for r in range(dst.shape[0]):
+            dst[r, k] = src[first + r, k]
+
+
+@ti.kernel
 def copy_1d(src: ti.types.ndarray(ndim=1), n: ti.i32, dst: ti.types.ndarray(ndim=1)):
     """dst[k] = src[k] for k < n, for 1-D arrays of one scalar dtype (float64 values, int32
     indices: one compiled instance each)."""

@@ -19,7 +19,7 @@ from taichi_fish.vortex_sums.summation import cauchy_sum, log_abs_sum, make_cauc
 
 #: The kernels through which host arrays may meet Taichi-owned buffers: ours, and the ones
 #: Taichi's ndarray ``from_numpy`` / ``to_numpy`` launch.
-TRANSFERS = {"copy_vec2", "copy_1d", "ext_arr_to_ndarray", "ext_arr_to_ndarray_matrix",
+TRANSFERS = {"copy_vec2", "copy_1d", "copy_columns", "ext_arr_to_ndarray", "ext_arr_to_ndarray_matrix",
              "ndarray_to_ext_arr", "ndarray_matrix_to_ext_arr"}
 #: The fast summation's tree and interaction lists are still built on the host (issue 15, item 1
 #: not finished): these kernels of that build take numpy arrays.
@@ -154,7 +154,11 @@ def test_launcher_returns_what_the_public_call_returns(rng):
         assert np.array_equal(np.array(sums(wake, 5, n, partial)), ref)
     src = buffers.empty((2,), True)
     src.from_numpy(np.array([1.5, -2.0]))
-    assert Launcher(read_results)(src) == (1.5, -2.0, 0.0, 0.0)  # shorter than 4: zeros
+    read = Launcher(read_results)
+    assert read(src) == (1.5, -2.0, 0.0, 0.0)  # shorter than 4: zeros
+    read.fast = sums.fast = False  # what a GPU arch gets: Taichi's own call, the same values
+    assert read(src) == (1.5, -2.0, 0.0, 0.0)
+    assert np.array_equal(np.array(sums(wake, 5, n, partial)), ref)
 
 
 def test_oversized_blocks_are_refused():

@@ -141,11 +141,28 @@ def load_array(dst: Any, src: np.ndarray, n: int) -> None:
 
 
 def to_complex(src: Any, n: int) -> np.ndarray:
-    """The first n entries of the vec2 buffer ``src`` as a new complex host array."""
-    a = src if isinstance(src, np.ndarray) else src.to_numpy()
-    return complex_view(a)[:n].copy()
+    """The first n entries of the vec2 buffer ``src`` as a new complex host array (of a Taichi
+    ndarray only those n rows cross, not the buffer's whole capacity)."""
+    if isinstance(src, np.ndarray):
+        return complex_view(src)[:n].copy()
+    out = np.empty((n, 2))
+    if n:
+        from ..kernels.buffers import copy_vec2
+
+        copy_vec2(src, n, out)
+    return complex_view(out)
 
 
-def to_host(src: Any) -> np.ndarray:
-    """A buffer as a numpy array: itself on the CPU layout, a copy of a Taichi ndarray."""
-    return src if isinstance(src, np.ndarray) else src.to_numpy()
+def to_host(src: Any, n: int, first: int = 0, rows: int | None = None) -> np.ndarray:
+    """Rows first .. first + rows (all by default) of the 2-D buffer ``src``, first n columns:
+    a view of it on the CPU layout, a new array of just those entries from a Taichi ndarray."""
+    if rows is None:
+        rows = src.shape[0] - first
+    if isinstance(src, np.ndarray):
+        return src[first:first + rows, :n]
+    out = np.empty((rows, n))
+    if n:
+        from ..kernels.buffers import copy_columns
+
+        copy_columns(src, first, n, out)
+    return out

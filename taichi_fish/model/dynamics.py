@@ -119,8 +119,8 @@ HOST, STAGE, FIRST = 0, 1, 2
 def zeta_rows(wake, n: int) -> np.ndarray:
     """The circle-plane positions of the first n vortices of a packed wake (``kernels.wake``
     rows 0-1; a numpy or Taichi buffer) as a new complex array."""
-    w = buffers.to_host(wake)
-    return w[0, :n] + 1j * w[1, :n]
+    w = buffers.to_host(wake, n, 0, 2)
+    return w[0] + 1j * w[1]
 
 
 class Dynamics:
@@ -289,7 +289,7 @@ class Dynamics:
         n = Z.shape[0]
         Zv, slot = self._staged(Z)
         wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
-        return buffers.to_host(wake)[:, :n].copy(), A_v, P_v
+        return buffers.to_host(wake, n).copy(), A_v, P_v
 
     def _fill_velocity_params(self, out: np.ndarray, system: MomentumSystem, q: np.ndarray,
                               Psi: float, theta: float) -> np.ndarray:
@@ -367,8 +367,8 @@ class Dynamics:
                 idx = self._target_index(targets)
                 self._launch_subset[slot](wake, idx, vel, dZ, n, serial, self.blob > 0)
         else:  # the fast sum's tree is built on the host: the wake comes down, the sums go up
-            host = buffers.to_host(wake)
-            zeta, sources, weights = cauchy_sources(host[:, :n])
+            host = buffers.to_host(wake, n)
+            zeta, sources, weights = cauchy_sources(host)
             own = wake if targets is None else np.ascontiguousarray(host[:, targets])
             pair = as_vec2(self.cauchy_sum(zeta if targets is None else zeta[targets], sources,
                                            weights))

@@ -31,7 +31,6 @@ class LocalWake:
 
     def __init__(self, owned: bool | None = None) -> None:
         from ..kernels import local  # late: Taichi is initialised by then
-        from ..kernels.buffers import copy_vec2
 
         self.owned = buffers.taichi_owned() if owned is None else owned
         self._line = Launcher(local.far_line)
@@ -40,13 +39,11 @@ class LocalWake:
         self._hermite = Launcher(local.far_hermite)
         self._scatter = Launcher(local.scatter)
         self._serial_below = serial_below()
-        self._head = copy_vec2
         self._p_end = buffers.Params(9, self.owned)
         self._out = buffers.Results(3, self.owned)
         self.capacity = 0
         self.n = self.mC = self.mR = 0
         self.C = self.R = np.empty(0, np.int32)
-        self._near_out = None
         self._reserve(0)
 
     def _reserve(self, n: int) -> None:
@@ -121,15 +118,8 @@ class LocalWake:
             self._scatter(self.ZC, self._C, self.mC, self.P)
 
     def near_rates(self) -> np.ndarray:
-        """The near rates an evaluation wrote into VC, as a new complex array (m rows read:
-        a Taichi-owned VC is first copied into a buffer of about m rows)."""
-        m = self.mC
-        if not self.owned:
-            return buffers.to_complex(self.VC, m)
-        if self._near_out is None or self._near_out.shape[0] < m:
-            self._near_out = buffers.empty_vec2(max(m, 64), True)
-        self._head(self.VC, m, self._near_out)
-        return buffers.to_complex(self._near_out, m)
+        """The near rates an evaluation wrote into VC, as a new complex array (m rows read)."""
+        return buffers.to_complex(self.VC, self.mC)
 
     def far_positions(self) -> np.ndarray:
         """The far set's end positions Z1 (R's order), as a new complex array."""
