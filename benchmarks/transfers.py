@@ -73,6 +73,7 @@ if summation != "config":
 sim = build(config.resolve(cfg))
 sim.run(t_end)
 print(json.dumps({"steps": round(t_end / sim.dt), "n_vortices": int(sim.state.Z.size),
+                  "n_refined": int(getattr(sim, "n_refined", 0)),
                   "launches": launches, "numpy_launches": numpy_launches, "numpy_bytes": numpy_bytes}))
 """
 
@@ -95,7 +96,7 @@ def summary(c: dict) -> dict:
     compute = {k: v for k, v in c["numpy_launches"].items() if k not in TRANSFERS}
     transfers = {k: v for k, v in c["numpy_launches"].items() if k in TRANSFERS}
     return {
-        "steps": c["steps"], "n_vortices": c["n_vortices"],
+        "steps": c["steps"], "n_vortices": c["n_vortices"], "n_refined": c["n_refined"],
         "launches per step": sum(c["launches"].values()) / steps,
         "compute launches with numpy arguments per step": sum(compute.values()) / steps,
         "transfer launches per step": sum(transfers.values()) / steps,
@@ -128,7 +129,8 @@ def main(argv: list[str] | None = None) -> int:
         for name, path in codes:
             results.setdefault(scenario, {})[name] = s = summary(count(path, scenario, args.t_end,
                                                                    args.summation))
-            print(f"{scenario:16s} {name:14s} steps {s['steps']:5d}  N {s['n_vortices']:5d}  "
+            print(f"{scenario:16s} {name:14s} steps {s['steps']:5d} ({s['n_refined']} refined)  "
+                  f"N {s['n_vortices']:5d}  "
                   f"launches/step {s['launches per step']:7.1f}  compute with numpy/step "
                   f"{s['compute launches with numpy arguments per step']:6.1f}  transfers/step "
                   f"{s['transfer launches per step']:6.1f}  numpy kB/step "

@@ -187,6 +187,29 @@ def test_serial_and_parallel_traversal_agree(monkeypatch) -> None:
         np.testing.assert_array_equal(a, c)
 
 
+def test_numpy_traversal_rounds_equal_the_kernels(monkeypatch) -> None:
+    """Off the CPU the traversal's rounds run in numpy (tree.classify / tree.expand, the tree
+    being on the host) and the counting sort is numpy's stable argsort: the same interaction
+    lists as the kernels', hence the same sums bit for bit."""
+    from taichi_fish.base import backend
+    from taichi_fish.vortex_sums import tree as tree_build
+
+    rng = np.random.default_rng(11)
+    z, w = wake(4000, rng)
+    grid = rng.random(500) * 20 + 1j * rng.random(500) * 8
+    ts = tree_build.build_tree(z, 32)
+    kernels = tree_build.traverse(ts, ts, summation.THETA, 200.0)
+    ref = [summation.cauchy_sum(t, z, w, method="fast") for t in (z, grid)]
+    monkeypatch.setattr(backend, "serial_loops", lambda: False)
+    host = tree_build.traverse(ts, ts, summation.THETA, 200.0)
+    for name in ("m2l_targets", "m2l_ptr", "m2l_sources", "p2p_ptr", "p2p_ranges"):
+        np.testing.assert_array_equal(getattr(kernels, name), getattr(host, name))
+    assert kernels.m2l_sources.size and kernels.p2p_ranges.size
+    got = [summation.cauchy_sum(t, z, w, method="fast") for t in (z, grid)]
+    for a, b in zip(ref, got, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
 def test_two_points_self_excluded() -> None:
     z = np.array([0.0, 1.0 + 0.0j])
     w = np.array([1.0 + 0.0j, 2.0j])

@@ -21,9 +21,6 @@ from taichi_fish.vortex_sums.summation import cauchy_sum, log_abs_sum, make_cauc
 #: Taichi's ndarray ``from_numpy`` / ``to_numpy`` launch.
 TRANSFERS = {"copy_vec2", "copy_1d", "copy_columns", "ext_arr_to_ndarray", "ext_arr_to_ndarray_matrix",
              "ndarray_to_ext_arr", "ndarray_matrix_to_ext_arr"}
-#: The fast summation's tree and interaction lists are still built on the host (issue 15, item 1
-#: not finished): these kernels of that build take numpy arrays.
-TREE_BUILD = {"tree_classify", "tree_traverse_serial", "tree_expand", "tree_group"}
 
 
 @pytest.fixture
@@ -87,8 +84,11 @@ def test_no_numpy_array_reaches_a_compute_kernel_on_taichi_owned_buffers(numpy_a
 
 
 def test_the_fast_summation_chains_its_passes_on_device_buffers(numpy_arguments, monkeypatch):
+    """As a GPU arch runs it (no serial loops): the tree is built and traversed on the host
+    (numpy), its arrays go up once, and the passes take only device buffers."""
     seen, launched = numpy_arguments
     monkeypatch.setattr(backend, "TAICHI_OWNED", True)
+    monkeypatch.setattr(backend, "serial_loops", lambda: False)
     sim = _refined_run(8, fast=True)
     assert sim.state.Z.size > 40
     rng = np.random.default_rng(1)  # and sums big enough for every pass of the tree
@@ -96,8 +96,8 @@ def test_the_fast_summation_chains_its_passes_on_device_buffers(numpy_arguments,
     cauchy_sum(z, z, z, method="fast")
     log_abs_sum(z[:500], z, z, method="fast")
     assert {"tree_p2m", "tree_m2m", "tree_m2l", "tree_l2l", "tree_eval", "wake_velocity"} <= launched
-    assert set(seen) <= TRANSFERS | TREE_BUILD, {
-        k: v for k, v in seen.items() if k not in TRANSFERS | TREE_BUILD}
+    assert not launched & {"tree_traverse_serial", "tree_classify", "tree_expand", "tree_group"}
+    assert set(seen) <= TRANSFERS, {k: v for k, v in seen.items() if k not in TRANSFERS}
 
 
 @pytest.mark.parametrize("same", [True, False])
@@ -172,10 +172,10 @@ def test_oversized_blocks_are_refused():
 
 def test_off_the_cpu_no_loop_runs_serially_and_results_are_the_same(monkeypatch):
     """A GPU runs a serial loop on one thread: with ``backend.serial_loops`` False (as off the
-    CPU) no launch asks for ``serial`` (nor the serial traversal and counting sort of the tree
-    build). The fast sums are the serial ones bit for bit; the run agrees to rounding, since
-    LLVM vectorises the direct kernel's pair loop otherwise in its parallel instance (its
-    reduction is summed in another order)."""
+    CPU) no launch asks for ``serial``, and the tree build runs on the host (numpy). The fast
+    sums are the serial ones bit for bit; the run agrees to rounding only, since the direct
+    kernel's parallel instance differs from its serial one in the last bits (as on the CPU
+    above SERIAL_BELOW_PAIRS; the subset kernel's two instances agree)."""
     from taichi.lang import kernel_impl
 
     z = np.random.default_rng(2).normal(0, 1, 3000) * (1 + 1j)
@@ -207,8 +207,8 @@ def test_off_the_cpu_no_loop_runs_serially_and_results_are_the_same(monkeypatch)
     got = (_refined_run(32), cauchy_sum(z, z, z, method="fast"),
            log_abs_sum(z[:900], z, z, method="fast"))
     assert not serial, sorted(set(serial))
-    assert {"wake_geometry", "stage_first", "tree_classify", "tree_m2m"} <= names
-    assert not names & {"tree_traverse_serial", "tree_group"}
+    assert {"wake_geometry", "stage_first", "tree_m2m", "tree_eval"} <= names
+    assert not names & {"tree_traverse_serial", "tree_group", "tree_classify", "tree_expand"}
     assert ref[0].n_local == got[0].n_local > 0
     assert np.abs(ref[0].state.Z - got[0].state.Z).max() < 1e-10
     assert abs(ref[0].state.theta - got[0].state.theta) < 1e-12

@@ -290,6 +290,62 @@ class Interactions:
     p2p_ranges: np.ndarray  #: int32 (m, 2) source point ranges [start, end), merged when contiguous
 
 
+def classify(pairs: np.ndarray, tt: Tree, ts: Tree, theta2: float,
+             pair_limit: float) -> np.ndarray:
+    """``kernels.treecode.tree_classify`` in numpy, for archs where the tree's arrays are not
+    on the kernels' device: (kind, number of child pairs) per cell pair (target, source)."""
+    from ..kernels.treecode import (
+        GRAD,
+        GX,
+        GY,
+        PAIR_M2L,
+        PAIR_P2P,
+        PAIR_SPLIT_S,
+        PAIR_SPLIT_T,
+        TCC,
+        TE,
+        TS,
+    )
+
+    a, b = pairs[:, 0], pairs[:, 1]
+    gt, gs, to_t, to_s = tt.geo[a], ts.geo[b], tt.topo[a], ts.topo[b]
+    dx = gt[:, GX] - gs[:, GX]
+    dy = gt[:, GY] - gs[:, GY]
+    ra, rb = gt[:, GRAD], gs[:, GRAD]
+    rsum = ra + rb
+    far = rsum * rsum < theta2 * (dx * dx + dy * dy)
+    ca, cb = to_t[:, TCC], to_s[:, TCC]
+    leaves = (ca == 0) & (cb == 0)
+    n_ab = (to_t[:, TE] - to_t[:, TS]).astype(np.float64) * (to_s[:, TE] - to_s[:, TS])
+    out = np.empty(pairs.shape, dtype=np.int32)
+    kind, m = out[:, 0], out[:, 1]
+    kind[:], m[:] = PAIR_SPLIT_S, cb
+    split_t = ~leaves & ~far & (ca > 0) & ((cb == 0) | (ra >= rb))
+    kind[split_t], m[split_t] = PAIR_SPLIT_T, ca[split_t]
+    m2l = (~leaves & far) | (leaves & far & (n_ab > pair_limit))
+    kind[leaves], m[leaves] = PAIR_P2P, 0
+    kind[m2l], m[m2l] = PAIR_M2L, 0
+    return out
+
+
+def expand(pairs: np.ndarray, kn: np.ndarray, off: np.ndarray, tt: Tree, ts: Tree) -> np.ndarray:
+    """``kernels.treecode.tree_expand`` in numpy: the child pairs of every split pair i, at
+    offset ``off[i]``, in child order (children of a cell are contiguous ids)."""
+    from ..kernels.treecode import PAIR_SPLIT_S, PAIR_SPLIT_T, TCF
+
+    kind, m = kn[:, 0], kn[:, 1]
+    split = (kind == PAIR_SPLIT_T) | (kind == PAIR_SPLIT_S)
+    m = np.where(split, m, 0)
+    i = np.repeat(np.arange(pairs.shape[0]), m)
+    c = np.arange(i.size) - np.repeat(off, m)  # which child
+    a, b = pairs[i, 0], pairs[i, 1]
+    on_t = kind[i] == PAIR_SPLIT_T
+    new = np.empty((i.size, 2), dtype=np.int32)
+    new[:, 0] = np.where(on_t, tt.topo[a, TCF] + c, a)
+    new[:, 1] = np.where(on_t, b, ts.topo[b, TCF] + c)
+    return new
+
+
 def traverse(tt: Tree, ts: Tree, theta: float, p2p_pair_limit: float) -> Interactions:
     """Dual-tree traversal of target tree ``tt`` against source tree ``ts``.
 
@@ -298,7 +354,9 @@ def traverse(tt: Tree, ts: Tree, theta: float, p2p_pair_limit: float) -> Interac
     summed directly (cheaper than an M2L of order p). A near pair of leaves is summed directly;
     otherwise the cell with the larger radius (or the one that is not a leaf) is split.
     The pair frontier is processed breadth-first: a Taichi kernel classifies every pair and
-    counts its children, the host takes a prefix sum, a second kernel writes the new frontier.
+    counts its children, the host takes a prefix sum, a second kernel writes the new frontier
+    (off the CPU the same rounds in numpy, :func:`classify` and :func:`expand`, since the tree
+    is built on the host).
     Small trees do all rounds in one serial kernel (same lists, same order), on a CPU arch
     (``base.backend.serial_loops``: a GPU would run it on one thread).
     """
@@ -340,9 +398,13 @@ def traverse(tt: Tree, ts: Tree, theta: float, p2p_pair_limit: float) -> Interac
     if not m2l:
         pairs = np.zeros((1, 2), dtype=np.int32)
         while pairs.shape[0]:
-            kn = np.empty(pairs.shape, dtype=np.int32)
-            serial = pairs.shape[0] < SERIAL_PAIRS and on_cpu
-            tree_classify(pairs, tt.geo, tt.topo, ts.geo, ts.topo, theta * theta, pair_limit, kn, serial)
+            if on_cpu:
+                kn = np.empty(pairs.shape, dtype=np.int32)
+                serial = pairs.shape[0] < SERIAL_PAIRS
+                tree_classify(pairs, tt.geo, tt.topo, ts.geo, ts.topo, theta * theta, pair_limit,
+                              kn, serial)
+            else:  # the tree is on the host: no device round trip per round
+                kn = classify(pairs, tt, ts, theta * theta, pair_limit)
             kind = kn[:, 0]
             m2l.append(pairs[kind == PAIR_M2L])
             p2p.append(pairs[kind == PAIR_P2P])
@@ -351,8 +413,10 @@ def traverse(tt: Tree, ts: Tree, theta: float, p2p_pair_limit: float) -> Interac
             total = int(off[-1])
             off -= nnew
             new = np.empty((total, 2), dtype=np.int32)
-            if total:
+            if total and on_cpu:
                 tree_expand(pairs, kn, off, tt.topo, ts.topo, new, serial)
+            elif total:
+                new = expand(pairs, kn, off, tt, ts)
             pairs = new
 
     def group(keys: np.ndarray, n_rows: int) -> tuple[np.ndarray, np.ndarray]:
