@@ -138,12 +138,11 @@ def main(argv: list[str] | None = None) -> int:
             for k, v in s["compute kernels with numpy arguments"].items():
                 print(f"{'':32s}{k:36s} {v:6.2f} per step")
     if args.json:
-        path = Path(args.json)
-        data = json.loads(path.read_text()) if path.exists() else {}
+        from _results import merge
+
         key = "transfers" if args.summation == "config" else f"transfers_{args.summation}"
-        data[key] = {"t_end": args.t_end, "rev": args.rev, "results": results}
-        path.write_text(json.dumps(data, indent=1) + "\n")
-        print("wrote", path)
+        merge(key, {"t_end": args.t_end, "rev": args.rev, "results": results}, args.json)
+        print("wrote", args.json)
     if tmp is not None:
         tmp.cleanup()
     return 0
