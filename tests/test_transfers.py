@@ -213,3 +213,29 @@ def test_off_the_cpu_no_loop_runs_serially_and_results_are_the_same(monkeypatch)
     assert np.abs(ref[0].state.Z - got[0].state.Z).max() < 1e-10
     assert abs(ref[0].state.theta - got[0].state.theta) < 1e-12
     assert np.array_equal(ref[1], got[1]) and np.array_equal(ref[2], got[2])
+
+
+@pytest.mark.parametrize("owned", [False, True])
+def test_a_shed_reads_the_step_end_positions_where_they_are(owned, monkeypatch):
+    """After an unrefined step the positions are still in the stepper's end buffer: the shed's
+    edge sum reads them there (no copy, no upload), with the same bits as staging them."""
+    from taichi_fish.model.wake_stepper import WakeStepper
+
+    monkeypatch.setattr(backend, "TAICHI_OWNED", owned)
+    staged = []
+    stage = Dynamics._staged
+
+    def counting_stage(self, Z):
+        staged.append(Z.shape[0])
+        return stage(self, Z)
+
+    monkeypatch.setattr(Dynamics, "_staged", counting_stage)
+    held = _refined_run(32)
+    n_held = len(staged)
+    monkeypatch.setattr(WakeStepper, "holding", lambda self, Z: None)  # always stage them
+    again = _refined_run(32)
+    assert held.state.n_shed == again.state.n_shed == 16
+    assert len(staged) - n_held == 16 > 4 * n_held  # most sheds found their positions held
+    assert np.array_equal(held.state.Z, again.state.Z) and np.array_equal(held.state.gamma,
+                                                                            again.state.gamma)
+    assert held.state.theta == again.state.theta and held.state.z0 == again.state.z0

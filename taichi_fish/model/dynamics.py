@@ -379,15 +379,22 @@ class Dynamics:
             self._launch_velocity[slot](own, pair, vel, dZ, m, m < self._serial_geometry)
 
     def edge_sums(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
-                  gamma: np.ndarray, zeta_te: complex) -> tuple[float, complex, complex]:
+                  gamma: np.ndarray, zeta_te: complex,
+                  positions=None) -> tuple[float, complex, complex]:
         """The vortex impulse (A_v, P_v) and the vortex part of w'(zeta_te),
         sum_j i gamma_j [1/(zeta_te - zeta_j) - 1/(zeta_te - image_j)], of the wake (Z, gamma):
         what a shed needs (``model.shedding``, MODEL.md section 6). The edge sum reads the packed
-        wake where the geometry kernel wrote it; only the five numbers come back."""
+        wake where the geometry kernel wrote it; only the five numbers come back. ``positions``:
+        a kernel buffer (of the layout of ``model.buffers``) that already holds Z, e.g. the
+        step's end positions in ``WakeStepper.Z1``; Z is then not copied (uploaded) again."""
         n = Z.shape[0]
         if not n:
             return 0.0, 0j, 0j
-        Zv, slot = self._staged(Z)
+        if positions is None:
+            Zv, slot = self._staged(Z)
+        else:
+            self._buffers(n)
+            Zv, slot = positions, STAGE if self.owned else HOST
         wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
         self._edge_t.values[:] = (zeta_te.real, zeta_te.imag)
         self._launch_edge[slot](wake, self._edge_t.sync(), self._edge_out.arg, n)

@@ -28,12 +28,14 @@ class Shed:
 
 
 def shed_vortex(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, Psi: float,
-                Z: np.ndarray, gamma: np.ndarray, placement: float = 1.5) -> Shed:
-    """Strength and position of the vortex shed at this instant (nothing is modified)."""
+                Z: np.ndarray, gamma: np.ndarray, placement: float = 1.5,
+                positions=None) -> Shed:
+    """Strength and position of the vortex shed at this instant (nothing is modified).
+    ``positions``: a kernel buffer already holding Z (``Dynamics.edge_sums``), or None."""
     system = dyn.system(zeta_y)
     shape = system.shape
     zeta_te = shape.zeta_te
-    A_v, P_v, edge = dyn.edge_sums(system, theta, z0, Z, gamma, zeta_te)
+    A_v, P_v, edge = dyn.edge_sums(system, theta, z0, Z, gamma, zeta_te, positions)
     zeta_n = placement * zeta_te
     A_n, P_n = vortex_impulse(system, np.array([zeta_n]), np.array([1.0]))
 

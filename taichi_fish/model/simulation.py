@@ -525,7 +525,9 @@ class Simulation:
         s = self.state
         pose = Pose(self.t, s.theta, s.z0, s.zeta_y)
         Psi, _ = self.gait.rates(pose, s.ctrl)
-        new = shed_vortex(self.dyn, s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma, self.placement)
+        held = self._stepper.holding(s.Z) if self._stepper is not None else None
+        new = shed_vortex(self.dyn, s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma, self.placement,
+                          held)
         clear = self._is_clear()
         s.Z = np.append(s.Z, new.Z)
         s.gamma = np.append(s.gamma, new.gamma)

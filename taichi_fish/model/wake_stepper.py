@@ -70,6 +70,7 @@ class WakeStepper:
         self.n = 0
         self.generation = 0  # counts k1 loads: a kept k1 is on the buffers while it matches
         self._k1_ev = None
+        self._end_Z = None  # the host array end() returned, while Z1 holds it
         self.reserve(0)
 
     def reserve(self, n: int) -> None:
@@ -78,6 +79,7 @@ class WakeStepper:
         if n > self.capacity or not self.capacity:
             cap = max(n, 2 * self.capacity, 64)
             self.capacity = cap
+            self._end_Z = None
             # Z, K1: the step's start positions and k1 rates; S, K: a stage's positions and
             # rates; acc: the running RK4 sum; Z1: the result
             for name in ("Z", "K1", "S", "K", "acc", "Z1"):
@@ -94,6 +96,7 @@ class WakeStepper:
         if ev is not None:
             ev.materialize()
         self._k1_ev = None
+        self._end_Z = None
         self.reserve(Z.shape[0])
         if self.n:
             buffers.load(self.Z, Z, self.n)
@@ -146,8 +149,14 @@ class WakeStepper:
         self._last(self.Z, self.K, self.acc, h / 6.0, self.r0, self._p_end.sync(), n, self.Z1,
                    self._out.arg, radial, n < self._serial_below)
         out = self._out.read()
-        return buffers.to_complex(self.Z1, n), (float(out[0]), float(out[1]), int(out[2]),
-                                                  int(out[3]))
+        self._end_Z = Z = buffers.to_complex(self.Z1, n)
+        return Z, (float(out[0]), float(out[1]), int(out[2]), int(out[3]))
+
+    def holding(self, Z: np.ndarray):
+        """:attr:`Z1` if it holds the positions ``Z`` (the array the last :meth:`end`
+        returned, until the next :meth:`load`), else None: a shed after the step reads them
+        there instead of copying them in again."""
+        return self.Z1 if Z is self._end_Z and Z is not None else None
 
 
 def end_pose_params(out: np.ndarray, shape: Shape, theta: float, z0: complex,
