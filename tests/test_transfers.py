@@ -239,3 +239,27 @@ def test_a_shed_reads_the_step_end_positions_where_they_are(owned, monkeypatch):
     assert np.array_equal(held.state.Z, again.state.Z) and np.array_equal(held.state.gamma,
                                                                             again.state.gamma)
     assert held.state.theta == again.state.theta and held.state.z0 == again.state.z0
+
+
+def test_the_next_step_uploads_only_the_shed_vortex(monkeypatch):
+    """Taichi-owned: after a shed that read the end positions in place, the next step copies
+    them from the end buffer on the device and uploads the new vortex alone; the same bits as
+    uploading all of them."""
+    from taichi_fish.model.wake_stepper import WakeStepper
+
+    monkeypatch.setattr(backend, "TAICHI_OWNED", True)
+    uploads = []
+    load = buffers.load
+
+    def counting_load(dst, src, n, at=0):
+        uploads.append(n)
+        return load(dst, src, n, at)
+
+    monkeypatch.setattr(buffers, "load", counting_load)
+    tail = _refined_run(32)
+    tail_rows = sum(uploads)
+    monkeypatch.setattr(WakeStepper, "extended", lambda self, Z, held: None)  # upload all
+    uploads.clear()
+    full = _refined_run(32)
+    assert np.array_equal(tail.state.Z, full.state.Z) and tail.state.theta == full.state.theta
+    assert sum(uploads) - tail_rows > 10 * 40  # ~14 steps x 40-56 positions not uploaded again

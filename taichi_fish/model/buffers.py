@@ -118,15 +118,17 @@ def complex_view(a: np.ndarray) -> np.ndarray:
     return a.view(np.complex128)[:, 0]
 
 
-def load(dst: Any, src: np.ndarray, n: int) -> None:
-    """The first n entries of the vec2 buffer ``dst`` = the complex host array ``src``."""
+def load(dst: Any, src: np.ndarray, n: int, at: int = 0) -> None:
+    """Entries at .. at + n of the vec2 buffer ``dst`` = the complex host array ``src`` (n)."""
     if isinstance(dst, np.ndarray):
-        np.copyto(complex_view(dst)[:n], src)
+        np.copyto(complex_view(dst)[at:at + n], src)
+        return
+    if not n:
         return
     from ..kernels import buffers
 
     src = np.ascontiguousarray(src, dtype=np.complex128)
-    buffers.copy_vec2(src.view(np.float64).reshape(n, 2), n, dst)
+    buffers.copy_vec2(src.view(np.float64).reshape(n, 2), n, dst, at)
 
 
 def load_array(dst: Any, src: np.ndarray, n: int) -> None:
@@ -149,7 +151,7 @@ def to_complex(src: Any, n: int) -> np.ndarray:
     if n:
         from ..kernels.buffers import copy_vec2
 
-        copy_vec2(src, n, out)
+        copy_vec2(src, n, out, 0)
     return complex_view(out)
 
 

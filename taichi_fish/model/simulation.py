@@ -74,7 +74,12 @@ class SimulationFault(RuntimeError):
 
 @dataclass
 class SimState:
-    """The complete state of a run: enough to continue it bit for bit."""
+    """The complete state of a run: enough to continue it bit for bit.
+
+    The arrays are replaced, never written in place, by the simulation, and must be by anyone
+    else between steps: the kernel buffers that mirror them (gamma's device copy, the end
+    positions a shed and the next step reuse) are matched to them by identity.
+    """
 
     step: int = 0
     theta: float = 0.0
@@ -529,7 +534,9 @@ class Simulation:
         new = shed_vortex(self.dyn, s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma, self.placement,
                           held)
         clear = self._is_clear()
-        s.Z = np.append(s.Z, new.Z)
+        before, s.Z = s.Z, np.append(s.Z, new.Z)
+        if held is not None:  # the next step's start: all but the new one are still in Z1
+            self._stepper.extended(s.Z, before)
         s.gamma = np.append(s.gamma, new.gamma)
         s.t_shed = np.append(s.t_shed, self.t)
         s.n_shed += 1

@@ -71,6 +71,7 @@ class WakeStepper:
         self.generation = 0  # counts k1 loads: a kept k1 is on the buffers while it matches
         self._k1_ev = None
         self._end_Z = None  # the host array end() returned, while Z1 holds it
+        self._continued = None  # (the next start positions, how many of them Z1 holds)
         self.reserve(0)
 
     def reserve(self, n: int) -> None:
@@ -96,12 +97,25 @@ class WakeStepper:
         if ev is not None:
             ev.materialize()
         self._k1_ev = None
-        self._end_Z = None
+        nxt, self._continued, self._end_Z = self._continued, None, None
+        held = nxt[1] if nxt is not None and nxt[0] is Z and Z.shape[0] <= self.capacity else 0
         self.reserve(Z.shape[0])
-        if self.n:
+        if held:  # the first ones are the last step's end positions, still in Z1
+            from ..kernels.buffers import copy_vec2
+
+            copy_vec2(self.Z1, held, self.Z, 0)
+            buffers.load(self.Z, Z[held:], self.n - held, held)
+        elif self.n:
             buffers.load(self.Z, Z, self.n)
         self.generation += 1
         return self.generation
+
+    def extended(self, Z: np.ndarray, held: np.ndarray) -> None:
+        """The next start positions ``Z`` begin with ``held``, the array the last :meth:`end`
+        returned (a shed appended to it). Taichi-owned, :meth:`load` then copies those from
+        :attr:`Z1` on the device and uploads only the rest."""
+        if self.owned and held is self._end_Z and held is not None:
+            self._continued = (Z, held.shape[0])
 
     def keep(self, ev) -> None:
         """``ev`` (a BufferEvaluation) reads K1 and the first wake lazily: materialize it
