@@ -276,7 +276,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--identity", nargs="?", type=float, const=0.3, default=None, metavar="T",
                     help="also byte-compare trajectory.csv of the scenarios run to T (default 0.3)")
     ap.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None, metavar="PATH",
-                    help="merge results into PATH under 'host_vs_commit'")
+                    help="merge results into PATH under 'host_vs_commit_vs_REV' "
+                         "('host_vs_commit_REV2' with --new-rev)")
     args = ap.parse_args(argv)
     cases = [c for c in args.cases.split(",") if c]  # --cases "": only --identity
     load0 = os.getloadavg()
@@ -344,7 +345,8 @@ def main(argv: list[str] | None = None) -> int:
         sys.path.insert(0, str(HERE))
         from _results import merge
 
-        merge("host_vs_commit" + (f"_{args.new_rev}" if args.new_rev else ""),
+        # one key per comparison, so that a run does not overwrite another's numbers
+        merge("host_vs_commit" + (f"_{args.new_rev}" if args.new_rev else f"_vs_{args.rev}"),
               {"rev": args.rev, "new_rev": args.new_rev or "checkout", "repeat": args.repeat,
                "load_start": load0[0], "rows": rows, "final_states": poses, "identity": identity}, args.json)
     return 0
