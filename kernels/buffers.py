@@ -19,11 +19,11 @@ BLOCK = 256
 
 
 @ti.kernel
-def copy_vec2(src: V2, n: ti.i32, dst: V2):
-    """dst[k] = src[k] for k < n: a host array into a buffer (one transfer), or a buffer's first
-    n rows into a smaller one (read without the rest)."""
+def copy_vec2(src: V2, n: ti.i32, dst: V2, at: ti.i32):
+    """dst[at + k] = src[k] for k < n: a host array into a buffer (one transfer), a buffer's
+    first n rows out (read without the rest), or rows from one buffer to another."""
     for k in range(n):
-        dst[k] = src[k]
+        dst[at + k] = src[k]
 
 
 @ti.kernel
