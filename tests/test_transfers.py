@@ -263,3 +263,21 @@ def test_the_next_step_uploads_only_the_shed_vortex(monkeypatch):
     full = _refined_run(32)
     assert np.array_equal(tail.state.Z, full.state.Z) and tail.state.theta == full.state.theta
     assert sum(uploads) - tail_rows > 10 * 40  # ~14 steps x 40-56 positions not uploaded again
+
+
+def test_launcher_returns_a_float_and_refuses_other_return_types():
+    import taichi as ti
+
+    from taichi_fish.base.launch import Launcher
+
+    @ti.kernel
+    def half(x: ti.f64) -> ti.f64:
+        return 0.5 * x
+
+    @ti.kernel
+    def count(n: ti.i32) -> ti.i32:
+        return n + 1
+
+    assert Launcher(half)(3.0) == 1.5
+    with pytest.raises(TypeError, match="unsupported return type"):
+        Launcher(count)(2)
