@@ -281,3 +281,24 @@ def test_launcher_returns_a_float_and_refuses_other_return_types():
     assert Launcher(half)(3.0) == 1.5
     with pytest.raises(TypeError, match="unsupported return type"):
         Launcher(count)(2)
+
+
+def test_the_loads_series_on_device_buffers(numpy_arguments, monkeypatch, rng):
+    """The loads' circle series in the Taichi-owned layout: its arrays go up once and the
+    result comes down, no numpy argument, the same bits as the numpy layout."""
+    from taichi_fish.model import loads
+
+    m = 37
+    vortices = (1.3 + rng.random(m)) * np.exp(2j * np.pi * rng.random(m))
+    g, h = rng.normal(0, 1, m), rng.normal(0, 1, m) + 1j * rng.normal(0, 1, m)
+    terms = rng.integers(3, 30, m).astype(np.int32)
+    seen, launched = numpy_arguments
+    ref = loads._series(vortices, g, h, terms, 1.0)
+    assert "circle_series" in seen  # the numpy layout's launch, seen: the check can fail
+    seen.clear()
+    launched.clear()
+    monkeypatch.setattr(backend, "TAICHI_OWNED", True)
+    got = loads._series(vortices, g, h, terms, 1.0)
+    assert "circle_series" in launched and "circle_series" not in seen
+    for a, b in zip(ref, got, strict=True):
+        assert np.array_equal(a, b) and np.abs(a).max() > 0

@@ -42,7 +42,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..base.arrays import as_vec2
+from ..base import backend
+from ..base.arrays import as_vec2, device_copy, device_zeros
 from .basis import Laurent, LaurentRate, added_mass_rate, basis_rates, combine_rates
 from .inputs import Gait, Pose
 from .momentum import MomentumSystem, vortex_impulse
@@ -298,7 +299,6 @@ def _series(vortices: np.ndarray, g: np.ndarray, h: np.ndarray, terms: np.ndarra
     k < terms[j] (at least), k < max(terms) (``kernels.loads.circle_series``)."""
     global _series_kernel
     if _series_kernel is None:
-        from ..base import backend
         from ..base.launch import Launcher
 
         backend.ensure()  # a library call before any run starts Taichi on the CPU
@@ -307,8 +307,16 @@ def _series(vortices: np.ndarray, g: np.ndarray, h: np.ndarray, terms: np.ndarra
         _series_kernel = Launcher(circle_series)
     weights = np.empty((g.size, 3))
     weights[:, 0], weights[:, 1], weights[:, 2] = g, h.real, h.imag
-    out = np.zeros((int(terms.max()), 4))
-    _series_kernel(as_vec2(vortices), weights, terms, float(r), out)
+    shape = (int(terms.max()), 4)
+    sources = as_vec2(vortices)
+    if backend.taichi_owned():  # each array up once, the result down once (no copies back)
+        sources, weights, terms = device_copy(sources), device_copy(weights), device_copy(terms)
+        out = device_zeros(shape)
+        _series_kernel(sources, weights, terms, float(r), out)
+        out = out.to_numpy()
+    else:
+        out = np.zeros(shape)
+        _series_kernel(sources, weights, terms, float(r), out)
     c = out.view(np.complex128)
     return c[:, 0], c[:, 1]
 
