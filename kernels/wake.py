@@ -92,7 +92,15 @@ def wake_geometry(Z: V2, gamma: F1, geo: F1, wake: F2, n: ti.i32, serial: ti.tem
 
 @ti.func
 def pair_sum(t: vec2, wake: ti.template(), n: ti.i32, delta2: ti.f64, blob: ti.template()) -> vec2:
-    """sum_{j<n} i gamma_j [1/(t - zeta_j) - 1/(t - image_j)]: the vortex part of w'(t).
+    """sum_{j<n} i gamma_j [1/(t - zeta_j) - 1/(t - image_j)]: the vortex part of w'(t)
+    (:func:`pair_sum_range` over all n sources)."""
+    return pair_sum_range(t, wake, 0, n, delta2, blob)
+
+
+@ti.func
+def pair_sum_range(t: vec2, wake: ti.template(), lo: ti.i32, hi: ti.i32, delta2: ti.f64,
+                   blob: ti.template()) -> vec2:
+    """sum_{lo<=j<hi} i gamma_j [1/(t - zeta_j) - 1/(t - image_j)].
 
     A vortex exactly at t (the target's own singular term) contributes zero; images never coincide
     with a point outside the circle. i gamma/d = gamma (dy + i dx)/|d|^2, and with a Krasny
@@ -103,7 +111,7 @@ def pair_sum(t: vec2, wake: ti.template(), n: ti.i32, delta2: ti.f64, blob: ti.t
     """
     acc_re = 0.0
     acc_im = 0.0
-    for j in range(n):
+    for j in range(lo, hi):
         g = wake[4, j]
         dx1 = t[0] - wake[0, j]
         dy1 = t[1] - wake[1, j]
@@ -181,6 +189,33 @@ def wake_velocity(wake: F2, pair: V2, vel: F1, dZ: V2, n: ti.i32, serial: ti.tem
     ti.loop_config(serialize=serial)
     for k in range(n):
         dZ[k] = world_velocity(vec2(wake[0, k], wake[1, k]), wake[4, k], pair[k], vel)
+
+
+#: Sources per block of :func:`edge_sum_blocks`.
+EDGE_BLOCK = 256
+
+
+@ti.kernel
+def edge_sum_blocks(wake: F2, t: F1, partial: F2, out: F1, n: ti.i32):
+    """:func:`edge_sum` where loops are not serialised (a GPU arch, ``base.backend.serial_loops``):
+    blocks of EDGE_BLOCK sources in parallel (partial sums in ``partial``, (>= 2, >= blocks)),
+    then the blocks in a fixed order, so reruns give the same bits. The order of the sum is not
+    edge_sum's, so the bits differ from it (to rounding)."""
+    nb = (n + EDGE_BLOCK - 1) // EDGE_BLOCK
+    for b in range(nb):
+        s = pair_sum_range(vec2(t[0], t[1]), wake, b * EDGE_BLOCK, ti.min(n, (b + 1) * EDGE_BLOCK),
+                           0.0, False)
+        partial[0, b] = s[0]
+        partial[1, b] = s[1]
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        re = 0.0
+        im = 0.0
+        for b in range(nb):
+            re += partial[0, b]
+            im += partial[1, b]
+        out[0] = re
+        out[1] = im
 
 
 @ti.kernel

@@ -208,7 +208,9 @@ def test_off_the_cpu_no_loop_runs_serially_and_results_are_the_same(monkeypatch)
            log_abs_sum(z[:900], z, z, method="fast"))
     assert not serial, sorted(set(serial))
     assert {"wake_geometry", "stage_first", "tree_m2m", "tree_eval"} <= names
-    assert not names & {"tree_traverse_serial", "tree_group", "tree_classify", "tree_expand"}
+    assert not names & {"tree_traverse_serial", "tree_group", "tree_classify", "tree_expand",
+                        "edge_sum"}
+    assert "edge_sum_blocks" in names
     assert ref[0].n_local == got[0].n_local > 0
     assert np.abs(ref[0].state.Z - got[0].state.Z).max() < 1e-10
     assert abs(ref[0].state.theta - got[0].state.theta) < 1e-12
@@ -302,3 +304,20 @@ def test_the_loads_series_on_device_buffers(numpy_arguments, monkeypatch, rng):
     assert "circle_series" in launched and "circle_series" not in seen
     for a, b in zip(ref, got, strict=True):
         assert np.array_equal(a, b) and np.abs(a).max() > 0
+
+
+def test_the_blocked_edge_sum_agrees_with_the_serial_one(monkeypatch, rng):
+    """Off the CPU the trailing edge's pair sum runs in parallel blocks of sources
+    (kernels.wake.edge_sum_blocks): the serial sum to rounding, and the same bits on a rerun."""
+    n = 1500  # several blocks and a partial one
+    dyn = Dynamics()
+    system = dyn.system(0.2)
+    zeta = system.shape.r_c * rng.uniform(1.01, 5.0, n) * np.exp(1j * rng.uniform(0, 2 * np.pi, n))
+    Z, gamma = system.shape.F(zeta), rng.normal(0, 0.1, n)
+    ref = dyn.edge_sums(system, 0.0, 0j, Z, gamma, system.shape.zeta_te)
+    monkeypatch.setattr(backend, "serial_loops", lambda: False)
+    blocked = Dynamics()
+    got = blocked.edge_sums(system, 0.0, 0j, Z, gamma, system.shape.zeta_te)
+    again = blocked.edge_sums(system, 0.0, 0j, Z, gamma, system.shape.zeta_te)
+    assert got == again and got[:2] == ref[:2]  # the impulse sums are not blocked
+    assert abs(got[2] - ref[2]) <= 1e-13 * abs(ref[2])  # measured: 4e-16 relative

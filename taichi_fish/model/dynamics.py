@@ -171,6 +171,9 @@ class Dynamics:
         self._serial_geometry = SERIAL_BELOW_GEOMETRY if cpu else 0
         self._serial_pairs = SERIAL_BELOW_PAIRS if cpu else 0
         self._launch_edge = tuple(Launcher(wake.edge_sum) for _ in slots)
+        # off the CPU the edge sum runs in parallel blocks (edge_sum is one serial loop)
+        self._edge_blocks = None if cpu else Launcher(wake.edge_sum_blocks)
+        self._edge_partial = None
         # the kernels' parameter blocks (``geo``, ``vel`` of kernels.wake, the trailing edge)
         # and the edge sum's result: used in place on the CPU layout, crossing as scalar
         # arguments and a return value if Taichi-owned (model.buffers.Params / Results)
@@ -397,7 +400,14 @@ class Dynamics:
             Zv, slot = positions, STAGE if self.owned else HOST
         wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
         self._edge_t.values[:] = (zeta_te.real, zeta_te.imag)
-        self._launch_edge[slot](wake, self._edge_t.sync(), self._edge_out.arg, n)
+        if self._edge_blocks is None:
+            self._launch_edge[slot](wake, self._edge_t.sync(), self._edge_out.arg, n)
+        else:
+            blocks = self._cap // self._wake.EDGE_BLOCK + 1  # grown with the wake buffers
+            if self._edge_partial is None or self._edge_partial.shape[1] < blocks:
+                self._edge_partial = buffers.empty((2, blocks), self.owned)
+            self._edge_blocks(wake, self._edge_t.sync(), self._edge_partial,
+                              self._edge_out.arg, n)
         out = self._edge_out.read()
         return A_v, P_v, complex(out[0], out[1])
 
