@@ -227,9 +227,10 @@ def test_a_shed_reads_the_step_end_positions_where_they_are(owned, monkeypatch):
     staged = []
     stage = Dynamics._staged
 
-    def counting_stage(self, Z):
-        staged.append(Z.shape[0])
-        return stage(self, Z)
+    def counting_stage(self, Z, held=None):
+        if held is None:  # copied in, not read where it is
+            staged.append(Z.shape[0])
+        return stage(self, Z, held)
 
     monkeypatch.setattr(Dynamics, "_staged", counting_stage)
     held = _refined_run(32)

@@ -173,7 +173,6 @@ class Dynamics:
         self._launch_edge = tuple(Launcher(wake.edge_sum) for _ in slots)
         # off the CPU the edge sum runs in parallel blocks (edge_sum is one serial loop)
         self._edge_blocks = None if cpu else Launcher(wake.edge_sum_blocks)
-        self._edge_partial = None
         # the kernels' parameter blocks (``geo``, ``vel`` of kernels.wake, the trailing edge)
         # and the edge sum's result: used in place on the CPU layout, crossing as scalar
         # arguments and a return value if Taichi-owned (model.buffers.Params / Results)
@@ -193,7 +192,7 @@ class Dynamics:
         self._wake_buf = np.empty((self._wake.WAKE_ROWS, 0))
         self._wakes = (self._wake_buf,) * 2
         self._gamma_stage: tuple = (None, None)
-        self._partial = None
+        self._partial = None  # the blocked reductions' partial sums (made by _buffers)
         self._shapes: dict = {}
         self._systems: dict = {}
 
@@ -229,10 +228,14 @@ class Dynamics:
             self._wake_buf = np.empty((self._wake.WAKE_ROWS, cap))
             stage = buffers.empty((self._wake.WAKE_ROWS, cap), True) if self.owned else self._wake_buf
             self._wakes = (self._wake_buf, stage)
-            if self.owned:
+            if self.owned or self._edge_blocks is not None:
                 from ..kernels.buffers import BLOCK
 
-                self._partial = buffers.empty((3, cap // BLOCK + 1), True)
+                # one column per block of the impulse sums (Taichi-owned) and of the edge sum
+                # (off the CPU), each read before the next uses it
+                block = min(BLOCK, self._wake.EDGE_BLOCK)
+                self._partial = buffers.empty((3, cap // block + 1), self.owned)
+            if self.owned:
                 self._gamma_stage = (None, buffers.empty((cap,), True))
 
     def _geometry(self, system: MomentumSystem, theta: float, z0: complex, Zv: np.ndarray,
@@ -276,14 +279,17 @@ class Dynamics:
             self._gamma_stage = (gamma, dev)
         return dev
 
-    def _staged(self, Z: np.ndarray) -> tuple:
+    def _staged(self, Z: np.ndarray, held=None) -> tuple:
         """World positions Z in evaluate()'s positions buffer (copied, or uploaded if
-        Taichi-owned) and the buffer slot that goes with that layout."""
+        Taichi-owned), or ``held``, a kernel buffer that already holds them, and the buffer slot
+        that goes with that layout."""
         n = Z.shape[0]
         self._buffers(n)
-        if n:
-            buffers.load(self._Zv, Z, n)
-        return self._Zv, STAGE if self.owned else HOST
+        if held is None:
+            if n:
+                buffers.load(self._Zv, Z, n)
+            held = self._Zv
+        return held, STAGE if self.owned else HOST
 
     def geometry(self, system: MomentumSystem, theta: float, z0: complex, Z: np.ndarray,
                  gamma: np.ndarray) -> tuple[np.ndarray, float, complex]:
@@ -393,21 +399,13 @@ class Dynamics:
         n = Z.shape[0]
         if not n:
             return 0.0, 0j, 0j
-        if positions is None:
-            Zv, slot = self._staged(Z)
-        else:
-            self._buffers(n)
-            Zv, slot = positions, STAGE if self.owned else HOST
+        Zv, slot = self._staged(Z, positions)
         wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
         self._edge_t.values[:] = (zeta_te.real, zeta_te.imag)
         if self._edge_blocks is None:
             self._launch_edge[slot](wake, self._edge_t.sync(), self._edge_out.arg, n)
         else:
-            blocks = self._cap // self._wake.EDGE_BLOCK + 1  # grown with the wake buffers
-            if self._edge_partial is None or self._edge_partial.shape[1] < blocks:
-                self._edge_partial = buffers.empty((2, blocks), self.owned)
-            self._edge_blocks(wake, self._edge_t.sync(), self._edge_partial,
-                              self._edge_out.arg, n)
+            self._edge_blocks(wake, self._edge_t.sync(), self._partial, self._edge_out.arg, n)
         out = self._edge_out.read()
         return A_v, P_v, complex(out[0], out[1])
 
@@ -422,9 +420,7 @@ class Dynamics:
         if kept is None or kept[0] is not targets:
             if len(self._targets) >= 2:
                 self._targets.pop(next(iter(self._targets)))
-            dev = buffers.empty_index(max(idx.shape[0], 1), True)
-            buffers.load_array(dev, idx, idx.shape[0])
-            kept = self._targets[id(targets)] = (targets, dev)
+            kept = self._targets[id(targets)] = (targets, device_copy(idx))
         return kept[1]
 
 

@@ -233,8 +233,8 @@ def _fast(
     ``timings``, if given, receives wall seconds per stage (tree, traverse, prepare, upward,
     m2l, downward, eval).
 
-    The tree and its interaction lists are built on the host. In the Taichi-owned layout of the
-    wake's buffers (``model.buffers``, a GPU arch) each of their arrays goes to the device once,
+    The tree and its interaction lists are built on the host. In the Taichi-owned layout
+    (``base.backend.taichi_owned``: a GPU arch) each of their arrays goes to the device once,
     the expansions M, L and the result are device buffers that the passes chain on, and only the
     result comes back; on the CPU layout the kernels use the numpy arrays in place.
     """
