@@ -149,6 +149,12 @@ def serial_loops() -> bool:
     return ensure() in CPU_ARCHS
 
 
+def serial_below(limit: float) -> float:
+    """The size below which a kernel's loop runs serially: ``limit`` where loops may
+    (:func:`serial_loops`), 0 (never) elsewhere."""
+    return limit if serial_loops() else 0
+
+
 #: Where the kernels' buffers live (``taichi_fish.model.buffers``): None: by arch (Taichi
 #: ndarrays off the CPU, numpy arrays used in place on it); True / False: forced (tests run the
 #: GPU layout on the CPU this way, and ``benchmarks/gpu.py --owned``).

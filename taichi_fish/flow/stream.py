@@ -30,12 +30,12 @@ from ..model.momentum import MomentumSystem
 from ..model.shape import Shape
 
 #: Below this many vortices the wake-mapping loop of the kernel runs serially (on a CPU arch
-#: only: ``base.backend.serial_loops``).
+#: only: ``base.backend.serial_below``).
 SERIAL_BELOW = 20000
 
 
 def _serial(n: int) -> bool:
-    return n < SERIAL_BELOW and backend.serial_loops()
+    return n < backend.serial_below(SERIAL_BELOW)
 
 
 class FlowLike(Protocol):

@@ -166,13 +166,12 @@ class Dynamics:
         from ..kernels.buffers import wake_row_sums
 
         self._row_sums = Launcher(wake_row_sums)
-        # serial loops below these sizes, on a CPU arch only (base.backend.serial_loops)
-        cpu = backend.serial_loops()
-        self._serial_geometry = SERIAL_BELOW_GEOMETRY if cpu else 0
-        self._serial_pairs = SERIAL_BELOW_PAIRS if cpu else 0
+        # serial loops below these sizes, on a CPU arch only (base.backend.serial_below)
+        self._serial_geometry = backend.serial_below(SERIAL_BELOW_GEOMETRY)
+        self._serial_pairs = backend.serial_below(SERIAL_BELOW_PAIRS)
         self._launch_edge = tuple(Launcher(wake.edge_sum) for _ in slots)
         # off the CPU the edge sum runs in parallel blocks (edge_sum is one serial loop)
-        self._edge_blocks = None if cpu else Launcher(wake.edge_sum_blocks)
+        self._edge_blocks = None if backend.serial_loops() else Launcher(wake.edge_sum_blocks)
         # the kernels' parameter blocks (``geo``, ``vel`` of kernels.wake, the trailing edge)
         # and the edge sum's result: used in place on the CPU layout, crossing as scalar
         # arguments and a return value if Taichi-owned (model.buffers.Params / Results)

@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..base import backend
 from ..base.launch import Launcher
 from . import buffers
 from .shape import Shape
-from .wake_stepper import end_pose_params, serial_below
+from .wake_stepper import SERIAL_BELOW, end_pose_params
 
 
 class LocalWake:
@@ -38,7 +39,7 @@ class LocalWake:
         self._last = Launcher(local.far_last)
         self._hermite = Launcher(local.far_hermite)
         self._scatter = Launcher(local.scatter)
-        self._serial_below = serial_below()
+        self._serial_below = backend.serial_below(SERIAL_BELOW)
         self._p_end = buffers.Params(9, self.owned)
         self._out = buffers.Results(3, self.owned)
         self.capacity = 0

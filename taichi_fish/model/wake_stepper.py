@@ -26,13 +26,8 @@ from . import buffers
 from .shape import Shape
 
 #: Below this many vortices the stepping kernels run serially (a parallel launch costs more;
-#: on a CPU arch only: ``base.backend.serial_loops``).
+#: on a CPU arch only: ``base.backend.serial_below``).
 SERIAL_BELOW = 20000
-
-
-def serial_below() -> int:
-    """SERIAL_BELOW on a CPU arch, 0 (never serial) elsewhere."""
-    return SERIAL_BELOW if backend.serial_loops() else 0
 
 #: A kernel's radial ratio or gap this close to its threshold is decided by the host's own
 #: numpy computation instead (the kernel's inverse map may differ from numpy's in the last
@@ -60,7 +55,7 @@ class WakeStepper:
         self._first = Launcher(stepping.stage_first)
         self._next = Launcher(stepping.stage_next)
         self._last = Launcher(stepping.stage_last)
-        self._serial_below = serial_below()
+        self._serial_below = backend.serial_below(SERIAL_BELOW)
         # parameter blocks and the tests' four numbers (model.buffers.Params / Results)
         self._p_start = buffers.Params(15, self.owned)
         self._p_end = buffers.Params(9, self.owned)

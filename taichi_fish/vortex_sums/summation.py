@@ -177,8 +177,8 @@ _SERIAL_WORK = 60_000
 
 
 def _serial(work: float) -> bool:
-    """Serial below _SERIAL_WORK, on a CPU arch only (``base.backend.serial_loops``)."""
-    return work < _SERIAL_WORK and backend.serial_loops()
+    """Serial below _SERIAL_WORK, on a CPU arch only (``base.backend.serial_below``)."""
+    return work < backend.serial_below(_SERIAL_WORK)
 
 
 def _launch_plan(keys: np.ndarray, cell_work: float) -> list[tuple[int, int, bool]]:
