@@ -23,34 +23,41 @@ TRANSFERS = {"copy_vec2", "copy_1d", "copy_columns", "ext_arr_to_ndarray", "ext_
              "ndarray_to_ext_arr", "ndarray_matrix_to_ext_arr"}
 
 
-@pytest.fixture
-def numpy_arguments(monkeypatch):
-    """Every kernel launch's name and whether a numpy array was among its arguments, through
-    the prepared launches and Taichi's own call alike."""
+def _watch_launches(monkeypatch, note) -> None:
+    """Call ``note(kernel name, its arguments, the call's args)`` at every kernel launch,
+    through the prepared launches (``base.launch.Launcher``'s fast path) and Taichi's own call
+    alike."""
     from taichi.lang import kernel_impl
 
+    prepared, public = launch.Launcher.__call__, kernel_impl.Kernel.__call__
+
+    def prepared_call(self, *args):
+        if self.fast:  # else Taichi's own call, below, sees it
+            note(self._primal.func.__name__, self._primal.arguments, args)
+        return prepared(self, *args)
+
+    def public_call(self, *args, **kwargs):
+        note(self.func.__name__, self.arguments, args)
+        return public(self, *args, **kwargs)
+
+    monkeypatch.setattr(launch.Launcher, "__call__", prepared_call)
+    monkeypatch.setattr(kernel_impl.Kernel, "__call__", public_call)
+
+
+@pytest.fixture
+def numpy_arguments(monkeypatch):
+    """Every kernel launch's name, and how many launches of it had a numpy array among their
+    arguments."""
     seen: dict[str, int] = {}
     launched: set[str] = set()
 
-    def note(name, args):
+    def note(name, arguments, args):
         launched.add(name)
         # an empty array is not copied (Taichi's launcher skips it; it has no empty ndarrays)
         if any(isinstance(a, np.ndarray) and a.size for a in args):
             seen[name] = seen.get(name, 0) + 1
 
-    prepared = launch.Launcher.__call__
-    public = kernel_impl.Kernel.__call__
-
-    def prepared_call(self, *args):
-        note(self._primal.func.__name__ if self._primal is not None else "?", args)
-        return prepared(self, *args)
-
-    def public_call(self, *args, **kwargs):
-        note(self.func.__name__, args)
-        return public(self, *args, **kwargs)
-
-    monkeypatch.setattr(launch.Launcher, "__call__", prepared_call)
-    monkeypatch.setattr(kernel_impl.Kernel, "__call__", public_call)
+    _watch_launches(monkeypatch, note)
     return seen, launched
 
 
@@ -176,8 +183,6 @@ def test_off_the_cpu_no_loop_runs_serially_and_results_are_the_same(monkeypatch)
     sums are the serial ones bit for bit; the run agrees to rounding only, since the direct
     kernel's parallel instance differs from its serial one in the last bits (as on the CPU
     above SERIAL_BELOW_PAIRS; the subset kernel's two instances agree)."""
-    from taichi.lang import kernel_impl
-
     z = np.random.default_rng(2).normal(0, 1, 3000) * (1 + 1j)
     z = z + np.random.default_rng(4).normal(0, 1, 3000) * 1j
     ref = (_refined_run(32), cauchy_sum(z, z, z, method="fast"),
@@ -191,19 +196,7 @@ def test_off_the_cpu_no_loop_runs_serially_and_results_are_the_same(monkeypatch)
             if a.name == "serial" and v is True:
                 serial.append(name)
 
-    prepared, public = launch.Launcher.__call__, kernel_impl.Kernel.__call__
-
-    def prepared_call(self, *args):
-        if self.fast:
-            watch(self._primal.func.__name__, self._primal.arguments, args)
-        return prepared(self, *args)
-
-    def public_call(self, *args, **kwargs):
-        watch(self.func.__name__, self.arguments, args)
-        return public(self, *args, **kwargs)
-
-    monkeypatch.setattr(launch.Launcher, "__call__", prepared_call)
-    monkeypatch.setattr(kernel_impl.Kernel, "__call__", public_call)
+    _watch_launches(monkeypatch, watch)
     got = (_refined_run(32), cauchy_sum(z, z, z, method="fast"),
            log_abs_sum(z[:900], z, z, method="fast"))
     assert not serial, sorted(set(serial))
