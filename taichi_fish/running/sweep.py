@@ -33,13 +33,12 @@ from ..base.atomic_io import atomic_path, write_text
 from ..base.errors import ConfigError
 from . import config as config_mod
 from .metrics import TABLE_NAMES as METRICS
+from .run_files import RUN_FILES
 
 #: Top-level keys of a sweep file.
 SWEEP_KEYS = ("base", "set", "grid", "zip", "repeats")
 #: Swept keys that count as repeats (realizations) by default, not as an axis of the figure.
 DEFAULT_REPEATS = ("controller.seed",)
-#: Files every finished run directory holds; summary.json is written last.
-RUN_FILES = ("trajectory.csv", "wake.npz", "config.toml", "summary.json")
 #: Statuses of a run in runs.csv: finished with a result, stopped by a numerical fault
 #: (partial outputs kept), or raised (no outputs).
 STATUSES = ("complete", "fault", "failed")

@@ -18,7 +18,7 @@ from typing import Any
 
 from distributed import WorkerPlugin
 
-from .sweep import RUN_FILES
+from .run_files import RUN_FILES
 
 
 class TaichiWorker(WorkerPlugin):
