@@ -1,11 +1,24 @@
 """taichi-fish: a Joukowski-foil fish in an ideal fluid, swimming by shedding point vortices,
 steered toward a signal source by extremum seeking.
 
-Quick use::
+Quick use: ``taichi_fish.run`` takes a scenario file or a dict of config sections and returns
+a :class:`Result`; ``taichi_fish.build`` returns the :class:`Simulation` to step by hand. A
+twentieth of a second of the forward gait sheds a vortex every 0.005 s, keeps the momentum
+balance (MODEL.md section 4) at rounding and the Kutta condition at every shed (section 6), and
+moves toward +x, the nose:
 
-    import taichi_fish
-    result = taichi_fish.run("scenarios/forward.toml")   # or a dict of config sections
-    result.save("out/")
+>>> import taichi_fish
+>>> res = taichi_fish.run({"run": {"t_end": 0.05}})   # or taichi_fish.run("scenarios/forward.toml")
+>>> res.n_shed, res.wake_Z.size
+(10, 10)
+>>> bool(res.max_residual < 1e-12), bool(res.max_edge_velocity < 1e-10)
+(True, True)
+>>> bool(res.trajectory["x"][-1] > 0)
+True
+>>> sim = taichi_fish.build({"gait": {"kind": "turning", "beta": 0.1}})
+>>> _ = sim.run(0.01)
+>>> round(sim.t, 6)
+0.01
 
 See MODEL.md (shared with the project) for every equation; docstrings cite its sections.
 

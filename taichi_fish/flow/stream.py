@@ -112,7 +112,23 @@ def stream_function(flow: FlowLike, x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 def stream_at(flow: FlowLike, points: np.ndarray) -> np.ndarray:
-    """psi at arbitrary world points (complex array, any shape), NaN inside the foil (kernel)."""
+    """psi at arbitrary world points (complex array, any shape), NaN inside the foil (kernel).
+
+    Any object with the fields of :class:`FlowLike` will do; the kernel agrees with the numpy
+    reference :func:`stream_reference`, written independently:
+
+    >>> from types import SimpleNamespace
+    >>> from taichi_fish.base import backend
+    >>> _ = backend.init("cpu")
+    >>> flow = SimpleNamespace(theta=0.3, z0=1 + 2j, zeta_y=0.1, Omega=0.5, U=1.0, V=-0.2,
+    ...                        Psi=0.7, Z=np.array([4 + 3j, -2 + 1j]), gamma=np.array([0.3, -0.5]),
+    ...                        r_c=1.0, mu=0.74)
+    >>> P = np.array([0j, 5 + 5j, -3 + 1j])
+    >>> bool(np.max(np.abs(stream_at(flow, P) - stream_reference(flow, P))) < 1e-12)
+    True
+    >>> bool(np.isnan(stream_at(flow, np.array([flow.z0 + 0.1]))[0]))   # inside the foil
+    True
+    """
     from ..kernels import stream
 
     P = np.asarray(points, dtype=np.complex128)
@@ -147,6 +163,18 @@ def stream_reference(flow: FlowLike, points: np.ndarray, chunk: int = 4096) -> n
     Written independently of the kernel: the body part through :class:`Laurent` (principal
     log((zeta+zeta_c)/zeta)), the vortices as gamma_k (log|zeta - zeta_k| - log|zeta - zeta_k'|),
     two logs per pair; points are processed ``chunk`` at a time to bound memory.
+
+    A body at rest: each vortex and its image at r_c^2 / conj(zeta_k) make the outline a
+    streamline, so psi is one constant along the foil:
+
+    >>> from types import SimpleNamespace
+    >>> flow = SimpleNamespace(theta=0.3, z0=1 + 2j, zeta_y=0.1, Omega=0.0, U=0.0, V=0.0, Psi=0.0,
+    ...                        Z=np.array([4 + 3j]), gamma=np.array([0.3]), r_c=1.0, mu=0.74)
+    >>> sh = shape_of(flow)
+    >>> zeta = (1 + 1e-12) * np.exp(2j * np.pi * np.arange(64) / 64)   # just outside |zeta| = r_c
+    >>> psi = stream_reference(flow, flow.z0 + np.exp(1j * flow.theta) * sh.F(zeta))
+    >>> bool(np.ptp(psi) < 1e-10), bool(abs(psi[0]) > 0.1)
+    (True, True)
     """
     P = np.asarray(points, dtype=np.complex128)
     flat = P.reshape(-1)

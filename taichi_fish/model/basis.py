@@ -196,6 +196,25 @@ def added_mass(shape: Shape, fluid_density: float = 1.0,
     S_jk = sum_n n c_n^j conj(c_n^k) r_c^{-2n} sums term by term to S = C G C^H, where the rows
     of C are (a_j, b_j, d_j) and G is the 3x3 Gram matrix of the three coefficient sequences:
     sum n x^{n-1} = 1/(1-x)^2, sum x^{n-1} = 1/(1-x), sum x^n/n = -log(1-x).
+
+    The reference values of MODEL.md section 9 (mu = 0.74, r_c = rho = 1, fluid only):
+
+    >>> import numpy as np
+    >>> M = added_mass(Shape(0.0))
+    >>> print(np.round(M, 6) + 0.0)          # + 0.0 prints -0.0 as 0.0
+    [[ 3.46189   0.        0.455812  0.635959]
+     [ 0.        0.316187  0.        0.      ]
+     [ 0.455812  0.        9.407671 12.324233]
+     [ 0.635959  0.       12.324233 16.712367]]
+    >>> M = added_mass(Shape(0.2))
+    >>> [round(float(v), 6) for v in (M[0, 0], M[0, 1], M[1, 1], M[1, 3], M[2, 2])]
+    [2.958009, 0.635713, 0.498016, -0.022386, 9.225841]
+
+    and the FFT recipe of section 3, an independent computation, agrees:
+
+    >>> M_fft = added_mass_from_coefficients(fft_coefficients(Shape(0.2)), r_c=1.0)
+    >>> bool(np.allclose(M_fft, M, rtol=0, atol=1e-10))
+    True
     """
     return np.array(added_mass_rows(shape, fluid_density, ws))
 

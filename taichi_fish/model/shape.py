@@ -31,6 +31,27 @@ class Shape:
 
     ``zeta_c = zeta_x + i zeta_y`` and real ``alpha`` with ``|zeta_c - alpha| = r_c``;
     ``z = F(zeta) = zeta + zeta_c + alpha**2 / (zeta + zeta_c)`` (MODEL.md eq. for F, with alpha^2).
+
+    The identities of MODEL.md section 9: the circle passes through alpha, the map's derivative
+    vanishes at the trailing edge, and F^{-1} undoes F outside the circle:
+
+    >>> import cmath
+    >>> s = Shape(0.2)                       # r_c = 1, mu = 0.74
+    >>> round(abs(s.zeta_c - s.alpha), 12)
+    1.0
+    >>> abs(s.dF(s.zeta_te)) < 1e-15
+    True
+    >>> zeta = 1.5 * cmath.exp(0.3j)
+    >>> bool(abs(s.F_inv(s.F(zeta)) - zeta) < 1e-14)
+    True
+
+    The reference values of section 9 at zeta_y = 0 (centroid, moment of inertia about it):
+
+    >>> s0 = Shape(0.0)
+    >>> round(s0.z_cm.real, 6), round(s0.I_cm(), 6)
+    (0.464138, 0.842707)
+    >>> round(s0.area, 12) == round(Shape(0.5).area, 12)   # the area does not depend on zeta_y
+    True
     """
 
     zeta_y: float

@@ -140,7 +140,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
 
 
 def defaults() -> dict[str, dict[str, Any]]:
-    """Every section with every key at its default."""
+    """Every section with every key at its default.
+
+    >>> d = defaults()
+    >>> d["foil"]["mu"], d["integrator"]["dt"], d["gait"]["kind"]
+    (0.74, 0.001, 'forward')
+    """
     return {s: {k: copy.deepcopy(key.default) for k, key in keys.items()} for s, keys in SCHEMA.items()}
 
 
@@ -182,6 +187,16 @@ def resolve(user: Mapping[str, Any] | None = None, base_dir: str | os.PathLike |
     ``base_dir`` is where relative paths (``field.file``) are resolved from. Every problem is
     collected first and raised together as one :class:`ConfigError` (``.problems``: one line
     each), so a config with three mistakes is fixed in one go.
+
+    >>> resolve({"gait": {"a": 0.2}})["gait"]["a"], resolve({})["gait"]["omega"]
+    (0.2, 15.0)
+    >>> try:
+    ...     resolve({"foil": {"mu": 1.5}, "integrator": {"dt": -1}})
+    ... except ConfigError as err:
+    ...     for line in err.problems:
+    ...         print(line)
+    foil.mu must be in (0, 1), got 1.5
+    integrator.dt must be > 0, got -1.0
     """
     cfg, problems = validate(user, base_dir)
     if problems:
@@ -313,7 +328,17 @@ def _toml_value(v: Any) -> str:
 
 
 def dumps(cfg: Mapping[str, Mapping[str, Any]], with_docs: bool = False) -> str:
-    """The config as TOML text (round-trips through :func:`resolve`)."""
+    """The config as TOML text (round-trips through :func:`resolve`).
+
+    >>> print(dumps({"gait": {"kind": "turning", "beta": 0.1}}))
+    [gait]
+    kind = "turning"
+    beta = 0.1
+    <BLANKLINE>
+    >>> cfg = resolve({"gait": {"a": 0.2}})
+    >>> resolve(tomllib.loads(dumps(cfg))) == cfg
+    True
+    """
     lines: list[str] = []
     for section, values in cfg.items():
         lines.append(f"[{section}]")

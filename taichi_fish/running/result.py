@@ -25,6 +25,27 @@ class Result:
     centroid, power; with ``[output] forces``), the shed impulses and the gait's extra columns.
     Wake: world positions ``wake_Z`` (complex), strengths ``wake_gamma`` and shedding times
     ``wake_t_shed`` of the vortices alive at the end.
+
+    Columns are attributes too; :meth:`save` writes a run directory whose tables read back as
+    the arrays they came from (10 significant digits) and whose config.toml resolves to the
+    same config:
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import taichi_fish
+    >>> from taichi_fish.running import config
+    >>> res = taichi_fish.run({"run": {"t_end": 0.02}})
+    >>> res.x is res.trajectory["x"], res.n_shed          # a shed every 0.005 s
+    (True, 4)
+    >>> out = res.save(tempfile.mkdtemp(), plot=False)
+    >>> table = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
+    >>> header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    >>> bool(np.allclose(table[:, header.index("x")], res.x, rtol=1e-9, atol=1e-12))
+    True
+    >>> config.load(out / "config.toml") == res.config
+    True
+    >>> res.summary()["n_shed"], res.summary()["status"]
+    (4, 'complete')
     """
 
     trajectory: dict[str, np.ndarray]
