@@ -22,6 +22,11 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
+#: Guides that are linked to but still being written (the steering laws, missions, drag): a
+#: link to one of them may name a missing file until it lands; once it exists, its links and
+#: anchors are checked like any other. Remove a name when its guide has landed.
+PENDING = {"docs/steering.md", "docs/missions.md", "docs/drag.md"}
+
 #: Modules whose docstring examples are part of the test suite (each example well under 1 s).
 DOCTEST_MODULES = [
     "taichi_fish",
@@ -100,8 +105,8 @@ def test_documents_name_no_work_items() -> None:
 def test_repository_names_no_work_items() -> None:
     """Every tracked text file: code, comments, docstrings, test names, scenario files and the
     keys of benchmarks/results.json (read as text, so keys and values alike)."""
-    files = _tracked_text_files()
-    assert len(files) > 50  # the walk found the repository
+    files = [p for p in _tracked_text_files() if p != Path(__file__).resolve()]  # not the
+    assert len(files) > 50  # checker's own examples above; the walk found the repository
     found = _work_items_in(files)
     assert not found, f"{len(found)} lines name numbered work items:\n" + "\n".join(found[:40])
 
@@ -145,28 +150,40 @@ def _links(path: Path) -> list[str]:
     return [a or b for a, b in _LINK.findall(text)]
 
 
-@pytest.mark.parametrize("doc", DOCS, ids=lambda p: str(p.relative_to(ROOT)))
-def test_relative_links_resolve(doc: Path) -> None:
+def broken_links(doc: Path, root: Path = ROOT) -> list[str]:
+    """Every relative link of ``doc`` whose file is missing, or whose ``#anchor`` names no heading
+    of that file (web links are not followed; links to the ``PENDING`` guides may be missing)."""
     bad = []
     for link in _links(doc):
         if re.match(r"[a-z][a-z0-9+.-]*:", link, re.IGNORECASE):  # http:, https:, mailto:
             continue
         target, _, anchor = link.partition("#")
         dest = (doc.parent / target).resolve() if target else doc
+        rel = dest.relative_to(root).as_posix() if dest.is_relative_to(root) else str(dest)
         if not dest.exists():
-            bad.append(f"{link}: no file {dest.relative_to(ROOT) if dest.is_relative_to(ROOT) else dest}")
+            if rel not in PENDING:
+                bad.append(f"{link}: no file {rel}")
         elif anchor and dest.suffix == ".md" and anchor not in anchors(dest):
-            bad.append(f"{link}: no heading #{anchor} in {dest.name}")
+            bad.append(f"{link}: no heading #{anchor} in {rel}")
+    return bad
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: str(p.relative_to(ROOT)))
+def test_relative_links_resolve(doc: Path) -> None:
+    bad = broken_links(doc)
     assert not bad, f"{doc.name}: broken links:\n" + "\n".join(bad)
 
 
 def test_the_link_checker_sees_broken_links(tmp_path: Path) -> None:
     doc = tmp_path / "a.md"
-    (tmp_path / "b.md").write_text("# Sweeps and clusters\n", encoding="utf-8")
+    (tmp_path / "b.md").write_text("# Sweeps and clusters\n\n## Sweeps and clusters\n", encoding="utf-8")
     doc.write_text("[ok](b.md#sweeps-and-clusters) [gone](c.md) [bad](b.md#nope) "
-                   "`[code](x.md)` [web](https://example.org)\n", encoding="utf-8")
-    assert _links(doc) == ["b.md#sweeps-and-clusters", "c.md", "b.md#nope", "https://example.org"]
-    assert anchors(tmp_path / "b.md") == {"sweeps-and-clusters"}
+                   "[again](b.md#sweeps-and-clusters-1) `[code](x.md)` [web](https://example.org) "
+                   "![pic](missing.png)\n", encoding="utf-8")
+    assert _links(doc) == ["b.md#sweeps-and-clusters", "c.md", "b.md#nope", "b.md#sweeps-and-clusters-1",
+                           "https://example.org", "missing.png"]
+    assert broken_links(doc, tmp_path) == ["c.md: no file c.md", "b.md#nope: no heading #nope in b.md",
+                                           "missing.png: no file missing.png"]
 
 
 # --- examples that run -----------------------------------------------------------------------
