@@ -8,7 +8,7 @@ simulated second. Every step must divide the shedding interval (MODEL.md section
 
 With point vortices the wake does not converge at any practical step: newly shed vortices pass
 close to strong older ones, and such encounters are unresolved at every dt tried. The pose error
-then stops falling with dt (see BENCHMARKS.md, "Time step"), which is what lets a scenario use
+then stops falling with dt (see docs/performance.md, "Time step"), which is what lets a scenario use
 the cheapest step whose error is no worse than the finer ones.
 
     python benchmarks/timestep.py                        # Fig. 4 scenario, t = 0.5

@@ -95,7 +95,7 @@ def test_rk4_pose_converges_with_shedding():
     """With shedding the pose still converges at (at least) fourth order over a short run.
 
     Vortex positions are left out: weak new vortices orbit the strong starting vortex with a
-    period of a few dt, which dt = 1e-3 does not resolve (see README, 'Known limits')."""
+    period of a few dt, which dt = 1e-3 does not resolve (see docs/running.md, 'Accuracy in time')."""
     finals = []
     for dt in (0.001, 0.0005, 0.00025):
         sim = build({"integrator": {"dt": dt}, "run": {"t_end": 0.02}, "gait": {"a": 0.2}})
