@@ -24,6 +24,10 @@ class Pose:
 
 
 class Gait(Protocol):
+    """Optional hooks, called where a gait has them: ``project(zeta_y, ctrl)`` after each RK4
+    (sub)step (a saturation clip) and ``after_step(pose)`` once after each step, at its end
+    pose (a discrete update: a mission's switch to the next waypoint)."""
+
     n_states: int
 
     def initial(self, pose: Pose) -> tuple[float, np.ndarray]:

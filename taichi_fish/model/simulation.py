@@ -333,9 +333,13 @@ class Simulation:
         self.gait.begin_step(self.state.step)
 
     def _end_step(self) -> None:
-        """After a step: advance the step counter and shed at multiples of the interval."""
+        """After a step: advance the step counter, let the gait update its discrete state (a
+        mission's waypoint switch: before the shed, so the shed and the next step see the same
+        field) and shed at multiples of the interval."""
         s = self.state
         s.step += 1
+        if hasattr(self.gait, "after_step"):  # a non-finite pose (retried step) never switches
+            self.gait.after_step(Pose(self.t, s.theta, s.z0, s.zeta_y))
         if self.shed_every and s.step % self.shed_every == 0:
             self._shed()
 

@@ -41,6 +41,9 @@ _LAYOUT = {
     "refinement": ("i", 1), "extra_columns": ("U", 0), "dt": ("f", 0), "outputs": ("U", 0),
     "shed_pending": ("f", 1),
 }
+#: Arrays a checkpoint holds when its run has them (one without still loads): the discrete
+#: state of a gait's mission (steering.missions, e.g. the waypoint reached), as JSON.
+_OPTIONAL = {"mission": ("U", 0)}
 
 
 def _digest(arrays: dict[str, np.ndarray]) -> str:
@@ -80,6 +83,9 @@ def save(path: str | os.PathLike, sim: Simulation, outputs: dict[str, Any] | Non
         "outputs": np.asarray(json.dumps(outputs if outputs is not None else {})),
         "shed_pending": _shed_pending(sim, late_rows),
     }
+    mission = getattr(sim.gait, "mission", None)
+    if mission is not None:
+        arrays["mission"] = np.asarray(json.dumps(mission.state()))
     buf = io.BytesIO()  # O(N): the state only
     np.savez_compressed(buf, magic=np.asarray(MAGIC), format=np.asarray(FORMAT, dtype=np.int64),
                         checksum=np.asarray(_digest(arrays)), **arrays)
@@ -139,14 +145,16 @@ def load(path: str | os.PathLike) -> dict[str, Any]:
             missing = [k for k in (*_LAYOUT, "checksum") if k not in d.files]
             if missing:
                 raise BadFileError(path, f"is missing {', '.join(missing)}: not a complete checkpoint")
-            ckpt = {k: d[k] for k in _LAYOUT}
+            ckpt = {k: d[k] for k in (*_LAYOUT, *_OPTIONAL) if k in d.files}
             checksum = str(d["checksum"])
     except BadFileError:
         raise
     except Exception as exc:  # noqa: BLE001 - zip, zlib, npy header: any failure means a broken file
         raise BadFileError(path, f"cannot be read as a checkpoint, it is truncated or damaged "
                                  f"({type(exc).__name__}: {exc})") from None
-    for key, (kind, ndim) in _LAYOUT.items():
+    for key, (kind, ndim) in {**_LAYOUT, **_OPTIONAL}.items():
+        if key not in ckpt:
+            continue
         a = ckpt[key]
         if a.dtype.kind != kind or a.ndim != ndim:
             raise BadFileError(path, f"holds {key} as {a.dtype} with {a.ndim} dimension(s), expected "
@@ -156,6 +164,8 @@ def load(path: str | os.PathLike) -> dict[str, Any]:
     try:
         ckpt["extra_columns"] = json.loads(str(ckpt["extra_columns"]))
         ckpt["outputs"] = json.loads(str(ckpt["outputs"]))
+        if "mission" in ckpt:
+            ckpt["mission"] = json.loads(str(ckpt["mission"]))
     except ValueError as exc:
         raise BadFileError(path, f"holds unreadable metadata ({exc})") from None
     n = ckpt["Z"].size
@@ -178,6 +188,13 @@ def restore(sim: Simulation, ckpt: dict[str, Any]) -> dict[str, Any]:
     if ckpt["ctrl"].shape != np.shape(sim.state.ctrl):
         raise BadFileError(where, f"holds {ckpt['ctrl'].size} controller states, the config's gait "
                                   f"has {np.size(sim.state.ctrl)}: config.toml was changed")
+    mission = getattr(sim.gait, "mission", None)
+    if mission is not None and mission.state():  # a mission with discrete state (waypoints)
+        state = ckpt.get("mission")
+        if state is None or state.get("kind", mission.kind) != mission.kind:
+            raise BadFileError(where, f"holds no state of the config's mission.kind = "
+                                      f"{mission.kind!r}: config.toml was changed")
+        mission.restore(state)
     theta, x, y, zeta_y = (float(v) for v in ckpt["pose"])
     n_shed, n_removed = (int(v) for v in ckpt["counts"])
     sim.state = SimState(int(ckpt["step"]), theta, complex(x, y), zeta_y,

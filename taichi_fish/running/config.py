@@ -47,6 +47,7 @@ def _nonneg(x) -> bool:
 
 GAIT_KINDS = ("forward", "turning", "source_seeking", "path_following")
 FIELD_KINDS = ("quadratic", "path", "gaussian", "grid")
+MISSION_KINDS = ("static", "waypoints", "moving")  # steering.missions.MISSION_KINDS
 
 SCHEMA: dict[str, dict[str, Key]] = {
     "foil": {
@@ -100,6 +101,17 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "extent": Key([0.0, 1.0, 0.0, 1.0], ("list", float, 4),
                       "grid field extent [xmin, xmax, ymin, ymax]"),
     },
+    "mission": {
+        "kind": Key("static", str, "where the source is over time (docs/missions.md): static (the "
+                    "[field] target) | waypoints (J centred on each of mission.waypoints in turn) | "
+                    "moving (the [field] target moving at mission.velocity); source_seeking only",
+                    choices=MISSION_KINDS),
+        "waypoints": Key([], "points", "waypoints [[x, y], ...], visited in order (kind = 'waypoints')"),
+        "radius": Key(2.0, float, "the next waypoint becomes active when the nose is within this "
+                      "distance of the active one", _positive, "> 0"),
+        "velocity": Key([0.0, 0.0], ("list", float, 2), "velocity [vx, vy] of the source "
+                        "(kind = 'moving'): target(t) = field.target + velocity t"),
+    },
     "solver": {
         "summation": Key("direct", str, "vortex sums: auto | direct | fast",
                          choices=("auto", "direct", "fast")),
@@ -147,6 +159,11 @@ def defaults() -> dict[str, dict[str, Any]]:
 def _coerce(section: str, name: str, key: Key, value: Any) -> Any:
     where = f"{section}.{name}"
     kind = key.kind
+    if kind == "points":  # [[x, y], ...], any number of them
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} must be a list of [x, y] points, got {value!r}")
+        point = Key([0.0, 0.0], ("list", float, 2), "")
+        return [_coerce(section, f"{name}[{i}]", point, v) for i, v in enumerate(value)]
     if isinstance(kind, tuple):  # ("list", float, n)
         _, item, n = kind
         if not isinstance(value, (list, tuple)) or len(value) != n:
@@ -271,6 +288,31 @@ def _check_cross(cfg: dict[str, dict[str, Any]], bad: set[str] = frozenset()) ->
         if ok("field.extent") and not (ext[0] < ext[1] and ext[2] < ext[3]):
             problems.append(f"field.extent must be [xmin, xmax, ymin, ymax] with xmin < xmax and "
                             f"ymin < ymax, got {ext}")
+    problems += _check_mission(cfg, ok)
+    return problems
+
+
+def _check_mission(cfg: dict[str, dict[str, Any]], ok: Callable[..., bool]) -> list[str]:
+    """``[mission]`` against the gait and the field: a mission moves a source (steering.missions)."""
+    m, kind, problems = cfg["mission"], cfg["mission"]["kind"], []
+    if not ok("mission.kind"):
+        return problems
+    if kind != "static":
+        if ok("gait.kind") and cfg["gait"]["kind"] != "source_seeking":
+            problems.append(f"mission.kind = {kind!r} needs gait.kind = 'source_seeking', "
+                            f"got {cfg['gait']['kind']!r}")
+        elif ok("field.kind") and cfg["field"]["kind"] not in ("quadratic", "gaussian"):
+            problems.append(f"mission.kind = {kind!r} needs field.kind = 'quadratic' or 'gaussian' "
+                            f"(a source to move), got {cfg['field']['kind']!r}")
+    if ok("mission.waypoints"):
+        if kind == "waypoints" and not m["waypoints"]:
+            problems.append("mission.waypoints must hold at least one [x, y] for mission.kind = 'waypoints'")
+        elif kind != "waypoints" and m["waypoints"]:
+            problems.append(f"mission.waypoints is set but mission.kind = {kind!r}: set "
+                            "mission.kind = 'waypoints' or remove mission.waypoints")
+    if ok("mission.velocity") and kind != "moving" and any(m["velocity"]):
+        problems.append(f"mission.velocity is set but mission.kind = {kind!r}: set "
+                        "mission.kind = 'moving' or remove mission.velocity")
     return problems
 
 

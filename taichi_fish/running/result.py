@@ -56,7 +56,7 @@ class Result:
         return self.trajectory["residual"]
 
     def summary(self) -> dict[str, Any]:
-        from .metrics import run_metrics
+        from .metrics import n_waypoints, run_metrics
 
         t = self.trajectory
         out = {
@@ -76,10 +76,11 @@ class Result:
         # The sweep metrics, same names as runs.csv columns (n_vortices, n_refined_steps agree),
         # and work, mean_power, energy_per_distance (model.loads): the same row-by-row sums
         # whether the rows were streamed (totals) or are all here.
+        n_wp = n_waypoints(self.config)  # a waypoint mission's arrival times
         if self.totals is not None:
-            out.update(self.totals.summary(self.wake_Z.size, self.n_refined, self.wall_time))
+            out.update(self.totals.summary(self.wake_Z.size, self.n_refined, self.wall_time, n_wp))
             return out
-        out.update(run_metrics(t, self.wake_Z.size, self.n_refined, self.wall_time))
+        out.update(run_metrics(t, self.wake_Z.size, self.n_refined, self.wall_time, n_wp))
         if "power" in t:
             out.update(load_summary(t, self.config["foil"]["r_c"], self.config["foil"]["mu"]))
         return out

@@ -16,11 +16,14 @@ Fields:
 Each field has ``target`` (complex, or None where it has no single source), ``distance(x, y)``
 (``|p - target|``; for :class:`PathField` the distance to the path; NaN where there is neither)
 and ``describe()`` (a dict that
-:func:`make_field` accepts back, where the field came from one).
+:func:`make_field` accepts back, where the field came from one). The source of a
+:attr:`~Field.movable` field (quadratic, Gaussian) can be moved with ``with_target`` (the missions
+of :mod:`taichi_fish.steering.missions`: waypoints, a moving source).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from collections.abc import Callable, Mapping, Sequence
@@ -82,6 +85,8 @@ class Field:
 
     kind: str = "field"
     target: complex | None = None
+    #: J depends on ``target`` (a source that can be moved: :meth:`with_target`)
+    movable: bool = False
 
     def __call__(self, x: ArrayLike, y: ArrayLike) -> ArrayLike:
         x, y = _xy(x, y)
@@ -105,6 +110,16 @@ class Field:
         """The field's parameters as a plain dict (``kind`` included)."""
         return {"kind": self.kind}
 
+    def with_target(self, target: complex) -> Field:
+        """The same field with its source moved to ``target`` (a shallow copy; this one is
+        unchanged): J and :meth:`distance` then equal, bit for bit, those of the field built
+        with that target. Only for :attr:`movable` fields (a waypoint or a moving source)."""
+        if not self.movable:
+            raise ValueError(f"field kind {self.kind!r} has no source to move")
+        moved = copy.copy(self)
+        moved.target = complex(target)
+        return moved
+
     def __repr__(self) -> str:
         params = ", ".join(f"{k}={v!r}" for k, v in self.describe().items() if k != "kind")
         return f"{type(self).__name__}({params})"
@@ -121,6 +136,7 @@ class QuadraticField(Field):
     """
 
     kind = "quadratic"
+    movable = True
 
     def __init__(self, q_r: float, target: Sequence[float] | complex) -> None:
         self.q_r = positive_real("field.q_r", q_r)
@@ -207,6 +223,7 @@ class GaussianField(Field):
     """``J = peak exp(-|p - target|^2 / sigma^2)``; ``peak > 0``, ``sigma > 0``."""
 
     kind = "gaussian"
+    movable = True
 
     def __init__(self, peak: float, target: Sequence[float] | complex, sigma: float) -> None:
         self.peak = positive_real("field.peak", peak)
