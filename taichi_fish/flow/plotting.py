@@ -50,15 +50,34 @@ def draw_field(ax, field, x: np.ndarray, y: np.ndarray, n: int = 300) -> None:
     ax.set_ylim(y0, y1)
 
 
-def plot_trajectory(result, path: str | os.PathLike, field=None) -> None:
+def draw_mission(ax, mission, t: np.ndarray) -> None:
+    """A mission's targets (steering.missions): the waypoints, numbered, or the moving source's
+    track over the recorded times ``t``."""
+    points = getattr(mission, "points", None)
+    if points is not None:
+        ax.plot([p.real for p in points], [p.imag for p in points], "r:o", ms=5, lw=0.8,
+                label="waypoints")
+        for k, p in enumerate(points):
+            ax.annotate(str(k), (p.real, p.imag), textcoords="offset points", xytext=(4, 4),
+                        fontsize=8, color="r")
+    target_at = getattr(mission, "target_at", None)
+    if target_at is not None and len(t):
+        track = np.array([target_at(float(ti)) for ti in t])
+        ax.plot(track.real, track.imag, "r--", lw=0.8, label="source track")
+
+
+def plot_trajectory(result, path: str | os.PathLike, field=None, mission=None) -> None:
     """Body path with the foil drawn at a few instants and the final wake (x: gamma < 0,
-    counter-clockwise; o: gamma > 0, clockwise; Gamma = -2 pi gamma)."""
+    counter-clockwise; o: gamma > 0, clockwise; Gamma = -2 pi gamma); ``field`` under it and a
+    ``mission``'s targets (:func:`draw_mission`) over it."""
     tr = result.trajectory
     cfg = result.config
     r_c, mu = cfg["foil"]["r_c"], cfg["foil"]["mu"]
     fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
     if field is not None:
         draw_field(ax, field, tr["x"], tr["y"])
+    if mission is not None:
+        draw_mission(ax, mission, tr["t"])
     Z, g = result.wake_Z, result.wake_gamma
     if Z.size:
         ccw = g < 0

@@ -248,12 +248,13 @@ def check_table(path: Path, offset: int, rows: int) -> None:
 
 
 def read_path(out: str | os.PathLike, loads: bool = False) -> dict[str, np.ndarray]:
-    """Columns t, x, y, theta, zeta_y (and with ``loads`` Fx, Fy, torque, power) of
-    ``out/trajectory.csv``, by header name, for the final plots."""
+    """Columns t, x, y, theta, zeta_y (and with ``loads`` Fx, Fy, torque, power; and a waypoint
+    mission's ``waypoint``) of ``out/trajectory.csv``, by header name, for the final plots."""
     path = Path(out) / TRAJECTORY
     with open(path) as f:
         header = f.readline().strip().split(",")
-    names = ["t", "x", "y", "theta", "zeta_y"] + (["Fx", "Fy", "torque", "power"] if loads else [])
+    names = ["t", "x", "y", "theta", "zeta_y"] + (["Fx", "Fy", "torque", "power"] if loads else []) \
+        + (["waypoint"] if "waypoint" in header else [])
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2,
                       usecols=[header.index(n) for n in names])
     return {name: data[:, i] for i, name in enumerate(names)}

@@ -116,13 +116,18 @@ class Result:
         out = Path(out_dir)
         from ..flow.plotting import plot_trajectory
 
-        field = None
+        field = mission = None
         if self.config["gait"]["kind"] in ("source_seeking", "path_following"):
-            from ..steering.seeking import field_from_config
+            from ..steering.seeking import field_from_config, mission_from_config
 
             field = field_from_config(self.config)
+            mission = mission_from_config(self.config, field)
+            if mission is not None and len(self.trajectory["t"]):  # the target at the end
+                if "waypoint" in self.trajectory:
+                    mission.restore({"reached": int(self.trajectory["waypoint"][-1])})
+                field = mission.field_at(float(self.trajectory["t"][-1]))
         with atomic_path(out / "trajectory.png") as tmp:
-            plot_trajectory(self, tmp, field)
+            plot_trajectory(self, tmp, field, mission)
         if "power" in self.trajectory:
             from ..flow.plotting import plot_forces
 
