@@ -3,9 +3,10 @@
 Left panel, by the number of swept axes besides repeats: none, the metric of each run with its
 mean and standard deviation; one, the metric against the axis (every run, mean and standard
 deviation); two or more, a heat map of the mean over the first two axes (averaged over the
-rest). The metric is the fraction of the run within 2 and 4 units of the target or path, or
-the mean speed when there is neither. Right panel: every trajectory, coloured by the first
-axis, over the first run's field.
+rest). The metric is the number of waypoints reached (a waypoint mission), else the fraction
+of the run within 2 and 4 units of the target or path, or the mean speed when there is neither.
+Right panel: every trajectory, coloured by the first axis, over the first run's field (and its
+mission's waypoints or moving-source track).
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import numpy as np  # noqa: E402
 
 
 def _metrics(table) -> list[str]:
+    if "waypoints_reached" in table and table["waypoints_reached"].notna().any():
+        return ["waypoints_reached"]
     if "frac_within_4" in table and table["frac_within_4"].notna().any():
         return ["frac_within_2", "frac_within_4"]
     if "energy_per_distance" in table and table["energy_per_distance"].notna().any():
@@ -82,7 +85,7 @@ def _heat(ax, fig, table, axes: list[str], metric: str) -> None:
 def _trajectories(ax, table, sweep, out: Path) -> None:
     import pandas as pd
 
-    from ..flow.plotting import draw_field
+    from ..flow.plotting import draw_field, draw_mission
 
     axis = sweep.axes[0] if sweep.axes else None
     paths = {}
@@ -96,11 +99,15 @@ def _trajectories(ax, table, sweep, out: Path) -> None:
         return
     cfg = sweep.runs[0].config
     if cfg["gait"]["kind"] in ("source_seeking", "path_following"):
-        from ..steering.seeking import field_from_config
+        from ..steering.seeking import field_from_config, mission_from_config
 
         xs = np.concatenate([p[0] for p in paths.values()])
         ys = np.concatenate([p[1] for p in paths.values()])
-        draw_field(ax, field_from_config(cfg), xs, ys)
+        field = field_from_config(cfg)
+        draw_field(ax, field, xs, ys)
+        mission = mission_from_config(cfg, field)
+        if mission is not None:  # the waypoints, or the moving source's track over the run
+            draw_mission(ax, mission, np.linspace(0.0, cfg["run"]["t_end"], 50))
     values = table.set_index("run")[axis] if axis else None
     levels = list(dict.fromkeys(values)) if axis else [None]
     cmap = plt.get_cmap("viridis" if len(levels) > 10 else "tab10")
