@@ -252,3 +252,17 @@ def test_a_waypoint_checkpoint_without_its_mission_state_is_refused(tmp_path):
     assert "mission" not in ck
     with pytest.raises(BadFileError, match="holds no state of the config's mission.kind = 'waypoints'"):
         checkpoint.restore(build(DURABLE), ck)  # ... but not of this waypoint run
+
+
+def test_the_trajectory_figure_draws_the_waypoints_and_the_field_of_the_last_active_one(tmp_path,
+                                                                                      monkeypatch):
+    from taichi_fish.flow import plotting
+
+    drawn = {}
+    monkeypatch.setattr(plotting, "draw_mission", lambda ax, mission, t: drawn.update(mission=mission))
+    cfg = resolve({**WAYPOINTS, "run": {"t_end": 0.4}})
+    taichi_fish.run(cfg).save(tmp_path, plot=True)
+    assert (tmp_path / "trajectory.png").stat().st_size > 0
+    mission = drawn["mission"]
+    assert mission.points == [2.5 - 0.3j, 3.0 + 0j] and mission.reached == 1  # from the waypoint column
+    assert mission.field_at(0.4).target == 3.0 + 0j
