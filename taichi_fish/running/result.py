@@ -77,7 +77,7 @@ class Result:
         return self.trajectory["residual"]
 
     def summary(self) -> dict[str, Any]:
-        from .metrics import run_metrics
+        from .metrics import n_waypoints, run_metrics
 
         t = self.trajectory
         out = {
@@ -97,10 +97,11 @@ class Result:
         # The sweep metrics, same names as runs.csv columns (n_vortices, n_refined_steps agree),
         # and work, mean_power, energy_per_distance (model.loads): the same row-by-row sums
         # whether the rows were streamed (totals) or are all here.
+        n_wp = n_waypoints(self.config)  # a waypoint mission's arrival times
         if self.totals is not None:
-            out.update(self.totals.summary(self.wake_Z.size, self.n_refined, self.wall_time))
+            out.update(self.totals.summary(self.wake_Z.size, self.n_refined, self.wall_time, n_wp))
             return out
-        out.update(run_metrics(t, self.wake_Z.size, self.n_refined, self.wall_time))
+        out.update(run_metrics(t, self.wake_Z.size, self.n_refined, self.wall_time, n_wp))
         if "power" in t:
             out.update(load_summary(t, self.config["foil"]["r_c"], self.config["foil"]["mu"]))
         return out
@@ -136,13 +137,18 @@ class Result:
         out = Path(out_dir)
         from ..flow.plotting import plot_trajectory
 
-        field = None
+        field = mission = None
         if self.config["gait"]["kind"] in ("source_seeking", "path_following"):
-            from ..steering.seeking import field_from_config
+            from ..steering.seeking import field_from_config, mission_from_config
 
             field = field_from_config(self.config)
+            mission = mission_from_config(self.config, field)
+            if mission is not None and len(self.trajectory["t"]):  # the target at the end
+                if "waypoint" in self.trajectory:
+                    mission.restore({"reached": int(self.trajectory["waypoint"][-1])})
+                field = mission.field_at(float(self.trajectory["t"][-1]))
         with atomic_path(out / "trajectory.png") as tmp:
-            plot_trajectory(self, tmp, field)
+            plot_trajectory(self, tmp, field, mission)
         if "power" in self.trajectory:
             from ..flow.plotting import plot_forces
 
