@@ -439,7 +439,7 @@ class Simulation:
         c = self._stage(t + 0.5 * dt, _shifted(y, b, 0.5 * dt), ws.S, n)
         ws.next(dt)
         d = self._stage(t + dt, _shifted(y, c, dt), ws.S, n)
-        theta, z0, zeta_y, ctrl, _ = self._project(_rk4_combine(y, a, b, c, d, dt))
+        theta, z0, zeta_y, ctrl, _ = self._project(_rk4_combine(y, a, b, c, d, dt), t + dt)
         s.theta, s.z0, s.zeta_y, s.ctrl = float(theta), complex(z0), float(zeta_y), ctrl
         # Taichi-owned, the end positions stay on the device (held)
         s.positions, tests = ws.end(dt, self.dyn.shape(s.zeta_y), s.theta, s.z0, fraction)
@@ -470,12 +470,14 @@ class Simulation:
             self._record(pose, ev)
         return k1, ev
 
-    def _project(self, y: tuple) -> tuple:
-        """Apply the gait's projection (e.g. the ES saturation clip of beta) after a step."""
+    def _project(self, y: tuple, t: float) -> tuple:
+        """Apply the gait's projection (e.g. the ES saturation clip of beta) after a step that
+        ends at ``t`` (a gait with ``project_reads_pose`` is given the pose there)."""
         project = getattr(self.gait, "project", None)
         if project is None:
             return y
-        zeta_y, ctrl = project(y[2], y[3])
+        pose = (Pose(t, y[0], y[1], y[2]),) if getattr(self.gait, "project_reads_pose", False) else ()
+        zeta_y, ctrl = project(y[2], y[3], *pose)
         return (y[0], y[1], zeta_y, ctrl) + tuple(y[4:])
 
     def _step_local(self, substeps: int) -> None:
@@ -550,7 +552,7 @@ class Simulation:
                 c = fast_rates(t + 0.5 * h, _shifted(y, b, 0.5 * h))
                 far_at(t + h)
                 d = fast_rates(t + h, _shifted(y, c, h))
-                y = self._project(_rk4_combine(y, a, b, c, d, h))
+                y = self._project(_rk4_combine(y, a, b, c, d, h), t + h)
                 zeta1 = circle_plane(self.dyn, *y[:3], y[4])
                 if substeps < MAX_SUBSTEPS:
                     self._check_resolved(zeta, zeta1)

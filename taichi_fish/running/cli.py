@@ -110,6 +110,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 def cmd_config(args: argparse.Namespace) -> int:
     if args.defaults:
         sys.stdout.write(config_mod.dumps(config_mod.defaults(), with_docs=True))
+        sys.stdout.write(config_mod.law_defaults_text())
         return 0
     if args.check:
         cfg = config_mod.load(args.check)

@@ -25,6 +25,8 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 from ..base.backend import ARCHS
 from ..base.errors import BadFileError, ConfigError
+from ..steering.law import Param, check_camber, law_params, make_law, resolve_law
+from ..steering.laws import BUILTIN
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,14 @@ def _positive(x) -> bool:
 def _nonneg(x) -> bool:
     return x >= 0
 
+
+def _law_key(p: Param) -> Key:
+    """A steering law's parameter as a schema key."""
+    return Key(p.default, p.kind, p.doc, p.check, p.allowed)
+
+
+#: [controller] keys of every law: the sensor's noise, not the law's
+SENSOR_KEYS = ("noise_std", "seed")
 
 GAIT_KINDS = ("forward", "turning", "source_seeking", "path_following")
 FIELD_KINDS = ("quadratic", "path", "gaussian", "grid")
@@ -79,14 +89,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "omega": Key(15.0, float, "flapping frequency omega (rad per time unit)", _positive, "> 0"),
         "beta": Key(0.0, float, "camber offset beta (turning gait; 0 for forward)"),
     },
+    # the keys of the default law ("paper"); another law brings its own (see _controller_keys)
     "controller": {
-        "c": Key(0.3, float, "ES gain c (c > 0 climbs J)"),
-        "h": Key(10.0, float, "washout corner h of H(s) = (s/(s+h))^2", _positive, "> 0"),
-        "beta_max": Key(0.25, float, "saturation |beta| <= beta_max (a + beta_max < r_c)", _positive,
-                        "> 0"),
-        "beta_rate_max": Key(0.5, float, "saturation |d beta/dt| <= beta_rate_max", _positive, "> 0"),
-        "beta_leak": Key(0.0, float, "extension, not in the paper: d beta/dt -= beta_leak * beta "
-                         "(0: the paper's law)", _nonneg, ">= 0"),
+        "law": Key("paper", str, "steering law: " + " | ".join(BUILTIN) + " | package.module:Class "
+                   "(docs/steering.md; each law's keys: config --defaults)"),
+        **{k: _law_key(p) for k, p in law_params(BUILTIN["paper"]).items()},
         "noise_std": Key(0.0, float, "std of Gaussian noise on the measured J", _nonneg, ">= 0"),
         "seed": Key(0, int, "seed of the measurement noise", _nonneg, ">= 0"),
     },
@@ -210,6 +217,9 @@ def validate(user: Mapping[str, Any] | None = None, base_dir: str | os.PathLike 
             problems.append(f"[{section}] must be a table of keys, got {values!r}")
             bad.update(f"{section}.{k}" for k in SCHEMA[section])
             continue
+        if section == "controller":
+            _validate_controller(values, cfg, problems, bad)
+            continue
         for name, value in values.items():
             if name not in SCHEMA[section]:
                 problems.append(f"unknown key {section}.{name}; allowed in [{section}]: "
@@ -224,6 +234,52 @@ def validate(user: Mapping[str, Any] | None = None, base_dir: str | os.PathLike 
     if cfg["field"]["file"] and base_dir is not None and not os.path.isabs(cfg["field"]["file"]):
         cfg["field"]["file"] = str(Path(base_dir) / cfg["field"]["file"])
     return cfg, problems
+
+
+def _controller_keys(spec: str) -> dict[str, Key]:
+    """The schema of ``[controller]`` for law ``spec``: law, the law's parameters, the sensor's
+    noise keys. Raises ConfigError for a law that cannot be found (see ``resolve_law``)."""
+    if spec == "paper":
+        return SCHEMA["controller"]
+    keys = {"law": SCHEMA["controller"]["law"]}
+    for k, p in law_params(resolve_law(spec)).items():
+        keys[k] = _law_key(p)
+    return {**keys, **{k: SCHEMA["controller"][k] for k in SENSOR_KEYS}}
+
+
+def _validate_controller(values: Mapping[str, Any], cfg: dict, problems: list[str],
+                         bad: set[str]) -> None:
+    """``[controller]``: its keys are the chosen law's (unknown or out-of-range ones are named
+    with the law), plus the sensor's noise keys."""
+    spec = values.get("law", "paper")
+    try:
+        spec = _coerce("controller", "law", SCHEMA["controller"]["law"], spec)
+        schema = _controller_keys(spec)
+    except ConfigError as exc:  # no law: check only the sensor's keys
+        problems.append(str(exc))
+        bad.update(f"controller.{k}" for k in values if k not in SENSOR_KEYS)
+        bad.add("controller.law")
+        schema = {k: SCHEMA["controller"][k] for k in SENSOR_KEYS}
+        spec = None
+    else:
+        cfg["controller"] = {k: copy.deepcopy(key.default) for k, key in schema.items()}
+        cfg["controller"]["law"] = spec
+    for name, value in values.items():
+        if name == "law":
+            continue
+        if name not in schema:
+            if spec is not None:
+                problems.append(f"unknown key controller.{name} for law {spec!r}; allowed in "
+                                "[controller]: " + ", ".join(schema))
+            continue
+        key = schema[name]
+        if spec is not None and name not in SENSOR_KEYS and key.allowed:
+            key = Key(key.default, key.kind, key.doc, key.check, f"{key.allowed} for law {spec!r}")
+        try:
+            cfg["controller"][name] = _coerce("controller", name, key, value)
+        except ConfigError as exc:
+            problems.append(str(exc))
+            bad.add(f"controller.{name}")
 
 
 def _check_cross(cfg: dict[str, dict[str, Any]], bad: set[str] = frozenset()) -> list[str]:
@@ -244,11 +300,15 @@ def _check_cross(cfg: dict[str, dict[str, Any]], bad: set[str] = frozenset()) ->
         if ok("gait.kind", "gait.a", "gait.beta", "foil.r_c") and not reach < r_c:
             problems.append(f"gait.a + |gait.beta| must be < foil.r_c = {r_c} so |zeta_y| < r_c, "
                             f"got {reach}")
-    else:
-        reach = g["a"] + cfg["controller"]["beta_max"]
-        if ok("gait.kind", "gait.a", "controller.beta_max", "foil.r_c") and not reach < r_c:
-            problems.append(f"gait.a + controller.beta_max must be < foil.r_c = {r_c} so "
-                            f"|zeta_y| < r_c, got {reach}")
+    elif ok("gait.kind", "gait.a", "gait.omega", "foil.r_c", "controller.law",
+            *(f"controller.{k}" for k in cfg["controller"])):
+        # the law's own bound on |zeta_y| (for the paper's law a + beta_max)
+        try:
+            problem = check_camber(make_law(cfg["controller"], g), r_c)
+        except ConfigError as exc:
+            problem = str(exc)
+        if problem:
+            problems.append(problem)
     dt = cfg["integrator"]["dt"]
     if cfg["shedding"]["enabled"] and ok("shedding.enabled", "shedding.interval", "integrator.dt"):
         from ..model.simulation import shed_steps
@@ -272,6 +332,23 @@ def _check_cross(cfg: dict[str, dict[str, Any]], bad: set[str] = frozenset()) ->
             problems.append(f"field.extent must be [xmin, xmax, ymin, ymax] with xmin < xmax and "
                             f"ymin < ymax, got {ext}")
     return problems
+
+
+def law_defaults_text() -> str:
+    """Every built-in law's ``[controller]`` keys with default, doc and range, as TOML comments
+    (``config --defaults`` prints them under the defaults)."""
+    lines = ["# [controller] keys of the other built-in laws (docs/steering.md); each law takes its",
+             "# own keys plus noise_std and seed. A user's law (law = \"package.module:Class\")",
+             "# declares its keys in its class attribute params (taichi_fish.steering.law)."]
+    for name, cls in BUILTIN.items():
+        if name == "paper":
+            continue
+        lines.append(f"# law = {name!r}" + (f": {cls.__doc__.strip().splitlines()[0]}"
+                                            if cls.__doc__ else ""))
+        for k, p in law_params(cls).items():
+            rng = f" [{p.allowed}]" if p.allowed else ""
+            lines.append(f"#   {f'{k} = {_toml_value(p.default)}':<30} # {p.doc}{rng}")
+    return "\n".join(lines) + "\n"
 
 
 def load(path: str | os.PathLike) -> dict[str, dict[str, Any]]:

@@ -31,13 +31,23 @@ def resolve_config(config: ConfigLike | None) -> dict[str, dict[str, Any]]:
     return config_mod.resolve(config)
 
 
-def make_gait(cfg: Mapping[str, Any]) -> Gait:
+def make_gait(cfg: Mapping[str, Any], law: Any = None) -> Gait:
+    """The gait of ``[gait]``; ``law`` (a steering-law object) replaces ``[controller] law``."""
     g = cfg["gait"]
     if g["kind"] in ("forward", "turning"):
+        if law is not None:
+            raise config_mod.ConfigError(f"a steering law needs gait.kind = 'source_seeking' or "
+                                         f"'path_following', got {g['kind']!r}")
         return SinusoidalGait(g["a"], g["omega"], g["beta"])
     from ..steering.seeking import make_seeking_gait
 
-    return make_seeking_gait(cfg)
+    if law is not None:
+        from ..steering.law import check_camber, check_law
+
+        problem = check_camber(check_law(law), cfg["foil"]["r_c"])
+        if problem:
+            raise config_mod.ConfigError(problem)
+    return make_seeking_gait(cfg, law=law)
 
 
 def make_dynamics(cfg: Mapping[str, Any]) -> Dynamics:
@@ -62,13 +72,22 @@ def start_state(cfg: Mapping[str, Any], gait: Gait) -> SimState:
     return state
 
 
-def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulation:
-    """A ready-to-step :class:`Simulation` from a config (``gait`` overrides ``[gait]``)."""
+def build(config: ConfigLike | None = None, gait: Gait | None = None, law: Any = None
+          ) -> Simulation:
+    """A ready-to-step :class:`Simulation` from a config (``gait`` overrides ``[gait]``; ``law``,
+    a steering-law object (:mod:`taichi_fish.steering.law`), overrides ``[controller] law``).
+
+    With ``law``, the config a run directory keeps records ``law = "module:Class"`` and the
+    law's declared parameters, so ``resume`` rebuilds it where that class is importable."""
     cfg = resolve_config(config)
+    if law is not None and gait is not None:
+        raise config_mod.ConfigError("pass either gait or law, not both")
     dt = cfg["integrator"]["dt"]
     every = cfg["output"]["every"]
     dynamics = make_dynamics(cfg)  # starts Taichi before the gait's first measurement
-    gait = gait if gait is not None else make_gait(cfg)
+    gait = gait if gait is not None else make_gait(cfg, law)
+    if law is not None:
+        cfg = _record_law(cfg, law)
     sim = Simulation(
         dynamics,
         gait,
@@ -85,6 +104,20 @@ def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulat
     )
     sim.config = cfg
     return sim
+
+
+def _record_law(cfg: dict[str, dict[str, Any]], law: Any) -> dict[str, dict[str, Any]]:
+    """``cfg`` with ``[controller]`` naming ``law``'s class and its declared parameters."""
+    import copy
+
+    from ..steering.law import law_label, law_params
+
+    cfg = copy.deepcopy(cfg)
+    keys = law_params(type(law))
+    cfg["controller"] = {"law": law_label(law),
+                         **{k: getattr(law, k) for k in keys if hasattr(law, k)},
+                         **{k: cfg["controller"][k] for k in config_mod.SENSOR_KEYS}}
+    return cfg
 
 
 def result_of(sim: Simulation, wall_time: float = 0.0, status: str = "complete",
@@ -301,14 +334,15 @@ def resume(out: str | os.PathLike, t_end: float | None = None) -> Simulation:
     return sim
 
 
-def run(config: ConfigLike | None = None, *, gait: Gait | None = None,
+def run(config: ConfigLike | None = None, *, gait: Gait | None = None, law: Any = None,
         callback: Callable[[Simulation], None] | None = None) -> Result:
-    """Run a whole config and return its :class:`Result` (nothing is written).
+    """Run a whole config and return its :class:`Result` (nothing is written). ``law``: a
+    steering-law object in place of ``[controller] law`` (see :func:`build`).
 
     The rows stay in memory (``Result.trajectory``), so memory grows with simulated time; a
     long run is better written to a directory (:func:`execute`, ``taichi-fish run``), which
     streams them to ``trajectory.csv``."""
-    sim = build(config, gait)
+    sim = build(config, gait, law)
     start = time.perf_counter()
     sim.run(sim.config["run"]["t_end"], callback)
     return result_of(sim, time.perf_counter() - start)

@@ -1,7 +1,8 @@
-"""Source seeking and path following: the ES controller driving the swimmer (MODEL.md section 8).
+"""Source seeking and path following: a steering law driving the swimmer (MODEL.md section 8).
 
 The gait measures J at the sensor (the nose, f_s = z0 + e^{i theta} x_nose) and hands the
-controller only that number; the controller returns Psi. Paper eqs. 31-36.
+steering law (:mod:`taichi_fish.steering.law`; the paper's by default, eqs. 31-33) only that
+number and the time; the law returns Psi. Paper eqs. 31-36.
 """
 
 from __future__ import annotations
@@ -17,16 +18,37 @@ from ..model.inputs import Pose
 from ..model.shape import nose_x
 from .controller import ExtremumSeeking, NoisySensor
 from .fields import Field, as_field, make_field
+from .law import check_initial, check_law, make_law
+
+#: What a gait holds for a law that reads the swimmer's own motion, after the law's states:
+#: the pose at the end of the last accepted (sub)step (t, theta, x, y) and the held (U, V, Omega)
+MOTION_STATES = 7
 
 
 class SeekingGait:
-    """Psi from extremum seeking on J measured at the nose; controller state (x1, x2, beta)."""
+    """Psi from a steering law (:mod:`taichi_fish.steering.law`) fed with J measured at the nose.
 
-    n_states = 3
+    ``controller``: the law (an :class:`ExtremumSeeking` is taken as the paper's law). The
+    controller state ``ctrl`` is the law's state, followed, for a law with ``reads_motion``, by
+    :data:`MOTION_STATES` entries: the pose at the end of the last accepted (sub)step and the
+    body-frame velocity and turn rate over it, held over the next step's RK stages (their rates
+    are zero, so RK4 leaves them; :meth:`project` updates them from the new pose).
+    """
 
-    def __init__(self, controller: ExtremumSeeking, field: Field, x_nose: float,
+    def __init__(self, controller: Any, field: Field, x_nose: float,
                  noise_std: float = 0.0, seed: int = 0):
-        self.controller = controller
+        if isinstance(controller, ExtremumSeeking):
+            from .laws.paper import PaperLaw
+
+            controller = PaperLaw.wrap(controller)
+        self.controller = self.law = check_law(controller)
+        self._n = int(controller.n_states)
+        #: Simulation passes the end pose to :meth:`project` (every law's hook gets the time)
+        self.project_reads_pose = True
+        self.reads_motion = bool(getattr(controller, "reads_motion", False))
+        self.n_states = self._n + (MOTION_STATES if self.reads_motion else 0)
+        self._project = getattr(controller, "project", None)
+        self._outputs = getattr(controller, "outputs", None)
         self.field = as_field(field)
         self.sensor = NoisySensor(self.field, noise_std, seed) if noise_std > 0 else self.field
         # J at one point as a float; a clean field's own scalar path (Field.value) where it has one
@@ -49,28 +71,53 @@ class SeekingGait:
         return J
 
     def initial(self, pose: Pose) -> tuple[float, np.ndarray]:
-        ctrl = self.controller.initial_state(self.measure(pose))
-        return self.controller.zeta_y(pose.t, ctrl), ctrl
+        J0 = self.measure(pose)
+        ctrl = check_initial(self.law, self.law.initial_state(J0), J0, pose.t)
+        if self.reads_motion:
+            held = [pose.t, pose.theta, pose.z0.real, pose.z0.imag, 0.0, 0.0, 0.0]  # at rest
+            ctrl = np.concatenate([ctrl, held])
+        return float(self.law.zeta_y0), ctrl
 
     def rates(self, pose: Pose, ctrl: np.ndarray) -> tuple[float, np.ndarray]:
-        dctrl, psi = self.controller.rates(pose.t, ctrl, self.measure(pose))
-        return psi, dctrl
+        if not self.reads_motion:
+            dctrl, psi = self.law.rates(pose.t, ctrl, self.measure(pose))
+            return psi, dctrl
+        n = self._n
+        motion = tuple(float(v) for v in ctrl[n + 4:n + 7])
+        dlaw, psi = self.law.rates(pose.t, ctrl[:n], self.measure(pose), motion=motion)
+        return psi, np.concatenate([np.asarray(dlaw, dtype=np.float64), np.zeros(MOTION_STATES)])
 
     def begin_step(self, step: int) -> None:
         if isinstance(self.sensor, NoisySensor):
             self.sensor.begin_step(step)
 
-    def project(self, zeta_y: float, ctrl: np.ndarray) -> tuple[float, np.ndarray]:
-        """Clip beta back into [-beta_max, beta_max] after a step (shifting zeta_y with it)."""
-        new = self.controller.project(ctrl)
-        return zeta_y + (new[2] - ctrl[2]), new
+    def project(self, zeta_y: float, ctrl: np.ndarray, pose: Pose | None = None
+                ) -> tuple[float, np.ndarray]:
+        """After an accepted (sub)step ending at ``pose``: the law's projection (the paper's
+        clips beta into [-beta_max, beta_max], shifting zeta_y with it), and for a law that
+        reads its own motion, the new held velocities."""
+        t = pose.t if pose is not None else math.nan
+        if not self.reads_motion:
+            return self._project(t, zeta_y, ctrl) if self._project is not None else (zeta_y, ctrl)
+        n = self._n
+        law_state = ctrl[:n]
+        if self._project is not None:
+            zeta_y, law_state = self._project(t, zeta_y, law_state)
+        if pose is None:
+            raise ValueError("a law that reads its own motion needs the pose after each step")
+        t0, theta0, x0, y0 = (float(v) for v in ctrl[n:n + 4])
+        dt = pose.t - t0
+        vel = cmath.exp(-0.5j * (theta0 + pose.theta)) * (pose.z0 - complex(x0, y0)) / dt
+        held = [pose.t, pose.theta, pose.z0.real, pose.z0.imag, vel.real, vel.imag,
+                (pose.theta - theta0) / dt]
+        return zeta_y, np.concatenate([np.asarray(law_state, dtype=np.float64), held])
 
     def outputs(self, pose: Pose, ctrl: np.ndarray) -> dict[str, float]:
         fs = self.sensor_position(pose)
         J = self.measure(pose)
         d = self.field.distance(fs.real, fs.imag)  # NaN for fields with neither target nor path
-        return {"J": J, "xi": self.controller.xi(ctrl, J), "beta": self.controller.beta(ctrl),
-                "sensor_x": fs.real, "sensor_y": fs.imag, "distance": float(d)}
+        law = self._outputs(pose.t, ctrl[:self._n], J) if self._outputs is not None else {}
+        return {"J": J, **law, "sensor_x": fs.real, "sensor_y": fs.imag, "distance": float(d)}
 
 
 def field_from_config(cfg: Mapping[str, Any]) -> Field:
@@ -85,10 +132,10 @@ def field_from_config(cfg: Mapping[str, Any]) -> Field:
         raise ConfigError(str(exc)) from None
 
 
-def make_seeking_gait(cfg: Mapping[str, Any], field: Field | None = None) -> SeekingGait:
-    g, c = cfg["gait"], cfg["controller"]
-    controller = ExtremumSeeking(a=g["a"], omega=g["omega"], c=c["c"], h=c["h"],
-                                 beta_max=c["beta_max"], beta_rate_max=c["beta_rate_max"],
-                                 beta_leak=c["beta_leak"])
-    return SeekingGait(controller, field if field is not None else field_from_config(cfg),
+def make_seeking_gait(cfg: Mapping[str, Any], field: Field | None = None,
+                      law: Any = None) -> SeekingGait:
+    """The ES gait of a resolved config; ``law`` (a law object) replaces ``[controller] law``."""
+    c = cfg["controller"]
+    law = make_law(c, cfg["gait"]) if law is None else law
+    return SeekingGait(law, field if field is not None else field_from_config(cfg),
                        nose_x(cfg["foil"]["r_c"], cfg["foil"]["mu"]), c["noise_std"], c["seed"])

@@ -1,0 +1,27 @@
+"""The leaky law: the paper's with a leak on beta (an extension, not in the paper).
+
+    beta_dot = sat(c xi sin(omega t)) - lambda beta    (then held at +-beta_max),
+
+lambda = ``beta_leak``. beta follows the demodulated gradient with time constant 1/lambda
+instead of integrating it, which removes one integrator from the steering loop (beta -> turn
+rate -> heading), otherwise without damping. The arithmetic is
+:class:`~taichi_fish.steering.controller.ExtremumSeeking`'s with ``beta_leak``, so
+``law = "paper"`` with ``beta_leak = lambda`` (the key from before there was a ``law``) is the
+same law, bit for bit. State: ``(x1, x2, beta)``.
+"""
+
+from __future__ import annotations
+
+from ..law import nonneg
+from .paper import PaperLaw
+from .shared import ES_PARAMS
+
+
+class LeakyLaw(PaperLaw):
+    name = "leaky"
+    params = {**ES_PARAMS, "beta_leak": nonneg("leak lambda: d beta/dt -= lambda beta", 1.0)}
+    config_aliases = {}
+    from_config = None  # type: ignore[assignment]  # plain construction
+
+    def _leak(self) -> float:
+        return self.beta_leak
