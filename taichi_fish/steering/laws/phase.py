@@ -21,9 +21,11 @@ import numpy as np
 from ..law import Param, SteeringLaw
 from .shared import ES_PARAMS, clip, saturate, washout
 
-#: psi of the module docstring for the Fig. 4 gait (a = 0.3, omega = 20, h = 10), from
-#: ``python benchmarks/yaw_lag.py`` (its JSON: benchmarks/results.json, "yaw_lag")
-MEASURED_PHI = 0.0
+#: The best phi for the Fig. 4 gait (a = 0.3, omega = 20, h = 10) swimming at ~20 units/s,
+#: from ``python benchmarks/yaw_lag.py`` (t in [2, 6] s; benchmarks/results.json "yaw_lag"):
+#: xi's omega-component is at 150.2 deg and beta > 0 turns toward -y, so phi = 150.2 - 180 deg.
+#: It drifts with the speed (-0.8 deg at 13 units/s, -41 deg at 23; docs/steering.md).
+MEASURED_PHI = -0.52
 
 
 class PhaseLaw(SteeringLaw):
