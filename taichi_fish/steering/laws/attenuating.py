@@ -31,6 +31,8 @@ from .shared import ES_PARAMS, clip, saturate, washout
 
 
 class AttenuatingLaw(SteeringLaw):
+    """The paper's steering with a dither that fades with the gradient estimate."""
+
     name = "attenuating"
     params = {**ES_PARAMS,
               "a_min": positive("least dither amplitude (a_min < gait.a)", 0.1),

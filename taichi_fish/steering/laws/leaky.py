@@ -18,9 +18,11 @@ from .shared import ES_PARAMS
 
 
 class LeakyLaw(PaperLaw):
+    """The paper's law with a leak on beta: beta_dot = sat(c xi sin(omega t)) - beta_leak beta."""
+
     name = "leaky"
     params = {**ES_PARAMS, "beta_leak": nonneg("leak lambda: d beta/dt -= lambda beta", 1.0)}
-    config_aliases = {}
+    config_aliases: dict = {}
     from_config = None  # type: ignore[assignment]  # plain construction
 
     def _leak(self) -> float:

@@ -29,6 +29,8 @@ MEASURED_PHI = -0.52
 
 
 class PhaseLaw(SteeringLaw):
+    """The paper's law demodulating with sin(omega t + phi)."""
+
     name = "phase"
     params = {**ES_PARAMS,
               "phi": Param(MEASURED_PHI, "demodulation phase phi of sin(omega t + phi) (rad; 0: the "

@@ -29,6 +29,8 @@ from .shared import ES_PARAMS, clip, saturate, washout
 
 
 class SpeedLaw(SteeringLaw):
+    """The paper's steering with the flapping amplitude cut where J rises (forward-speed tuning)."""
+
     name = "speed"
     params = {**ES_PARAMS,
               "k_v": Param(3e-4, "speed gain k_v: amplitude command a - k_v y1 (k_v > 0 slows "
