@@ -360,7 +360,7 @@ def test_attenuating_rates_by_hand():
     sn, cs = math.sin(W * t), math.cos(W * t)
     amp = 0.1 + 0.2 * 100.0 / (100.0 + 400.0)  # A(10) = 0.14
     dA = 2 * 0.2 * 10.0 * 400.0 / 500.0 ** 2
-    g_dot = (xi * sn - 10.0) / 0.5
+    g_dot = (xi * sn / amp - 10.0) / 0.5
     bd = C * xi * sn
     d, psi = law.rates(t, s, J)
     assert d == pytest.approx([2.0, 1.0, bd, g_dot], rel=1e-14)

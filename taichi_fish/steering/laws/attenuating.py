@@ -1,14 +1,16 @@
 """Extremum seeking with an attenuating dither: the dither amplitude follows the gradient
 estimate, so the flapping fades where the gradient does (near the source).
 
-    g_dot  = (xi sin(omega t) - g) / tau_g                 (the classical ES gradient estimate)
+    g_dot  = (xi sin(omega t) / A(g) - g) / tau_g          (the classical ES gradient estimate)
     A(g)   = a_min + (a - a_min) g^2 / (g^2 + g0^2)
     zeta_y = A(g) sin(omega t) + beta,   beta_dot = sat(c xi sin(omega t))   (the paper's)
     Psi    = A(g) omega cos(omega t) + A'(g) g_dot sin(omega t) + beta_dot,
     A'(g)  = 2 (a - a_min) g g0^2 / (g^2 + g0^2)^2
 
-g is the demodulated washout output low-passed with time constant tau_g, the ES estimate of the
-gradient along the dither (scaled by the dither's amplitude and the washout's gain at omega). Far
+g is the washout output demodulated by the dither's own amplitude, sin(omega t) / A, and
+low-passed with time constant tau_g: the ES estimate of the gradient along the dither (times half
+the washout's gain at omega, and the body's answer to a unit of camber), independent of how far
+the dither has faded, so a faded dither does not shrink its own estimate and fade further. Far
 from the source |g| >> g0 and the dither is the paper's, a; as |g| falls below g0 it fades
 smoothly toward a_min > 0 (a floor: the dither is what measures the gradient). The line of
 oscillation-attenuating extremum seeking, where the dither amplitude is scaled by the gradient
@@ -36,7 +38,7 @@ class AttenuatingLaw(SteeringLaw):
     name = "attenuating"
     params = {**ES_PARAMS,
               "a_min": positive("least dither amplitude (a_min < gait.a)", 0.1),
-              "g0": positive("gradient estimate below which the dither fades", 20.0),
+              "g0": positive("gradient estimate below which the dither fades", 15.0),
               "tau_g": positive("time constant of the gradient estimate's low-pass", 0.5)}
     gait_keys = ("a", "omega")
     zeta_y_max_text = "gait.a + controller.beta_max"
@@ -60,10 +62,11 @@ class AttenuatingLaw(SteeringLaw):
         wt = self.omega * t
         s, co = math.sin(wt), math.cos(wt)
         beta_dot = saturate(beta, self.c * xi * s, self.beta_max, self.beta_rate_max)
-        g_dot = (xi * s - g) / self.tau_g
+        amp = self.amplitude(g)
+        g_dot = (xi * s / amp - g) / self.tau_g
         q2 = self.g0 * self.g0
         dA = 2.0 * (self.a - self.a_min) * g * q2 / (g * g + q2) ** 2
-        psi = self.amplitude(g) * self.omega * co + dA * g_dot * s + beta_dot
+        psi = amp * self.omega * co + dA * g_dot * s + beta_dot
         return np.array([y1, xi, beta_dot, g_dot]), psi
 
     @property
