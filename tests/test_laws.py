@@ -240,9 +240,14 @@ def test_law_objects_from_python():
         taichi_fish.run(_cfg("paper"), law=law)
     with pytest.raises(ConfigError, match="not a steering law"):
         build(_cfg("paper"), law=NotALaw())
-    sim = build(_cfg("paper"), law=SpeedLaw(a=0.3, omega=20.0, k_v=1e-3))
-    assert sim.config["controller"]["law"] == "speed" and sim.config["controller"]["k_v"] == 1e-3
+    law = SpeedLaw(a=0.25, omega=18.0, k_v=1e-3)
+    sim = build(_cfg("paper"), law=law)
     assert sim.state.ctrl.size == 4
+    # the run's config names the law with its values, so resume rebuilds the same one
+    again = build(config_mod.resolve(config_mod.tomllib.loads(config_mod.dumps(sim.config))))
+    assert again.gait.law.describe() == law.describe() == {
+        "law": "speed", "a": 0.25, "omega": 18.0, "c": 0.3, "h": 10.0, "beta_max": 0.25,
+        "beta_rate_max": 0.5, "k_v": 1e-3, "a_min": 0.15, "a_max": 0.35, "tau_a": 0.5}
     with pytest.raises(ConfigError, match="unknown key controller.k_v for law 'phase'"):
         PhaseLaw(a=0.3, omega=20.0, k_v=1.0)
 

@@ -37,3 +37,8 @@ class Gait(Protocol):
 
     def outputs(self, pose: Pose, ctrl: np.ndarray) -> dict[str, float]:
         """Extra trajectory columns."""
+
+    # Optional: ``project(zeta_y, ctrl) -> (zeta_y, ctrl)`` after each accepted (sub)step; a
+    # gait with ``project_reads_pose = True`` is called ``project(zeta_y, ctrl, pose)`` with the
+    # pose at the step's end (the seeking gait: a law's hook gets the time, a law that reads its
+    # own motion the pose).

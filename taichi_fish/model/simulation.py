@@ -471,8 +471,7 @@ class Simulation:
         return k1, ev
 
     def _project(self, y: tuple, t: float) -> tuple:
-        """Apply the gait's projection (e.g. the ES saturation clip of beta) after a step that
-        ends at ``t`` (a gait with ``project_reads_pose`` is given the pose there)."""
+        """Apply the gait's projection (e.g. the ES clip of beta) after a step ending at ``t``."""
         project = getattr(self.gait, "project", None)
         if project is None:
             return y

@@ -107,7 +107,8 @@ def build(config: ConfigLike | None = None, gait: Gait | None = None, law: Any =
 
 
 def _record_law(cfg: dict[str, dict[str, Any]], law: Any) -> dict[str, dict[str, Any]]:
-    """``cfg`` with ``[controller]`` naming ``law``'s class and its declared parameters."""
+    """``cfg`` with ``[controller]`` naming ``law``'s class and its declared parameters, and
+    ``[gait]`` holding the gait keys it took (a, omega)."""
     import copy
 
     from ..steering.law import law_label, law_params
@@ -117,6 +118,8 @@ def _record_law(cfg: dict[str, dict[str, Any]], law: Any) -> dict[str, dict[str,
     cfg["controller"] = {"law": law_label(law),
                          **{k: getattr(law, k) for k in keys if hasattr(law, k)},
                          **{k: cfg["controller"][k] for k in config_mod.SENSOR_KEYS}}
+    for k in getattr(law, "gait_keys", ()):
+        cfg["gait"][k] = getattr(law, k)
     return cfg
 
 
