@@ -36,6 +36,10 @@ The contract (:class:`SteeringLaw` gives the defaults and the parameter checks):
   over it), held over the RK stages of the next one (sample and hold, so RK4 stays well
   defined; zero at t = 0, the fish starts at rest). What is held is part of ``SimState.ctrl``
   (:class:`~taichi_fish.steering.seeking.SeekingGait`), so it is checkpointed too.
+
+Two optional class members serve configs written before a law was chosen: ``config_aliases``
+(more ``[controller]`` keys the config accepts for the law) and ``from_config(values)`` (builds
+the law from them; the paper's law turns ``beta_leak > 0`` into the leaky law).
 """
 
 from __future__ import annotations
@@ -86,9 +90,11 @@ def law_label(law: Any) -> str:
     return name or f"{cls.__module__}:{cls.__qualname__}"
 
 
-def coerce_param(law: str, key: str, p: Param, value: Any) -> float | int:
-    """``value`` for parameter ``key`` of ``law`` checked against ``p``; ConfigError otherwise."""
-    where = f"controller.{key}"
+def coerce_param(law: str, key: str, p: Param, value: Any, section: str = "controller"
+                 ) -> float | int:
+    """``value`` for parameter ``key`` of ``law`` checked against ``p``; ConfigError otherwise
+    (naming ``section.key``)."""
+    where = f"{section}.{key}"
     if p.kind is int:
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
             raise ConfigError(f"{where} must be an integer for law {law!r}, got {value!r}")
@@ -133,7 +139,7 @@ class SteeringLaw:
         for key in self.gait_keys:
             if key not in values:
                 raise ConfigError(f"law {label!r} needs gait.{key}")
-            setattr(self, key, coerce_param(label, key, Param(0.0, ""), values[key]))
+            setattr(self, key, coerce_param(label, key, Param(0.0, ""), values[key], "gait"))
         for key, p in self.params.items():
             setattr(self, key, coerce_param(label, key, p, values.get(key, p.default)))
         try:
@@ -224,8 +230,8 @@ def resolve_law(spec: Any) -> type:
 
 
 def law_params(cls: type) -> dict[str, Param]:
-    """The ``[controller]`` keys of law class ``cls`` (its ``params``; the paper's law also
-    takes ``beta_leak``, which selects the leaky law when > 0)."""
+    """The ``[controller]`` keys of law class ``cls``: its ``params`` and ``config_aliases``
+    (the paper's law also takes ``beta_leak``, which selects the leaky law when > 0)."""
     params = dict(getattr(cls, "params", {}) or {})
     extra = getattr(cls, "config_aliases", {}) or {}
     return {**params, **extra}
