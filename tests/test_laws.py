@@ -248,6 +248,12 @@ def test_law_objects_from_python():
     assert again.gait.law.describe() == law.describe() == {
         "law": "speed", "a": 0.25, "omega": 18.0, "c": 0.3, "h": 10.0, "beta_max": 0.25,
         "beta_rate_max": 0.5, "k_v": 1e-3, "a_min": 0.15, "a_max": 0.35, "tau_a": 0.5}
+    # an ExtremumSeeking built by hand is the paper's (here leaky) law, recorded as such
+    es = ExtremumSeeking(a=0.3, omega=20.0, c=0.3, h=10.0, beta_max=0.25, beta_rate_max=0.5,
+                         beta_leak=0.7)
+    assert build(_cfg("paper"), law=es).config["controller"]["law"] == "leaky"
+    a, b = taichi_fish.run(_cfg("paper"), law=es), taichi_fish.run(_cfg("leaky", beta_leak=0.7))
+    assert all(np.array_equal(a.trajectory[k], b.trajectory[k]) for k in a.trajectory)
     with pytest.raises(ConfigError, match="unknown key controller.k_v for law 'phase'"):
         PhaseLaw(a=0.3, omega=20.0, k_v=1.0)
 

@@ -42,8 +42,12 @@ def make_gait(cfg: Mapping[str, Any], law: Any = None) -> Gait:
     from ..steering.seeking import make_seeking_gait
 
     if law is not None:
+        from ..steering.controller import ExtremumSeeking
         from ..steering.law import check_camber, check_law
+        from ..steering.laws import PaperLaw
 
+        if isinstance(law, ExtremumSeeking):  # the paper's law built by hand
+            law = PaperLaw.wrap(law)
         problem = check_camber(check_law(law), cfg["foil"]["r_c"])
         if problem:
             raise config_mod.ConfigError(problem)
@@ -87,7 +91,7 @@ def build(config: ConfigLike | None = None, gait: Gait | None = None, law: Any =
     dynamics = make_dynamics(cfg)  # starts Taichi before the gait's first measurement
     gait = gait if gait is not None else make_gait(cfg, law)
     if law is not None:
-        cfg = _record_law(cfg, law)
+        cfg = _record_law(cfg, gait.law)  # the law as the gait holds it
     sim = Simulation(
         dynamics,
         gait,
