@@ -38,6 +38,8 @@ class PaperLaw(SteeringLaw):
         return 0.0
 
     def validate(self) -> None:
+        if not self.a > 0:  # ExtremumSeeking would name it controller.a
+            raise ValueError(f"gait.a must be > 0 for extremum seeking, got {self.a!r}")
         self.es = ExtremumSeeking(a=self.a, omega=self.omega, c=self.c, h=self.h,
                                   beta_max=self.beta_max, beta_rate_max=self.beta_rate_max,
                                   beta_leak=self._leak())
