@@ -88,7 +88,8 @@ def plot_forces(result, path: str | os.PathLike,
                 t_range: tuple[float, float] | None = None) -> None:
     """Loads against time (model.loads): thrust (the fluid force along the heading e^{i theta}),
     lateral force (along i e^{i theta}), torque about the centroid (CCW positive) and power
-    (body on fluid, positive when the swimmer spends energy); ``t_range`` limits the rows."""
+    (body on fluid, positive when the swimmer spends energy); ``t_range`` limits the rows. With
+    drag (MODEL.md section 10) its force, torque and dissipation D are drawn beside them."""
     tr = result.trajectory
     if t_range is not None:
         keep = (tr["t"] >= t_range[0]) & (tr["t"] <= t_range[1])
@@ -98,8 +99,16 @@ def plot_forces(result, path: str | os.PathLike,
     panels = [(along.real, "thrust"), (along.imag, "lateral force"), (tr["torque"], "torque"),
               (tr["power"], "power")]
     fig, axes = plt.subplots(4, 1, figsize=(7, 7), dpi=110, sharex=True)
-    for ax, (y, label) in zip(axes, panels, strict=True):
-        ax.plot(t, y, "k-", lw=0.7)
+    drag = None
+    if "drag_x" in tr:
+        d_along = (tr["drag_x"] + 1j * tr["drag_y"]) * np.exp(-1j * tr["theta"])
+        drag = [(d_along.real, "drag"), (d_along.imag, "drag"), (tr["drag_torque"], "drag"),
+                (tr["dissipation"], "dissipation D")]
+    for i, (ax, (y, label)) in enumerate(zip(axes, panels, strict=True)):
+        ax.plot(t, y, "k-", lw=0.7, label="pressure" if drag is not None else None)
+        if drag is not None:
+            ax.plot(t, drag[i][0], "-", color="tab:red", lw=0.9, label=drag[i][1])
+            ax.legend(loc="upper right", fontsize=7)
         ax.axhline(0.0, color="0.6", lw=0.5)
         ax.set_ylabel(label)
     axes[-1].set_xlabel("t")

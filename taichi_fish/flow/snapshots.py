@@ -24,7 +24,6 @@ import numpy as np
 from ..base import faults
 from ..base.atomic_io import atomic_path
 from ..base.errors import BadFileError
-from ..model.inputs import Pose
 
 SNAPSHOT_DIR = "snapshots"
 FORMAT_VERSION = 1
@@ -78,13 +77,12 @@ class Snapshot:
     def from_simulation(cls, sim: Any) -> Snapshot:
         """The current state of a :class:`taichi_fish.model.simulation.Simulation`.
 
-        (Omega, U, V) come from ``sim.dyn.evaluate`` with Psi from the gait, exactly as
-        ``Simulation.record_now`` does.
+        (Omega, U, V) come from ``sim.evaluate_now`` (Psi from the gait, and with drag the
+        balance with its impulse, MODEL.md section 10), exactly as ``Simulation.record_now``.
         """
         s = sim.state
-        pose = Pose(sim.t, s.theta, s.z0, s.zeta_y)
-        Psi, _ = sim.gait.rates(pose, s.ctrl)
-        ev = sim.dyn.evaluate(s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma)
+        _, ev = sim.evaluate_now()
+        Psi = ev.Psi
         dyn = sim.dyn
         return cls(
             t=float(sim.t), theta=float(s.theta), z0=complex(s.z0), zeta_y=float(s.zeta_y),

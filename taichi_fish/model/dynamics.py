@@ -49,11 +49,17 @@ class Evaluation:
     P_v: complex
     zeta: np.ndarray | None  # circle-plane vortex positions (None if not asked for)
     dZ: np.ndarray  # world-frame vortex velocities
+    #: (A_ext, P_ext) of the drag's impulse (MODEL.md section 10) on the balance's right-hand
+    #: side, or None (no drag: the paper's zero-impulse balance)
+    external: tuple[float, complex] | None = None
 
     @cached_property
     def residual(self) -> float:
         """Relative momentum-balance residual (computed on demand: only recorded stages ask)."""
-        return self.system.residual(self.q, self.Psi, self.A_v, self.P_v)
+        ext = self.external
+        if ext is None:
+            return self.system.residual(self.q, self.Psi, self.A_v, self.P_v)
+        return self.system.residual(self.q, self.Psi, self.A_v - ext[0], self.P_v - ext[1])
 
     @property
     def Omega(self) -> float:
@@ -78,11 +84,12 @@ class BufferEvaluation(Evaluation):
     """
 
     def __init__(self, system: MomentumSystem, Psi: float, q: np.ndarray, A_v: float,
-                 P_v: complex, n: int, wake, dZ, rows: int | None = None):
+                 P_v: complex, n: int, wake, dZ, rows: int | None = None,
+                 external: tuple[float, complex] | None = None):
         # n vortices (zeta: n columns of wake), ``rows`` velocity rows in dZ (n if None)
         self._source = (n, wake, dZ, n if rows is None else rows)
         self._zeta = self._dZ = None
-        super().__init__(system, Psi, q, A_v, P_v, None, None)
+        super().__init__(system, Psi, q, A_v, P_v, None, None, external)
 
     def _get_zeta(self) -> np.ndarray | None:
         n, wake, _, _ = self._source
@@ -323,13 +330,14 @@ class Dynamics:
 
     def evaluate(self, theta: float, z0: complex, zeta_y: float, Psi: float, Z: np.ndarray,
                  gamma: np.ndarray, targets: np.ndarray | None = None,
-                 with_zeta: bool = True) -> Evaluation:
+                 with_zeta: bool = True, external: tuple[float, complex] | None = None) -> Evaluation:
         """Body velocities and world-frame vortex velocities at one instant.
 
         ``targets`` (indices into Z) limits the vortex velocities to those vortices: ``dZ`` then
         has one row per target. Every vortex is still a source and enters the impulse, so the
         body velocities are the same as with all targets. ``with_zeta=False`` leaves
-        ``Evaluation.zeta`` None (the RK stages after the first do not read it).
+        ``Evaluation.zeta`` None (the RK stages after the first do not read it). ``external``:
+        the drag's (A_ext, P_ext) on the balance's right-hand side (MODEL.md section 10), or None.
 
         On Taichi-owned buffers Z goes up and (A_v, P_v), the m velocities and zeta (if asked
         for) come down, not every array at every launch.
@@ -338,32 +346,34 @@ class Dynamics:
         n = Z.shape[0]
         Zv, slot = self._staged(Z)
         wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
-        q = system.solve(Psi, A_v, P_v)
+        q = solve(system, Psi, A_v, P_v, external)
         zeta = zeta_rows(wake, n) if with_zeta else None
         m = n if targets is None else targets.shape[0]
         if not m:
-            return Evaluation(system, Psi, q, A_v, P_v, zeta, np.empty(0, np.complex128))
+            return Evaluation(system, Psi, q, A_v, P_v, zeta, np.empty(0, np.complex128), external)
         self._velocities(system, wake, n, q, Psi, theta, targets, self._dZ_out, slot)
-        return Evaluation(system, Psi, q, A_v, P_v, zeta, buffers.to_complex(self._dZ_out, m))
+        return Evaluation(system, Psi, q, A_v, P_v, zeta, buffers.to_complex(self._dZ_out, m),
+                          external)
 
     def evaluate_into(self, theta: float, z0: complex, zeta_y: float, Psi: float, Zv: np.ndarray,
                       n: int, gamma: np.ndarray, dZ: np.ndarray,
-                      first_wake=None, targets: np.ndarray | None = None) -> Evaluation:
+                      first_wake=None, targets: np.ndarray | None = None,
+                      external: tuple[float, complex] | None = None) -> Evaluation:
         """:meth:`evaluate` on kernel buffers (an RK stage of ``model.wake_stepper``, an
         evaluation of ``model.local_wake``): positions read from the (>= n, 2) ``Zv``, world
         velocities of all n vortices (or of ``targets``, one row each) written into the
-        (>= n, 2) ``dZ``, nothing copied. ``first_wake``: a step's k1, whose
+        (>= n, 2) ``dZ``, nothing copied (``external`` as there). ``first_wake``: a step's k1, whose
         packed wake goes into that (8, >= n) buffer of the caller (``WakeStepper.wake1``)
         and stays there. The Evaluation reads its ``zeta`` (k1 only) and ``dZ`` from the
         buffers when first asked for them (:class:`BufferEvaluation`)."""
         system = self.system(zeta_y)
         slot = STAGE if first_wake is None else FIRST
         wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot, first_wake)
-        q = system.solve(Psi, A_v, P_v)
+        q = solve(system, Psi, A_v, P_v, external)
         if n and (targets is None or targets.shape[0]):
             self._velocities(system, wake, n, q, Psi, theta, targets, dZ, slot)
         rows = None if targets is None else targets.shape[0]
-        return BufferEvaluation(system, Psi, q, A_v, P_v, n, first_wake, dZ, rows)
+        return BufferEvaluation(system, Psi, q, A_v, P_v, n, first_wake, dZ, rows, external)
 
     def _velocities(self, system: MomentumSystem, wake: np.ndarray, n: int, q: np.ndarray,
                     Psi: float, theta: float, targets: np.ndarray | None, dZ: np.ndarray,
@@ -426,6 +436,15 @@ class Dynamics:
                 self._targets.pop(next(iter(self._targets)))
             kept = self._targets[id(targets)] = (targets, device_copy(idx))
         return kept[1]
+
+
+def solve(system: MomentumSystem, Psi: float, A_v: float, P_v: complex,
+          external: tuple[float, complex] | None = None) -> np.ndarray:
+    """(Omega, U, V) of the balance I q = -(b Psi + p) + (A_ext, Re P_ext, Im P_ext): the
+    paper's solve (MODEL.md section 4) without ``external``, that of section 10 with it."""
+    if external is None:
+        return system.solve(Psi, A_v, P_v)
+    return system.solve(Psi, A_v - external[0], P_v - external[1])
 
 
 #: Distinct cambers whose Shape / MomentumSystem a Dynamics keeps (a step visits 4 new ones).

@@ -197,19 +197,23 @@ def vortex_impulse_rate(system: MomentumSystem, rates: ShapeRates, wake: Wake,
 
 
 def body_acceleration(system: MomentumSystem, rates: ShapeRates, q: np.ndarray, dPsi: float,
-                      wake: Wake) -> np.ndarray:
+                      wake: Wake, external_rate: tuple[float, complex] | None = None) -> np.ndarray:
     """(Omega, U, V, Psi)' from the differentiated balance of MODEL.md section 4.
 
     T(zeta_y) q + p_v = 0 at all times between sheds, so
     I (Omega, U, V)' = -(dT/dzeta_y Psi q + b Psi' + p_v'), p_v = (A_v, Re P_v, Im P_v).
+    With drag (MODEL.md section 10) the right-hand side is the impulse (A_ext, P_ext) instead of
+    0, and ``external_rate`` = (A_ext', P_ext') (body frame, ``model.drag``) is subtracted from p.
     """
     Psi = float(q[3])
     dA, dP = vortex_impulse_rate(system, rates, wake, Psi)
     shape_part = (rates.total @ q * Psi).tolist()
     # the balance's own solve (I factored once per camber): I x = -(b Psi' + p) with
     # p = dT/dzeta_y Psi q + p_v'
-    x = system.solve(float(dPsi), shape_part[0] + dA,
-                     complex(shape_part[1] + dP.real, shape_part[2] + dP.imag))
+    p_A, p_P = shape_part[0] + dA, complex(shape_part[1] + dP.real, shape_part[2] + dP.imag)
+    if external_rate is not None:
+        p_A, p_P = p_A - external_rate[0], p_P - external_rate[1]
+    x = system.solve(float(dPsi), p_A, p_P)
     return np.array([x[0], x[1], x[2], dPsi])
 
 
@@ -648,20 +652,21 @@ class LoadRecorder:
         self.pending = np.zeros(3)
 
     def loads(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
-              ev: Evaluation) -> Loads:
+              ev: Evaluation, external_rate: tuple[float, complex] | None = None) -> Loads:
         """Loads of one evaluation ``ev`` (:class:`~taichi_fish.model.dynamics.Evaluation` with
-        all vortices as targets) at ``pose`` with controller state ``ctrl``."""
+        all vortices as targets) at ``pose`` with controller state ``ctrl`` (``external_rate``:
+        of the drag's impulse, :func:`body_acceleration`)."""
         system = ev.system
         q = np.append(ev.q, ev.Psi)
         wake = wake_rates(system.shape, pose.theta, q, ev.zeta, gamma, ev.dZ)
         rates = ShapeRates(system)
-        dq = body_acceleration(system, rates, q, input_rate(gait, pose, ctrl, q), wake)
+        dq = body_acceleration(system, rates, q, input_rate(gait, pose, ctrl, q), wake, external_rate)
         return pressure_loads(system, pose.theta, q, dq, wake, rates)
 
     def columns(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
-                ev: Evaluation) -> dict[str, float]:
+                ev: Evaluation, external_rate: tuple[float, complex] | None = None) -> dict[str, float]:
         """LOAD_COLUMNS of ``ev`` and SHED_COLUMNS (the pending shed impulses, then reset)."""
-        out = self.loads(gait, pose, ctrl, gamma, ev).columns()
+        out = self.loads(gait, pose, ctrl, gamma, ev, external_rate).columns()
         out.update(zip(SHED_COLUMNS, (float(v) for v in self.pending), strict=True))
         self.pending = np.zeros(3)
         return out

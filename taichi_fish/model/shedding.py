@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import Dynamics
+from .dynamics import Dynamics, solve
 from .momentum import vortex_impulse
 
 
@@ -29,10 +29,12 @@ class Shed:
 
 def shed_vortex(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, Psi: float,
                 Z: np.ndarray, gamma: np.ndarray, placement: float = 1.5,
-                positions=None) -> Shed:
+                positions=None, external: tuple[float, complex] | None = None) -> Shed:
     """Strength and position of the vortex shed at this instant (nothing is modified).
     ``positions``: a kernel buffer already holding Z (``Dynamics.edge_sums``), or None; with
-    one, Z is only counted (``Z.shape[0]``: held positions, ``model.positions``, will do)."""
+    one, Z is only counted (``Z.shape[0]``: held positions, ``model.positions``, will do).
+    ``external``: the drag's (A_ext, P_ext) (MODEL.md section 10), which a shed does not change:
+    the balance before and after it has that right-hand side."""
     system = dyn.system(zeta_y)
     shape = system.shape
     zeta_te = shape.zeta_te
@@ -40,7 +42,7 @@ def shed_vortex(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, Psi: fl
     zeta_n = placement * zeta_te
     A_n, P_n = vortex_impulse(system, np.array([zeta_n]), np.array([1.0]))
 
-    q0 = system.solve(Psi, A_v, P_v)
+    q0 = solve(system, Psi, A_v, P_v, external)
     q1 = system.solve(0.0, A_n, P_n)  # linear in gamma_n; Psi enters q0 only
     image_n = shape.r_c**2 / np.conj(zeta_n)
     E0 = system.body_potential(*q0, Psi).derivative(zeta_te) + edge

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..base import faults
+from .drag import Drag, DragLaw, make_drag
 from .dynamics import Dynamics, Evaluation
 from .inputs import Gait, Pose
 from .loads import LoadRecorder
@@ -96,11 +97,15 @@ class SimState:
     t_shed: np.ndarray = field(default_factory=lambda: np.zeros(0))
     n_shed: int = 0
     n_removed: int = 0
+    #: the drag's impulse states (MODEL.md section 10): world-frame linear impulse Pi and
+    #: angular impulse Lambda about the world origin of body and fluid; zero without drag
+    Pi: complex = 0j
+    Lam: float = 0.0
 
     def copy(self) -> SimState:
         c = SimState(self.step, self.theta, self.z0, self.zeta_y, self.ctrl.copy(),
                      _NO_WAKE, self.gamma.copy(), self.t_shed.copy(), self.n_shed,
-                     self.n_removed)
+                     self.n_removed, self.Pi, self.Lam)
         if self._held is not None:  # shared: held positions never change (model.positions)
             c._held, c._Z = self._held, self._Z
         else:
@@ -166,7 +171,12 @@ class Simulation:
     far-wake merging after each shed, see :mod:`taichi_fish.vortex_sums.wake_management`; None: off),
     ``resolve_fraction`` (step refinement, see RESOLVE_FRACTION; None: that default, 0: off),
     ``refinement`` ("local" or "full", see REFINEMENTS) and ``forces`` (record the loads of
-    :mod:`taichi_fish.model.loads` in every row; diagnostics only, the trajectory is the same).
+    :mod:`taichi_fish.model.loads` in every row; diagnostics only, the trajectory is the same)
+    and ``drag`` (the drag law of MODEL.md section 10, or None; a law with every coefficient
+    zero is None: the step then computes nothing of it and is the paper's, bit for bit).
+
+    With drag, an RK state or rate tuple has a sixth slot: (Pi, Lambda) of the state, resp.
+    their rates (F_w, dLambda/dt) (:mod:`taichi_fish.model.drag`); without, it has five.
     """
 
     def __init__(self, dynamics: Dynamics, gait: Gait, dt: float = 0.001,
@@ -174,7 +184,7 @@ class Simulation:
                  record_every: int = 1, state: SimState | None = None,
                  merge: tuple[float, float] | None = None,
                  resolve_fraction: float | None = None, refinement: str = "local",
-                 forces: bool = False):
+                 forces: bool = False, drag: DragLaw | None = None):
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"integrator.dt must be > 0, got {dt!r}")
         if refinement not in REFINEMENTS:
@@ -211,6 +221,8 @@ class Simulation:
         self.resolve_fraction = RESOLVE_FRACTION if resolve_fraction is None else float(resolve_fraction)
         #: loads (force, torque, power, shed impulses) per row, or None (off)
         self.loads = LoadRecorder() if forces else None
+        #: the drag on the body (MODEL.md section 10), or None (off)
+        self.drag: Drag | None = make_drag(drag)
 
     @property
     def t(self) -> float:
@@ -218,25 +230,57 @@ class Simulation:
 
     # --- one right-hand side -------------------------------------------------------------
     def _rhs(self, t: float, theta: float, z0: complex, zeta_y: float, ctrl: np.ndarray,
-             Z: np.ndarray):
-        """Rates of (theta, z0, zeta_y, ctrl, Z) on host arrays, with the evaluation and the
-        pose (the steps use :meth:`_rhs_first`, :meth:`_stage` and ``model.local_wake``'s
-        buffers; this is the plain form, e.g. for checking their pieces)."""
+             Z: np.ndarray, *impulse):
+        """Rates of (theta, z0, zeta_y, ctrl, Z[, impulse]) on host arrays, with the evaluation
+        and the pose (the steps use :meth:`_rhs_first`, :meth:`_stage` and
+        ``model.local_wake``'s buffers; this is the plain form, e.g. for checking their pieces)."""
         pose = Pose(t, theta, z0, zeta_y)
         Psi, dctrl = self.gait.rates(pose, ctrl)
-        ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma)
-        return _rates(ev.q, theta, Psi, dctrl, ev.dZ), ev, pose
+        ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma,
+                               external=self._external(theta, z0, impulse))
+        return self._body_rates(ev, theta, z0, Psi, dctrl, ev.dZ), ev, pose
+
+    def _external(self, theta: float, z0: complex, impulse: tuple) -> tuple[float, complex] | None:
+        """The drag's (A_ext, P_ext) of a state whose impulse slot is ``impulse`` (``()``: none)."""
+        return None if self.drag is None else self.drag.external(theta, z0, impulse[0])
+
+    def _external_now(self) -> tuple[float, complex] | None:
+        """:meth:`_external` of the current state."""
+        s = self.state
+        return None if self.drag is None else self.drag.external(s.theta, s.z0, (s.Pi, s.Lam))
+
+    def _body_rates(self, ev: Evaluation, theta: float, z0: complex, Psi: float, dctrl,
+                    dZ: np.ndarray) -> tuple:
+        """:func:`_rates` of an evaluation, with the drag's impulse rates in a sixth slot."""
+        k = _rates(ev.q, theta, Psi, dctrl, dZ)
+        if self.drag is None:
+            return k
+        return k + (self.drag.rates(ev.system, theta, z0, ev.q, Psi),)
+
+    def _state_tuple(self, wake) -> tuple:
+        """(theta, z0, zeta_y, ctrl, wake) of the state, with (Pi, Lambda) if there is drag."""
+        s = self.state
+        y = (s.theta, s.z0, s.zeta_y, s.ctrl, wake)
+        return y if self.drag is None else y + ((s.Pi, s.Lam),)
+
+    def _set_body(self, y: tuple) -> None:
+        """Take the body part (theta, z0, zeta_y, ctrl[, impulse]) of an RK result ``y``."""
+        s = self.state
+        s.theta, s.z0, s.zeta_y, s.ctrl = float(y[0]), complex(y[1]), float(y[2]), y[3]
+        if self.drag is not None:
+            s.Pi, s.Lam = complex(y[5][0]), float(y[5][1])
 
     def _stage(self, t: float, y: tuple, S: np.ndarray, n: int) -> tuple:
         """Rates of an RK stage whose n vortices are at the kernel buffer ``S``; the vortex
         rates go to the stepper's K buffer (the tuple has an empty wake in their place)."""
-        theta, z0, zeta_y, ctrl, _ = y
+        theta, z0, zeta_y, ctrl = y[0], y[1], y[2], y[3]
         Psi, dctrl = self.gait.rates(Pose(t, theta, z0, zeta_y), ctrl)
-        ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, S, n, self.state.gamma, self._stepper.K)
-        return _rates(ev.q, theta, Psi, dctrl, _NO_WAKE)
+        ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, S, n, self.state.gamma, self._stepper.K,
+                                    external=self._external(theta, z0, y[5:]))
+        return self._body_rates(ev, theta, z0, Psi, dctrl, _NO_WAKE)
 
     def _rhs_first(self, t: float, theta: float, z0: complex, zeta_y: float, ctrl: np.ndarray,
-                   Z: np.ndarray) -> tuple:
+                   Z: np.ndarray, *impulse) -> tuple:
         """:meth:`_rhs` of a step's k1 on the stepper's buffers: the rates (with an empty wake
         slot: dZ/dt is in ``WakeStepper.K1`` and read from ``ev.dZ`` on demand), the
         evaluation and the pose."""
@@ -245,9 +289,9 @@ class Simulation:
         ws = self._wake_stepper()
         ws.load(Z)
         ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, ws.Z, ws.n, self.state.gamma, ws.K1,
-                                    first_wake=ws.wake1)
+                                    first_wake=ws.wake1, external=self._external(theta, z0, impulse))
         ws.keep(ev)
-        return _rates(ev.q, theta, Psi, dctrl, _NO_WAKE), ev, pose
+        return self._body_rates(ev, theta, z0, Psi, dctrl, _NO_WAKE), ev, pose
 
     def _wake_stepper(self) -> WakeStepper:
         if self._stepper is None:  # made late: Taichi is started by then
@@ -422,7 +466,7 @@ class Simulation:
         replaces, so a false alarm is cheap); as in :meth:`_end_check`, the kernel's ratio is
         rechecked by the host's :func:`radial_rate` near the threshold."""
         s = self.state
-        k1, ev = self._first_stage(t, (s.theta, s.z0, s.zeta_y, s.ctrl, s.positions), record)
+        k1, ev = self._first_stage(t, self._state_tuple(s.positions), record)
         ws = self._stepper
         n = ws.n
         fraction = self.resolve_fraction
@@ -432,15 +476,14 @@ class Simulation:
         if predict and (bad or ratio > 1.0 - RATIO_MARGIN):
             rate = radial_rate(shape, s.theta, s.z0, ev.zeta, k1[:4] + (ev.dZ,))
             self._check_radial(np.abs(ev.zeta), np.abs(rate) * dt)
-        y = (s.theta, s.z0, s.zeta_y, s.ctrl, _NO_WAKE)
+        y = self._state_tuple(_NO_WAKE)
         a = k1
         b = self._stage(t + 0.5 * dt, _shifted(y, a, 0.5 * dt), ws.S, n)
         ws.next(0.5 * dt)
         c = self._stage(t + 0.5 * dt, _shifted(y, b, 0.5 * dt), ws.S, n)
         ws.next(dt)
         d = self._stage(t + dt, _shifted(y, c, dt), ws.S, n)
-        theta, z0, zeta_y, ctrl, _ = self._project(_rk4_combine(y, a, b, c, d, dt))
-        s.theta, s.z0, s.zeta_y, s.ctrl = float(theta), complex(z0), float(zeta_y), ctrl
+        self._set_body(self._project(_rk4_combine(y, a, b, c, d, dt)))
         # Taichi-owned, the end positions stay on the device (held)
         s.positions, tests = ws.end(dt, self.dyn.shape(s.zeta_y), s.theta, s.z0, fraction)
         return ev, tests
@@ -509,11 +552,11 @@ class Simulation:
             raise _LocalFailed
         C, R = np.flatnonzero(near).astype(np.int32), np.flatnonzero(~near).astype(np.int32)
         Z0 = s.Z
-        y0 = (s.theta, s.z0, s.zeta_y, s.ctrl, Z0)
+        y0 = self._state_tuple(Z0)
         k1, ev1 = self._first_stage(t0, y0, record=s.step % self.record_every == 0,
                                     on_buffers=False)
         dZ1 = ev1.dZ
-        k1_fast = k1[:4] + (dZ1[C],)
+        k1_fast = k1[:4] + (dZ1[C],) + k1[5:]
         lw = self._local_wake()
         lw.start(Z0, dZ1, C, R, r0)
         n, gamma = Z0.shape[0], s.gamma
@@ -525,17 +568,17 @@ class Simulation:
             theta, z0, zeta_y, ctrl = y[:4]
             Psi, dctrl = self.gait.rates(Pose(t, theta, z0, zeta_y), ctrl)
             ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, lw.P, n, gamma, out,
-                                        targets=targets)
-            return ev.q, theta, Psi, dctrl
+                                        targets=targets, external=self._external(theta, z0, y[5:]))
+            return ev, theta, z0, Psi, dctrl
 
         def fast_rates(t: float, y: tuple) -> tuple:
-            q, theta, Psi, dctrl = rates(t, y, C, lw.VC)
-            return _rates(q, theta, Psi, dctrl, lw.near_rates())
+            ev, theta, z0, Psi, dctrl = rates(t, y, C, lw.VC)
+            return self._body_rates(ev, theta, z0, Psi, dctrl, lw.near_rates())
 
         def substepped(far_at: Callable[[float], None]) -> dict[int, tuple]:
             """Body and C through the substeps (the far set placed by ``far_at(t)`` at each
             evaluation); their state after each substep (1-based)."""
-            y = y0[:4] + (Z0[C],)
+            y = y0[:4] + (Z0[C],) + y0[5:]
             zeta = zeta0[C]
             out = {}
             for i in range(substeps):
@@ -551,7 +594,7 @@ class Simulation:
                 far_at(t + h)
                 d = fast_rates(t + h, _shifted(y, c, h))
                 y = self._project(_rk4_combine(y, a, b, c, d, h))
-                zeta1 = circle_plane(self.dyn, *y[:3], y[4])
+                zeta1 = circle_plane(self.dyn, y[0], y[1], y[2], y[4])
                 if substeps < MAX_SUBSTEPS:
                     self._check_resolved(zeta, zeta1)
                 if zeta1.size and np.min(np.abs(zeta1)) - self.dyn.r_c < TOUCH_DISTANCE:
@@ -581,10 +624,10 @@ class Simulation:
                 raise _LocalFailed from None
         # pass 3: body and C again, the far set on the Hermite curve of pass 2 (its end
         # velocity is that of the RK4 estimate of the end)
-        theta, z0, zeta_y, ctrl, ZC1 = substepped(lambda t: lw.far_hermite((t - t0) / H, H))[substeps]
-        s.theta, s.z0, s.zeta_y, s.ctrl = float(theta), complex(z0), float(zeta_y), ctrl
+        y1 = substepped(lambda t: lw.far_hermite((t - t0) / H, H))[substeps]
+        self._set_body(y1)
         Z = np.empty_like(Z0)
-        Z[C], Z[R] = ZC1, lw.far_positions()
+        Z[C], Z[R] = y1[4], lw.far_positions()
         s.Z = Z
         self._remove_touching()
         self._end_step()
@@ -601,7 +644,8 @@ class Simulation:
         positions = s.positions
         held = self._stepper.holding(positions) if self._stepper is not None else None
         new = shed_vortex(self.dyn, s.theta, s.z0, s.zeta_y, Psi,
-                          s.Z if held is None else positions, s.gamma, self.placement, held)
+                          s.Z if held is None else positions, s.gamma, self.placement, held,
+                          self._external_now())
         clear = self._is_clear()
         on_device = s.held is not None and s.held.on_device  # then the new one joins the tail
         s.positions = s.held.appended(new.Z) if on_device else np.append(s.Z, new.Z)
@@ -677,8 +721,14 @@ class Simulation:
     def _record(self, pose: Pose, ev: Evaluation) -> None:
         s = self.state
         extra = self.gait.outputs(pose, s.ctrl)
+        drag = self.drag
         if self.loads is not None:
-            extra.update(self.loads.columns(self.gait, pose, s.ctrl, s.gamma, ev))
+            # with drag the balance's right-hand side has a rate (MODEL.md section 10)
+            rate = None if drag is None else drag.external_rate(
+                ev.system, pose.theta, pose.z0, (s.Pi, s.Lam), ev.q, ev.Psi)
+            extra.update(self.loads.columns(self.gait, pose, s.ctrl, s.gamma, ev, rate))
+        if drag is not None:
+            extra.update(drag.columns(ev.system, pose.theta, ev.q, ev.Psi))
         if self.extra_columns is None:
             self.extra_columns = list(extra)
         self.max_residual = max(self.max_residual, ev.residual)
@@ -688,13 +738,17 @@ class Simulation:
              float(s.n_vortices), ev.residual] + [extra[k] for k in self.extra_columns]
         )
 
-    def record_now(self) -> None:
-        """Record the current state (used at the end of a run)."""
+    def evaluate_now(self) -> tuple[Pose, Evaluation]:
+        """The pose and a full evaluation (all vortices) of the current state."""
         s = self.state
         pose = Pose(self.t, s.theta, s.z0, s.zeta_y)
         Psi, _ = self.gait.rates(pose, s.ctrl)
-        ev = self.dyn.evaluate(s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma)
-        self._record(pose, ev)
+        return pose, self.dyn.evaluate(s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma,
+                                       external=self._external_now())
+
+    def record_now(self) -> None:
+        """Record the current state (used at the end of a run)."""
+        self._record(*self.evaluate_now())
 
     def run(self, t_end: float, callback: Callable[[Simulation], None] | None = None) -> None:
         """Advance to ``t_end`` (rounded to whole steps) and record the final state."""
@@ -757,23 +811,32 @@ def _rates(q: np.ndarray, theta: float, Psi: float, dctrl, dZ: np.ndarray) -> tu
 
 
 def _shifted(y: tuple, k: tuple, h: float) -> tuple:
-    """The RK stage state y + h k of y = (theta, z0, zeta_y, ctrl, Z), componentwise (an empty
-    controller state or wake, as for open-loop gaits, is passed through: numpy's cost is per
-    call, not per element). Written out: it runs at every stage."""
-    theta, z0, zeta_y, ctrl, Z = y
-    return (theta + h * k[0], z0 + h * k[1], zeta_y + h * k[2],
-            ctrl if _empty(ctrl) else ctrl + h * k[3], Z if _empty(Z) else Z + h * k[4])
+    """The RK stage state y + h k of y = (theta, z0, zeta_y, ctrl, Z[, (Pi, Lambda)]),
+    componentwise (an empty controller state or wake, as for open-loop gaits, is passed
+    through: numpy's cost is per call, not per element). Written out: it runs at every stage."""
+    theta, z0, zeta_y, ctrl, Z = y[0], y[1], y[2], y[3], y[4]
+    out = (theta + h * k[0], z0 + h * k[1], zeta_y + h * k[2],
+           ctrl if _empty(ctrl) else ctrl + h * k[3], Z if _empty(Z) else Z + h * k[4])
+    if len(y) == 5:
+        return out
+    (Pi, Lam), (dPi, dLam) = y[5], k[5]
+    return out + ((Pi + h * dPi, Lam + h * dLam),)
 
 
 def _rk4_combine(y: tuple, k1: tuple, k2: tuple, k3: tuple, k4: tuple, h: float) -> tuple:
     """y + h/6 (k1 + 2 k2 + 2 k3 + k4), componentwise as :func:`_shifted`."""
     w = h / 6.0
-    theta, z0, zeta_y, ctrl, Z = y
-    return (theta + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-            z0 + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-            zeta_y + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-            ctrl if _empty(ctrl) else ctrl + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-            Z if _empty(Z) else Z + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
+    theta, z0, zeta_y, ctrl, Z = y[0], y[1], y[2], y[3], y[4]
+    out = (theta + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+           z0 + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+           zeta_y + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+           ctrl if _empty(ctrl) else ctrl + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+           Z if _empty(Z) else Z + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
+    if len(y) == 5:
+        return out
+    (Pi, Lam), a, b, c, d = y[5], k1[5], k2[5], k3[5], k4[5]
+    return out + ((Pi + w * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0]),
+                   Lam + w * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1])),)
 
 
 def _empty(y) -> bool:

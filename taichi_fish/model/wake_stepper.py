@@ -124,7 +124,7 @@ class WakeStepper:
         n = self.n
         if not n:
             return 0.0, 0
-        Omega, dz0, Psi, _, _ = k1
+        Omega, dz0, Psi = k1[0], k1[1], k1[2]  # (a sixth slot, the drag's impulse, is not read)
         zc = shape.zeta_c
         dzc = shape.dzeta_c
         self._p_start.values[:] = (zc.real, zc.imag, shape.alpha, dzc.real, dzc.imag, shape.dalpha,

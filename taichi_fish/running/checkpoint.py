@@ -41,6 +41,9 @@ _LAYOUT = {
     "refinement": ("i", 1), "extra_columns": ("U", 0), "dt": ("f", 0), "outputs": ("U", 0),
     "shed_pending": ("f", 1),
 }
+#: Arrays a checkpoint holds only for some runs: ``impulse`` = (Re Pi, Im Pi, Lambda), the drag's
+#: impulse states (MODEL.md section 10), only with drag (without, the file is as before).
+_OPTIONAL = {"impulse": ("f", 1)}
 
 
 def _digest(arrays: dict[str, np.ndarray]) -> str:
@@ -80,6 +83,8 @@ def save(path: str | os.PathLike, sim: Simulation, outputs: dict[str, Any] | Non
         "outputs": np.asarray(json.dumps(outputs if outputs is not None else {})),
         "shed_pending": _shed_pending(sim, late_rows),
     }
+    if sim.drag is not None:
+        arrays["impulse"] = np.array([s.Pi.real, s.Pi.imag, s.Lam])
     buf = io.BytesIO()  # O(N): the state only
     np.savez_compressed(buf, magic=np.asarray(MAGIC), format=np.asarray(FORMAT, dtype=np.int64),
                         checksum=np.asarray(_digest(arrays)), **arrays)
@@ -139,14 +144,16 @@ def load(path: str | os.PathLike) -> dict[str, Any]:
             missing = [k for k in (*_LAYOUT, "checksum") if k not in d.files]
             if missing:
                 raise BadFileError(path, f"is missing {', '.join(missing)}: not a complete checkpoint")
-            ckpt = {k: d[k] for k in _LAYOUT}
+            ckpt = {k: d[k] for k in (*_LAYOUT, *_OPTIONAL) if k in d.files}
             checksum = str(d["checksum"])
     except BadFileError:
         raise
     except Exception as exc:  # noqa: BLE001 - zip, zlib, npy header: any failure means a broken file
         raise BadFileError(path, f"cannot be read as a checkpoint, it is truncated or damaged "
                                  f"({type(exc).__name__}: {exc})") from None
-    for key, (kind, ndim) in _LAYOUT.items():
+    for key, (kind, ndim) in {**_LAYOUT, **_OPTIONAL}.items():
+        if key not in ckpt:
+            continue
         a = ckpt[key]
         if a.dtype.kind != kind or a.ndim != ndim:
             raise BadFileError(path, f"holds {key} as {a.dtype} with {a.ndim} dimension(s), expected "
@@ -159,11 +166,30 @@ def load(path: str | os.PathLike) -> dict[str, Any]:
     except ValueError as exc:
         raise BadFileError(path, f"holds unreadable metadata ({exc})") from None
     n = ckpt["Z"].size
+    if "impulse" in ckpt and ckpt["impulse"].size != 3:
+        raise BadFileError(path, f"holds {ckpt['impulse'].size} drag impulse values, expected 3 "
+                                 "(Re Pi, Im Pi, Lambda)")
     if ckpt["gamma"].size != n or ckpt["t_shed"].size != n or ckpt["pose"].size != 4:
         raise BadFileError(path, f"holds {n} vortex positions but {ckpt['gamma'].size} strengths and "
                                  f"{ckpt['t_shed'].size} shedding times")
     ckpt["path"] = path
     return ckpt
+
+
+def _impulse(sim: Simulation, ckpt: dict[str, Any], where) -> tuple[complex, float]:
+    """(Pi, Lambda) of a checkpoint: zero for one written without drag (format 2 has no
+    ``impulse`` then), which only a run without drag can continue from."""
+    if "impulse" not in ckpt:
+        if sim.drag is not None and ckpt["step"] > 0:
+            raise BadFileError(where, f"is a checkpoint of format {FORMAT} written without drag (it "
+                                      "holds no impulse Pi, Lambda), but the run's config.toml has a "
+                                      "[drag] coefficient > 0: config.toml was changed")
+        return 0j, 0.0
+    re, im, lam = (float(v) for v in ckpt["impulse"])
+    if sim.drag is None and (re, im, lam) != (0.0, 0.0, 0.0):
+        raise BadFileError(where, "holds the impulse of a run with drag, but the run's config.toml "
+                                  "has every [drag] coefficient 0: config.toml was changed")
+    return complex(re, im), lam
 
 
 def restore(sim: Simulation, ckpt: dict[str, Any]) -> dict[str, Any]:
@@ -180,10 +206,11 @@ def restore(sim: Simulation, ckpt: dict[str, Any]) -> dict[str, Any]:
                                   f"has {np.size(sim.state.ctrl)}: config.toml was changed")
     theta, x, y, zeta_y = (float(v) for v in ckpt["pose"])
     n_shed, n_removed = (int(v) for v in ckpt["counts"])
+    Pi, Lam = _impulse(sim, ckpt, where)
     sim.state = SimState(int(ckpt["step"]), theta, complex(x, y), zeta_y,
                          ckpt["ctrl"].astype(np.float64), ckpt["Z"].astype(np.complex128),
                          ckpt["gamma"].astype(np.float64), ckpt["t_shed"].astype(np.float64),
-                         n_shed, n_removed)
+                         n_shed, n_removed, Pi, Lam)
     # A row at (or after) the checkpoint time was the final record of a stopped run; the
     # continued run records that instant itself, exactly as an uninterrupted run would.
     t_now = sim.state.step * sim.dt

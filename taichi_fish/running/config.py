@@ -115,6 +115,18 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "merge_tolerance": Key(1e-8, float, "bound on the velocity error a merge may cause at the "
                                "body", _positive, "> 0"),
     },
+    "drag": {  # MODEL.md section 10, an extension (not in the paper): every coefficient 0 is off
+        "k_t": Key(0.0, float, "extension, not in the paper: linear drag along the chord, "
+                   "F_t = -(k_t + c_t |v_cm|) v_t on the centroid velocity (0: the paper's ideal "
+                   "fluid)", _nonneg, ">= 0"),
+        "k_n": Key(0.0, float, "linear drag across the chord, F_n = -(k_n + c_n |v_cm|) v_n",
+                   _nonneg, ">= 0"),
+        "c_t": Key(0.0, float, "quadratic drag along the chord (times |v_cm|)", _nonneg, ">= 0"),
+        "c_n": Key(0.0, float, "quadratic drag across the chord (times |v_cm|)", _nonneg, ">= 0"),
+        "k_r": Key(0.0, float, "linear rotational drag, tau = -(k_r + c_r |Omega|) Omega about "
+                   "the centroid", _nonneg, ">= 0"),
+        "c_r": Key(0.0, float, "quadratic rotational drag (times |Omega|)", _nonneg, ">= 0"),
+    },
     "start": {
         "x": Key(0.0, float, "x of the body-frame origin at t = 0 (the fish starts at rest)"),
         "y": Key(0.0, float, "y of the body-frame origin at t = 0"),

@@ -22,6 +22,7 @@ import numpy as np
 
 from ..base import faults
 from ..base.errors import BadFileError
+from ..model.drag import DRAG_COLUMNS, DragTotals
 from ..model.loads import SHED_COLUMNS
 from ..model.simulation import Simulation
 from .metrics import RowTotals
@@ -125,6 +126,10 @@ class StreamedOutputs:
         self.totals: RowTotals | None = None
         self._totals_state: dict[str, Any] | None = pos.get("totals")
         self._totals_before = self._totals_state
+        # summary.json's drag_work (model.drag.DragTotals; a run with drag), kept the same way
+        self.drag_totals: DragTotals | None = None
+        self._drag_state: dict[str, Any] | None = pos.get("drag_totals")
+        self._drag_before = self._drag_state
 
     @classmethod
     def reopen(cls, out: str | os.PathLike, positions: dict[str, Any]) -> StreamedOutputs:
@@ -154,14 +159,19 @@ class StreamedOutputs:
         # what a checkpoint at that row's instant keeps, see position)
         self.tables[TRAJECTORY].write_rows(traj_header, [[row[i] for i in traj_ix] for row in rows])
         self.tables[DIAGNOSTICS].write_rows(diag_header, [[row[i] for i in diag_ix] for row in rows])
-        totals = self.totals
+        totals, drag = self.totals, self.drag_totals
         for row in rows[:-1]:
             totals.add(row)
+            if drag is not None:
+                drag.add(row)
         last = rows[-1]
         self._last_t_before = rows[-2][0] if len(rows) > 1 else self.last_t
         self.last_t = last[0]
         self._totals_before = totals.state()
         totals.add(last)
+        if drag is not None:
+            self._drag_before = drag.state()
+            drag.add(last)
         self.last_row = last
         sim.rows.clear()
 
@@ -174,6 +184,9 @@ class StreamedOutputs:
             self.totals = RowTotals(names, foil["r_c"], foil["mu"])
             if self._totals_state:
                 self.totals.restore(self._totals_state)
+            self.drag_totals = DragTotals.for_columns(names)
+            if self.drag_totals is not None and self._drag_state:
+                self.drag_totals.restore(self._drag_state)
         return self.totals
 
     def flush(self) -> None:
@@ -193,6 +206,8 @@ class StreamedOutputs:
             out[name] = list(table._before) if late else [table.offset, table.rows]
         out["last_row_t"] = self._last_t_before if late else self.last_t
         out["totals"] = self._totals_before if late else (self.totals.state() if self.totals else None)
+        drag = self.drag_totals
+        out["drag_totals"] = self._drag_before if late else (drag.state() if drag else self._drag_state)
         return out
 
     def late_rows(self, t_now: float, dt: float) -> list[list[float]]:
@@ -248,12 +263,14 @@ def check_table(path: Path, offset: int, rows: int) -> None:
 
 
 def read_path(out: str | os.PathLike, loads: bool = False) -> dict[str, np.ndarray]:
-    """Columns t, x, y, theta, zeta_y (and with ``loads`` Fx, Fy, torque, power) of
-    ``out/trajectory.csv``, by header name, for the final plots."""
+    """Columns t, x, y, theta, zeta_y (and with ``loads`` Fx, Fy, torque, power, and the drag's
+    columns if the run has them) of ``out/trajectory.csv``, by header name, for the final plots."""
     path = Path(out) / TRAJECTORY
     with open(path) as f:
         header = f.readline().strip().split(",")
     names = ["t", "x", "y", "theta", "zeta_y"] + (["Fx", "Fy", "torque", "power"] if loads else [])
+    if loads and "drag_x" in header:
+        names += list(DRAG_COLUMNS)
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2,
                       usecols=[header.index(n) for n in names])
     return {name: data[:, i] for i, name in enumerate(names)}

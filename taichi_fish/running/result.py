@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..base.atomic_io import atomic_path, write_text
+from ..model.drag import drag_work
 from ..model.loads import load_summary
 from ..model.simulation import BASE_COLUMNS
 from . import config as config_mod
@@ -44,6 +45,8 @@ class Result:
     #: A streamed run's row sums (``running.metrics.RowTotals``): summary.json takes the metrics
     #: and the load summary from them, since ``trajectory`` then holds only the last row.
     totals: Any = None
+    #: Its ``model.drag.DragTotals`` (drag_work), for a run with drag; like ``totals``.
+    drag_totals: Any = None
 
     def __getattr__(self, name: str) -> np.ndarray:
         traj = self.__dict__.get("trajectory", {})
@@ -78,10 +81,13 @@ class Result:
         # whether the rows were streamed (totals) or are all here.
         if self.totals is not None:
             out.update(self.totals.summary(self.wake_Z.size, self.n_refined, self.wall_time))
+            if self.drag_totals is not None:  # drag_work, the integral of the dissipation
+                out.update(self.drag_totals.summary())
             return out
         out.update(run_metrics(t, self.wake_Z.size, self.n_refined, self.wall_time))
         if "power" in t:
             out.update(load_summary(t, self.config["foil"]["r_c"], self.config["foil"]["mu"]))
+        out.update(drag_work(t))
         return out
 
     def save(self, out_dir: str | os.PathLike, plot: bool = True, tables: bool = True) -> Path:

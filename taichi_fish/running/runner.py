@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..base import backend
+from ..model.drag import DragLaw
 from ..model.dynamics import Dynamics
 from ..model.inputs import Pose
 from ..model.simulation import SimState, Simulation
@@ -82,6 +83,7 @@ def build(config: ConfigLike | None = None, gait: Gait | None = None) -> Simulat
         refinement=cfg["integrator"]["refinement"],
         state=start_state(cfg, gait),
         forces=cfg["output"]["forces"],
+        drag=DragLaw.from_config(cfg["drag"]),
     )
     sim.config = cfg
     return sim
@@ -267,6 +269,7 @@ def _execute(sim: Simulation, out, progress: bool, plot: bool, resumed: bool,
     names = sim.row_columns()
     result = result_of(sim, time.perf_counter() - start, status, tables.last_trajectory(names))
     result.totals = tables.totals_for(sim)  # summary.json's sums, accumulated as rows were written
+    result.drag_totals = tables.drag_totals
     result.save(out, plot=False, tables=False)  # the tables are streamed
     if plot:  # the one place the whole path is read back: a few columns, at the end
         replace(result, trajectory=read_path(out, loads="power" in names)).save_plot(out)
