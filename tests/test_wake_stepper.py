@@ -43,7 +43,7 @@ def _stepped(rng, n, predict=True):
 @pytest.mark.parametrize("n", [1, 7, 1000, SERIAL_BELOW + 5])
 def test_stage_kernels_equal_the_numpy_rk4_bit_for_bit(n, rng):
     """S = Z + h K per stage and Z + h/6 (K1 + 2 K2 + 2 K3 + K4) at the end, as
-    ``simulation._shifted`` / ``_rk4_combine`` write them in numpy (serial and parallel)."""
+    ``rk_state.shifted`` / ``rk4_combine`` write them in numpy (serial and parallel)."""
     ws, dyn, v, _ = _stepped(rng, n)
     Z, k1, dt = v["Z"], v["k1"][4], v["dt"]
     assert np.array_equal(complex_view(ws.S)[:n], Z + 0.5 * dt * k1)

@@ -23,6 +23,16 @@ from .inputs import Gait, Pose
 from .loads import LoadRecorder
 from .local_wake import LocalWake
 from .positions import HeldPositions
+from .rk_state import (
+    NO_WAKE,
+    body_rates,
+    external,
+    external_now,
+    rk4_combine,
+    set_body,
+    shifted,
+    state_tuple,
+)
 from .shape import Shape
 from .shedding import shed_vortex
 from .wake_stepper import GAP_MARGIN, RATIO_MARGIN, WakeStepper
@@ -104,7 +114,7 @@ class SimState:
 
     def copy(self) -> SimState:
         c = SimState(self.step, self.theta, self.z0, self.zeta_y, self.ctrl.copy(),
-                     _NO_WAKE, self.gamma.copy(), self.t_shed.copy(), self.n_shed,
+                     NO_WAKE, self.gamma.copy(), self.t_shed.copy(), self.n_shed,
                      self.n_removed, self.Pi, self.Lam)
         if self._held is not None:  # shared: held positions never change (model.positions)
             c._held, c._Z = self._held, self._Z
@@ -237,38 +247,8 @@ class Simulation:
         pose = Pose(t, theta, z0, zeta_y)
         Psi, dctrl = self.gait.rates(pose, ctrl)
         ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma,
-                               external=self._external(theta, z0, impulse))
-        return self._body_rates(ev, theta, z0, Psi, dctrl, ev.dZ), ev, pose
-
-    def _external(self, theta: float, z0: complex, impulse: tuple) -> tuple[float, complex] | None:
-        """The drag's (A_ext, P_ext) of a state whose impulse slot is ``impulse`` (``()``: none)."""
-        return None if self.drag is None else self.drag.external(theta, z0, impulse[0])
-
-    def _external_now(self) -> tuple[float, complex] | None:
-        """:meth:`_external` of the current state."""
-        s = self.state
-        return None if self.drag is None else self.drag.external(s.theta, s.z0, (s.Pi, s.Lam))
-
-    def _body_rates(self, ev: Evaluation, theta: float, z0: complex, Psi: float, dctrl,
-                    dZ: np.ndarray) -> tuple:
-        """:func:`_rates` of an evaluation, with the drag's impulse rates in a sixth slot."""
-        k = _rates(ev.q, theta, Psi, dctrl, dZ)
-        if self.drag is None:
-            return k
-        return k + (self.drag.rates(ev.system, theta, z0, ev.q, Psi),)
-
-    def _state_tuple(self, wake) -> tuple:
-        """(theta, z0, zeta_y, ctrl, wake) of the state, with (Pi, Lambda) if there is drag."""
-        s = self.state
-        y = (s.theta, s.z0, s.zeta_y, s.ctrl, wake)
-        return y if self.drag is None else y + ((s.Pi, s.Lam),)
-
-    def _set_body(self, y: tuple) -> None:
-        """Take the body part (theta, z0, zeta_y, ctrl[, impulse]) of an RK result ``y``."""
-        s = self.state
-        s.theta, s.z0, s.zeta_y, s.ctrl = float(y[0]), complex(y[1]), float(y[2]), y[3]
-        if self.drag is not None:
-            s.Pi, s.Lam = complex(y[5][0]), float(y[5][1])
+                               external=external(self.drag, theta, z0, impulse))
+        return body_rates(self.drag, ev, theta, z0, Psi, dctrl, ev.dZ), ev, pose
 
     def _stage(self, t: float, y: tuple, S: np.ndarray, n: int) -> tuple:
         """Rates of an RK stage whose n vortices are at the kernel buffer ``S``; the vortex
@@ -276,8 +256,8 @@ class Simulation:
         theta, z0, zeta_y, ctrl = y[0], y[1], y[2], y[3]
         Psi, dctrl = self.gait.rates(Pose(t, theta, z0, zeta_y), ctrl)
         ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, S, n, self.state.gamma, self._stepper.K,
-                                    external=self._external(theta, z0, y[5:]))
-        return self._body_rates(ev, theta, z0, Psi, dctrl, _NO_WAKE)
+                                    external=external(self.drag, theta, z0, y[5:]))
+        return body_rates(self.drag, ev, theta, z0, Psi, dctrl, NO_WAKE)
 
     def _rhs_first(self, t: float, theta: float, z0: complex, zeta_y: float, ctrl: np.ndarray,
                    Z: np.ndarray, *impulse) -> tuple:
@@ -289,9 +269,9 @@ class Simulation:
         ws = self._wake_stepper()
         ws.load(Z)
         ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, ws.Z, ws.n, self.state.gamma, ws.K1,
-                                    first_wake=ws.wake1, external=self._external(theta, z0, impulse))
+                                    first_wake=ws.wake1, external=external(self.drag, theta, z0, impulse))
         ws.keep(ev)
-        return self._body_rates(ev, theta, z0, Psi, dctrl, _NO_WAKE), ev, pose
+        return body_rates(self.drag, ev, theta, z0, Psi, dctrl, NO_WAKE), ev, pose
 
     def _wake_stepper(self) -> WakeStepper:
         if self._stepper is None:  # made late: Taichi is started by then
@@ -466,7 +446,7 @@ class Simulation:
         replaces, so a false alarm is cheap); as in :meth:`_end_check`, the kernel's ratio is
         rechecked by the host's :func:`radial_rate` near the threshold."""
         s = self.state
-        k1, ev = self._first_stage(t, self._state_tuple(s.positions), record)
+        k1, ev = self._first_stage(t, state_tuple(self.state, self.drag, s.positions), record)
         ws = self._stepper
         n = ws.n
         fraction = self.resolve_fraction
@@ -476,14 +456,14 @@ class Simulation:
         if predict and (bad or ratio > 1.0 - RATIO_MARGIN):
             rate = radial_rate(shape, s.theta, s.z0, ev.zeta, k1[:4] + (ev.dZ,))
             self._check_radial(np.abs(ev.zeta), np.abs(rate) * dt)
-        y = self._state_tuple(_NO_WAKE)
+        y = state_tuple(self.state, self.drag, NO_WAKE)
         a = k1
-        b = self._stage(t + 0.5 * dt, _shifted(y, a, 0.5 * dt), ws.S, n)
+        b = self._stage(t + 0.5 * dt, shifted(y, a, 0.5 * dt), ws.S, n)
         ws.next(0.5 * dt)
-        c = self._stage(t + 0.5 * dt, _shifted(y, b, 0.5 * dt), ws.S, n)
+        c = self._stage(t + 0.5 * dt, shifted(y, b, 0.5 * dt), ws.S, n)
         ws.next(dt)
-        d = self._stage(t + dt, _shifted(y, c, dt), ws.S, n)
-        self._set_body(self._project(_rk4_combine(y, a, b, c, d, dt)))
+        d = self._stage(t + dt, shifted(y, c, dt), ws.S, n)
+        set_body(self.state, self.drag, self._project(rk4_combine(y, a, b, c, d, dt)))
         # Taichi-owned, the end positions stay on the device (held)
         s.positions, tests = ws.end(dt, self.dyn.shape(s.zeta_y), s.theta, s.z0, fraction)
         return ev, tests
@@ -552,7 +532,7 @@ class Simulation:
             raise _LocalFailed
         C, R = np.flatnonzero(near).astype(np.int32), np.flatnonzero(~near).astype(np.int32)
         Z0 = s.Z
-        y0 = self._state_tuple(Z0)
+        y0 = state_tuple(self.state, self.drag, Z0)
         k1, ev1 = self._first_stage(t0, y0, record=s.step % self.record_every == 0,
                                     on_buffers=False)
         dZ1 = ev1.dZ
@@ -568,12 +548,12 @@ class Simulation:
             theta, z0, zeta_y, ctrl = y[:4]
             Psi, dctrl = self.gait.rates(Pose(t, theta, z0, zeta_y), ctrl)
             ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, lw.P, n, gamma, out,
-                                        targets=targets, external=self._external(theta, z0, y[5:]))
+                                        targets=targets, external=external(self.drag, theta, z0, y[5:]))
             return ev, theta, z0, Psi, dctrl
 
         def fast_rates(t: float, y: tuple) -> tuple:
             ev, theta, z0, Psi, dctrl = rates(t, y, C, lw.VC)
-            return self._body_rates(ev, theta, z0, Psi, dctrl, lw.near_rates())
+            return body_rates(self.drag, ev, theta, z0, Psi, dctrl, lw.near_rates())
 
         def substepped(far_at: Callable[[float], None]) -> dict[int, tuple]:
             """Body and C through the substeps (the far set placed by ``far_at(t)`` at each
@@ -589,11 +569,11 @@ class Simulation:
                     far_at(t)
                     a = fast_rates(t, y)
                 far_at(t + 0.5 * h)
-                b = fast_rates(t + 0.5 * h, _shifted(y, a, 0.5 * h))
-                c = fast_rates(t + 0.5 * h, _shifted(y, b, 0.5 * h))
+                b = fast_rates(t + 0.5 * h, shifted(y, a, 0.5 * h))
+                c = fast_rates(t + 0.5 * h, shifted(y, b, 0.5 * h))
                 far_at(t + h)
-                d = fast_rates(t + h, _shifted(y, c, h))
-                y = self._project(_rk4_combine(y, a, b, c, d, h))
+                d = fast_rates(t + h, shifted(y, c, h))
+                y = self._project(rk4_combine(y, a, b, c, d, h))
                 zeta1 = circle_plane(self.dyn, y[0], y[1], y[2], y[4])
                 if substeps < MAX_SUBSTEPS:
                     self._check_resolved(zeta, zeta1)
@@ -625,7 +605,7 @@ class Simulation:
         # pass 3: body and C again, the far set on the Hermite curve of pass 2 (its end
         # velocity is that of the RK4 estimate of the end)
         y1 = substepped(lambda t: lw.far_hermite((t - t0) / H, H))[substeps]
-        self._set_body(y1)
+        set_body(self.state, self.drag, y1)
         Z = np.empty_like(Z0)
         Z[C], Z[R] = y1[4], lw.far_positions()
         s.Z = Z
@@ -645,7 +625,7 @@ class Simulation:
         held = self._stepper.holding(positions) if self._stepper is not None else None
         new = shed_vortex(self.dyn, s.theta, s.z0, s.zeta_y, Psi,
                           s.Z if held is None else positions, s.gamma, self.placement, held,
-                          self._external_now())
+                          external_now(self.drag, self.state))
         clear = self._is_clear()
         on_device = s.held is not None and s.held.on_device  # then the new one joins the tail
         s.positions = s.held.appended(new.Z) if on_device else np.append(s.Z, new.Z)
@@ -744,7 +724,7 @@ class Simulation:
         pose = Pose(self.t, s.theta, s.z0, s.zeta_y)
         Psi, _ = self.gait.rates(pose, s.ctrl)
         return pose, self.dyn.evaluate(s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma,
-                                       external=self._external_now())
+                                       external=external_now(self.drag, self.state))
 
     def record_now(self) -> None:
         """Record the current state (used at the end of a run)."""
@@ -797,50 +777,6 @@ def world_position(dyn: Dynamics, theta: float, z0: complex, zeta_y: float, zeta
     """World-frame positions Z = z0 + e^{i theta} F(zeta) of circle-plane points (the inverse
     of :func:`circle_plane`)."""
     return z0 + np.exp(1j * theta) * dyn.shape(zeta_y).F(zeta)
-
-
-#: The wake slot of a body-only RK state or rate tuple (the wake is in the stepper's buffers).
-_NO_WAKE = np.zeros(0, np.complex128)
-
-
-def _rates(q: np.ndarray, theta: float, Psi: float, dctrl, dZ: np.ndarray) -> tuple:
-    """The rate tuple (Omega, dz0/dt, Psi, dctrl/dt, dZ/dt) from (Omega, U, V) of the body."""
-    Omega, U, V = q.tolist()
-    dz0 = cmath.exp(1j * theta) * complex(U, V)  # as np.exp, without numpy's scalar cost
-    return (Omega, dz0, Psi, np.asarray(dctrl, dtype=np.float64), dZ)
-
-
-def _shifted(y: tuple, k: tuple, h: float) -> tuple:
-    """The RK stage state y + h k of y = (theta, z0, zeta_y, ctrl, Z[, (Pi, Lambda)]),
-    componentwise (an empty controller state or wake, as for open-loop gaits, is passed
-    through: numpy's cost is per call, not per element). Written out: it runs at every stage."""
-    theta, z0, zeta_y, ctrl, Z = y[0], y[1], y[2], y[3], y[4]
-    out = (theta + h * k[0], z0 + h * k[1], zeta_y + h * k[2],
-           ctrl if _empty(ctrl) else ctrl + h * k[3], Z if _empty(Z) else Z + h * k[4])
-    if len(y) == 5:
-        return out
-    (Pi, Lam), (dPi, dLam) = y[5], k[5]
-    return out + ((Pi + h * dPi, Lam + h * dLam),)
-
-
-def _rk4_combine(y: tuple, k1: tuple, k2: tuple, k3: tuple, k4: tuple, h: float) -> tuple:
-    """y + h/6 (k1 + 2 k2 + 2 k3 + k4), componentwise as :func:`_shifted`."""
-    w = h / 6.0
-    theta, z0, zeta_y, ctrl, Z = y[0], y[1], y[2], y[3], y[4]
-    out = (theta + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-           z0 + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-           zeta_y + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-           ctrl if _empty(ctrl) else ctrl + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-           Z if _empty(Z) else Z + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
-    if len(y) == 5:
-        return out
-    (Pi, Lam), a, b, c, d = y[5], k1[5], k2[5], k3[5], k4[5]
-    return out + ((Pi + w * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0]),
-                   Lam + w * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1])),)
-
-
-def _empty(y) -> bool:
-    return type(y) is np.ndarray and y.size == 0
 
 
 def _quantity_of(exc: BaseException) -> str:
