@@ -8,6 +8,10 @@ one by one) the trajectory is cut into flapping cycles of period T = 2 pi / omeg
 - A: the peak-to-peak excursion of the trailing edge (z_te = 2 alpha in the body frame, MODEL.md
   section 2) across that cycle's swimming direction;
 - St = f A / U with f = omega / 2 pi;
+- the thrust coefficient C_T = T / (rho U^2 c / 2), chord c = 4 r_c, with T the cycle mean of
+  the drag against the swimming direction (at terminal speed the mean thrust of the pressure
+  balances it), and the reduced frequency f* = f c / U: the scaling of heaving and pitching
+  foils (Floryan et al., JFM 2017) has C_T / St^2 linear in f*, which the table's last line fits;
 - the mean power the swimmer spends, P + D: ``power`` (on the fluid, through the pressure) plus
   ``dissipation`` (against the drag), and the cost of transport (P + D) / U; over a cycle at
   terminal speed the body's kinetic energy comes back, so P + D is its whole expense.
@@ -31,7 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-COLUMNS = ("t", "x", "y", "theta", "zeta_y", "power", "dissipation")
+COLUMNS = ("t", "x", "y", "theta", "zeta_y", "power", "dissipation", "drag_x", "drag_y")
+#: The chord of the foil in units of r_c (the length the coefficients refer to, docs/drag.md).
+CHORD = 4.0
 
 
 def read_run(run: Path) -> tuple[dict, dict[str, np.ndarray]]:
@@ -61,6 +67,8 @@ def cycles(cfg: dict, tr: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     z_cm = (zeta_c + mu**3 * np.conj(zeta_c)) / (1 - mu**2)
     X_cm, Z_te = z0 + rot * z_cm, z0 + rot * 2 * alpha
     spend = tr["power"] + tr["dissipation"]
+    F_drag = tr["drag_x"] + 1j * tr["drag_y"]
+    rho, chord = cfg["foil"]["fluid_density"], CHORD * r_c
     bounds = np.searchsorted(t, np.arange(0.0, t[-1] + 1e-12, period) - 1e-9)
     out: dict[str, list[float]] = defaultdict(list)
     for i0, i1 in zip(bounds[:-1], bounds[1:], strict=True):
@@ -78,6 +86,10 @@ def cycles(cfg: dict, tr: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
         out["St"].append(omega / (2 * math.pi) * A / U if U > 0 else math.inf)
         out["P"].append(P)
         out["COT"].append(P / U if U > 0 else math.inf)
+        along = -np.real(np.conj(step / abs(step)) * F_drag[seg]) if U > 0 else np.zeros(2)
+        T = float(np.sum(0.5 * (along[1:] + along[:-1]) * np.diff(t[seg]))) / span
+        out["C_T"].append(T / (0.5 * rho * U**2 * chord) if U > 0 else math.nan)
+        out["f_star"].append(omega / (2 * math.pi) * chord / U if U > 0 else math.nan)
     return {k: np.array(v) for k, v in out.items()}
 
 
@@ -96,7 +108,8 @@ def table(runs: list[Path], last: int) -> list[dict]:
         cells[key].append(cyc)
     rows = []
     for (a, omega, C_D), runs_cyc in sorted(cells.items()):
-        tail = {k: np.concatenate([c[k][-last:] for c in runs_cyc]) for k in ("U", "A", "St", "COT")}
+        tail = {k: np.concatenate([c[k][-last:] for c in runs_cyc])
+                for k in ("U", "A", "St", "COT", "C_T", "f_star")}
         growth = [np.polyfit(np.arange(min(last, c["U"].size)), c["U"][-last:], 1)[0] / c["U"][-last:].mean()
                   for c in runs_cyc if c["U"].size >= 2]
         rows.append({"a": a, "omega": omega, "C_D": C_D, "runs": len(runs_cyc),
@@ -147,12 +160,20 @@ def main(argv: list[str] | None = None) -> int:
         p.error("no runs found")
     rows = table(runs, args.last)
     print(f"terminal state over the last {args.last} cycles (mean +- std over cycles and runs)")
-    print(f"{'a':>5} {'omega':>6} {'C_D':>6} {'runs':>4} {'cyc':>4} {'U':>14} {'St':>14} "
-          f"{'(P+D)/U':>14} {'growth/cyc':>10}")
+    print(f"{'a':>5} {'omega':>6} {'C_D':>6} {'runs':>4} {'cyc':>4} {'U':>14} {'A':>14} {'St':>14} "
+          f"{'(P+D)/U':>14} {'growth/cyc':>10} {'C_T':>7} {'f*':>6} {'C_T/St^2':>8}")
     for r in rows:
+        r["C_T_over_St2"] = r["C_T_mean"] / r["St_mean"] ** 2
         print(f"{r['a']:>5g} {r['omega']:>6g} {r['C_D']:>6g} {r['runs']:>4d} {r['cycles']:>4d} "
-              + " ".join(f"{r[k + '_mean']:>7.3f} +-{r[k + '_std']:<5.3f}" for k in ("U", "St", "COT"))
-              + f" {100 * r['growth_per_cycle']:>9.2f}%")
+              + " ".join(f"{r[k + '_mean']:>7.3f} +-{r[k + '_std']:<5.3f}" for k in ("U", "A", "St", "COT"))
+              + f" {100 * r['growth_per_cycle']:>9.2f}% {r['C_T_mean']:>7.4f} {r['f_star_mean']:>6.3f}"
+              f" {r['C_T_over_St2']:>8.3f}")
+    if len(rows) >= 3:
+        x = np.array([r["f_star_mean"] for r in rows])
+        y = np.array([r["C_T_over_St2"] for r in rows])
+        slope, icpt = np.polyfit(x, y, 1)
+        r2 = 1 - np.sum((y - (slope * x + icpt)) ** 2) / np.sum((y - y.mean()) ** 2)
+        print(f"fit over the cells: C_T / St^2 = {icpt:.3f} + {slope:.3f} f*  (R^2 = {r2:.3f})")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
     if args.png:

@@ -302,3 +302,16 @@ def test_drag_work_is_the_integral_of_the_dissipation(tmp_path):
     assert got == pytest.approx(expect, rel=1e-8) and got > 0
     assert run(DRAG_CFG).summary()["drag_work"] == pytest.approx(got, rel=1e-8)
     assert (out / "forces.png").stat().st_size > 1000
+
+
+def test_drag_in_the_taichi_owned_layout(monkeypatch):
+    """The layout a GPU arch runs (kernel-buffer stages, held positions, sheds reading them where
+    they are), forced on the CPU: a run with drag agrees with the host layout's."""
+    from taichi_fish.base import backend
+
+    ref, _ = _run(2e-3, t_end=0.1)
+    monkeypatch.setattr(backend, "TAICHI_OWNED", True)
+    got, _ = _run(2e-3, t_end=0.1)
+    assert got.dyn.owned and got.state.n_shed == ref.state.n_shed > 0
+    assert abs(got.state.Pi - ref.state.Pi) < 1e-12 and abs(got.state.Lam - ref.state.Lam) < 1e-12
+    assert abs(got.state.z0 - ref.state.z0) < 1e-12 and abs(got.state.theta - ref.state.theta) < 1e-12

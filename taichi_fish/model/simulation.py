@@ -446,7 +446,7 @@ class Simulation:
         replaces, so a false alarm is cheap); as in :meth:`_end_check`, the kernel's ratio is
         rechecked by the host's :func:`radial_rate` near the threshold."""
         s = self.state
-        k1, ev = self._first_stage(t, state_tuple(self.state, self.drag, s.positions), record)
+        k1, ev = self._first_stage(t, state_tuple(s, self.drag, s.positions), record)
         ws = self._stepper
         n = ws.n
         fraction = self.resolve_fraction
@@ -456,14 +456,14 @@ class Simulation:
         if predict and (bad or ratio > 1.0 - RATIO_MARGIN):
             rate = radial_rate(shape, s.theta, s.z0, ev.zeta, k1[:4] + (ev.dZ,))
             self._check_radial(np.abs(ev.zeta), np.abs(rate) * dt)
-        y = state_tuple(self.state, self.drag, NO_WAKE)
+        y = state_tuple(s, self.drag, NO_WAKE)
         a = k1
         b = self._stage(t + 0.5 * dt, shifted(y, a, 0.5 * dt), ws.S, n)
         ws.next(0.5 * dt)
         c = self._stage(t + 0.5 * dt, shifted(y, b, 0.5 * dt), ws.S, n)
         ws.next(dt)
         d = self._stage(t + dt, shifted(y, c, dt), ws.S, n)
-        set_body(self.state, self.drag, self._project(rk4_combine(y, a, b, c, d, dt)))
+        set_body(s, self.drag, self._project(rk4_combine(y, a, b, c, d, dt)))
         # Taichi-owned, the end positions stay on the device (held)
         s.positions, tests = ws.end(dt, self.dyn.shape(s.zeta_y), s.theta, s.z0, fraction)
         return ev, tests
@@ -532,7 +532,7 @@ class Simulation:
             raise _LocalFailed
         C, R = np.flatnonzero(near).astype(np.int32), np.flatnonzero(~near).astype(np.int32)
         Z0 = s.Z
-        y0 = state_tuple(self.state, self.drag, Z0)
+        y0 = state_tuple(s, self.drag, Z0)
         k1, ev1 = self._first_stage(t0, y0, record=s.step % self.record_every == 0,
                                     on_buffers=False)
         dZ1 = ev1.dZ
@@ -605,7 +605,7 @@ class Simulation:
         # pass 3: body and C again, the far set on the Hermite curve of pass 2 (its end
         # velocity is that of the RK4 estimate of the end)
         y1 = substepped(lambda t: lw.far_hermite((t - t0) / H, H))[substeps]
-        set_body(self.state, self.drag, y1)
+        set_body(s, self.drag, y1)
         Z = np.empty_like(Z0)
         Z[C], Z[R] = y1[4], lw.far_positions()
         s.Z = Z
@@ -625,7 +625,7 @@ class Simulation:
         held = self._stepper.holding(positions) if self._stepper is not None else None
         new = shed_vortex(self.dyn, s.theta, s.z0, s.zeta_y, Psi,
                           s.Z if held is None else positions, s.gamma, self.placement, held,
-                          external_now(self.drag, self.state))
+                          external_now(self.drag, s))
         clear = self._is_clear()
         on_device = s.held is not None and s.held.on_device  # then the new one joins the tail
         s.positions = s.held.appended(new.Z) if on_device else np.append(s.Z, new.Z)
@@ -724,7 +724,7 @@ class Simulation:
         pose = Pose(self.t, s.theta, s.z0, s.zeta_y)
         Psi, _ = self.gait.rates(pose, s.ctrl)
         return pose, self.dyn.evaluate(s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma,
-                                       external=external_now(self.drag, self.state))
+                                       external=external_now(self.drag, s))
 
     def record_now(self) -> None:
         """Record the current state (used at the end of a run)."""
