@@ -19,7 +19,8 @@ one by one) the trajectory is cut into flapping cycles of period T = 2 pi / omeg
 The terminal values are those of the last ``--last`` cycles (default 5) of every run of a
 (a, omega, drag) cell: the mean and the standard deviation over all those cycles of all the
 cell's runs (its realizations: the starting headings). ``growth`` is the change of U per cycle
-over those cycles relative to U (terminal: |growth| well under 1 %).
+over those cycles relative to U (terminal: |growth| < TERMINAL_GROWTH, 1.5 %; the fit of C_T/St^2 uses
+those cells only).
 
     python benchmarks/terminal_speed.py out/drag_terminal [--last 5] [--json FILE] [--png FILE]
 """
@@ -36,6 +37,8 @@ from pathlib import Path
 import numpy as np
 
 COLUMNS = ("t", "x", "y", "theta", "zeta_y", "power", "dissipation", "drag_x", "drag_y")
+#: A cell whose cycle-mean speed grows by less than this per cycle (relative) counts as terminal.
+TERMINAL_GROWTH = 0.015
 #: The chord of the foil in units of r_c (the length the coefficients refer to, docs/drag.md).
 CHORD = 4.0
 
@@ -168,12 +171,15 @@ def main(argv: list[str] | None = None) -> int:
               + " ".join(f"{r[k + '_mean']:>7.3f} +-{r[k + '_std']:<5.3f}" for k in ("U", "A", "St", "COT"))
               + f" {100 * r['growth_per_cycle']:>9.2f}% {r['C_T_mean']:>7.4f} {r['f_star_mean']:>6.3f}"
               f" {r['C_T_over_St2']:>8.3f}")
-    if len(rows) >= 3:
-        x = np.array([r["f_star_mean"] for r in rows])
-        y = np.array([r["C_T_over_St2"] for r in rows])
+    terminal = [r for r in rows if abs(r["growth_per_cycle"]) < TERMINAL_GROWTH]
+    print(f"terminal cells (|growth| < {100 * TERMINAL_GROWTH:g} % per cycle): "
+          f"{len(terminal)} of {len(rows)}")
+    if len(terminal) >= 3:
+        x = np.array([r["f_star_mean"] for r in terminal])
+        y = np.array([r["C_T_over_St2"] for r in terminal])
         slope, icpt = np.polyfit(x, y, 1)
-        r2 = 1 - np.sum((y - (slope * x + icpt)) ** 2) / np.sum((y - y.mean()) ** 2)
-        print(f"fit over the cells: C_T / St^2 = {icpt:.3f} + {slope:.3f} f*  (R^2 = {r2:.3f})")
+        print(f"fit over the terminal cells: C_T / St^2 = {icpt:.3f} + {slope:.4f} f*, "
+              f"f* in [{x.min():.2f}, {x.max():.2f}]; C_T / St^2 = {y.mean():.3f} +- {y.std():.3f}")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1) + "\n")
     if args.png:
