@@ -102,7 +102,7 @@ class Drag:
         Pi, Lam = impulse
         return Lam - (z0.real * Pi.imag - z0.imag * Pi.real), cmath.exp(-1j * theta) * Pi
 
-    def loads(self, system: MomentumSystem, theta: float, q, Psi: float):
+    def loads(self, system: MomentumSystem, q, Psi: float) -> tuple[complex, float, complex]:
         """(F_b, tau, v_cm) at body velocities q = (Omega, U, V) and shape rate Psi."""
         v_cm = centroid_velocity(system, q, Psi)
         F_b, tau = self.law.body_loads(v_cm, float(q[0]))
@@ -110,7 +110,7 @@ class Drag:
 
     def rates(self, system: MomentumSystem, theta: float, z0: complex, q, Psi: float) -> Impulse:
         """(dPi/dt, dLambda/dt) = (F_w, tau + Im(conj(Z_cm) F_w))."""
-        F_b, tau, _ = self.loads(system, theta, q, Psi)
+        F_b, tau, _ = self.loads(system, q, Psi)
         rot = cmath.exp(1j * theta)
         F_w = rot * F_b
         Z_cm = z0 + rot * system._body[1]
@@ -121,7 +121,7 @@ class Drag:
         """d/dt of (A_ext, P_ext) (body frame), what the differentiated balance gains
         (``loads.body_acceleration``): P_ext' = F_b - i Omega P_ext,
         A_ext' = tau + Im(conj(z_cm) F_b) - Im(conj(U + iV) P_ext)."""
-        F_b, tau, _ = self.loads(system, theta, q, Psi)
+        F_b, tau, _ = self.loads(system, q, Psi)
         _, P_ext = self.external(theta, z0, impulse)
         Omega, U, V = (float(x) for x in q[:3])
         z_cm = system._body[1]
@@ -130,7 +130,7 @@ class Drag:
 
     def columns(self, system: MomentumSystem, theta: float, q, Psi: float) -> dict[str, float]:
         """DRAG_COLUMNS of one evaluation: F_w, tau (about the centroid) and D."""
-        F_b, tau, v_cm = self.loads(system, theta, q, Psi)
+        F_b, tau, v_cm = self.loads(system, q, Psi)
         F_w = cmath.exp(1j * theta) * F_b
         return dict(zip(DRAG_COLUMNS, (F_w.real, F_w.imag, tau,
                                        dissipation(F_b, tau, v_cm, float(q[0]))), strict=True))
