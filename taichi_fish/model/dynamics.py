@@ -369,7 +369,7 @@ class Dynamics:
         system = self.system(zeta_y)
         slot = STAGE if first_wake is None else FIRST
         wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot, first_wake)
-        q = solve(system, Psi, A_v, P_v, external)
+        q = system.solve(Psi, A_v, P_v) if external is None else solve(system, Psi, A_v, P_v, external)
         if n and (targets is None or targets.shape[0]):
             self._velocities(system, wake, n, q, Psi, theta, targets, dZ, slot)
         rows = None if targets is None else targets.shape[0]

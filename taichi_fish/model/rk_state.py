@@ -65,29 +65,28 @@ def shifted(y: tuple, k: tuple, h: float) -> tuple:
     """The RK stage state y + h k of y = (theta, z0, zeta_y, ctrl, Z[, (Pi, Lambda)]),
     componentwise (an empty controller state or wake, as for open-loop gaits, is passed
     through: numpy's cost is per call, not per element). Written out: it runs at every stage."""
-    theta, z0, zeta_y, ctrl, Z = y[0], y[1], y[2], y[3], y[4]
-    out = (theta + h * k[0], z0 + h * k[1], zeta_y + h * k[2],
-           ctrl if empty(ctrl) else ctrl + h * k[3], Z if empty(Z) else Z + h * k[4])
-    if len(y) == 5:
-        return out
-    (Pi, Lam), (dPi, dLam) = y[5], k[5]
-    return out + ((Pi + h * dPi, Lam + h * dLam),)
+    if len(y) > 5:  # the drag's impulse slot
+        (Pi, Lam), (dPi, dLam) = y[5], k[5]
+        return shifted(y[:5], k, h) + ((Pi + h * dPi, Lam + h * dLam),)
+    theta, z0, zeta_y, ctrl, Z = y
+    return (theta + h * k[0], z0 + h * k[1], zeta_y + h * k[2],
+            ctrl if empty(ctrl) else ctrl + h * k[3], Z if empty(Z) else Z + h * k[4])
 
 
 def rk4_combine(y: tuple, k1: tuple, k2: tuple, k3: tuple, k4: tuple, h: float) -> tuple:
     """y + h/6 (k1 + 2 k2 + 2 k3 + k4), componentwise as :func:`shifted`."""
     w = h / 6.0
-    theta, z0, zeta_y, ctrl, Z = y[0], y[1], y[2], y[3], y[4]
-    out = (theta + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-           z0 + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
-           zeta_y + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
-           ctrl if empty(ctrl) else ctrl + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
-           Z if empty(Z) else Z + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
-    if len(y) == 5:
-        return out
-    (Pi, Lam), a, b, c, d = y[5], k1[5], k2[5], k3[5], k4[5]
-    return out + ((Pi + w * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0]),
-                   Lam + w * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1])),)
+    if len(y) > 5:  # the drag's impulse slot
+        (Pi, Lam), a, b, c, d = y[5], k1[5], k2[5], k3[5], k4[5]
+        return rk4_combine(y[:5], k1, k2, k3, k4, h) + (
+            (Pi + w * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0]),
+             Lam + w * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1])),)
+    theta, z0, zeta_y, ctrl, Z = y
+    return (theta + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            z0 + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            zeta_y + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]),
+            ctrl if empty(ctrl) else ctrl + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            Z if empty(Z) else Z + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
 
 
 def empty(y) -> bool:

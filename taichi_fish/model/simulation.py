@@ -28,6 +28,7 @@ from .rk_state import (
     body_rates,
     external,
     external_now,
+    rates,
     rk4_combine,
     set_body,
     shifted,
@@ -253,11 +254,13 @@ class Simulation:
     def _stage(self, t: float, y: tuple, S: np.ndarray, n: int) -> tuple:
         """Rates of an RK stage whose n vortices are at the kernel buffer ``S``; the vortex
         rates go to the stepper's K buffer (the tuple has an empty wake in their place)."""
+        drag = self.drag  # (external and body_rates written out: this runs at 3 of 4 stages)
         theta, z0, zeta_y, ctrl = y[0], y[1], y[2], y[3]
         Psi, dctrl = self.gait.rates(Pose(t, theta, z0, zeta_y), ctrl)
         ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, S, n, self.state.gamma, self._stepper.K,
-                                    external=external(self.drag, theta, z0, y[5:]))
-        return body_rates(self.drag, ev, theta, z0, Psi, dctrl, NO_WAKE)
+                                    external=None if drag is None else drag.external(theta, z0, y[5]))
+        k = rates(ev.q, theta, Psi, dctrl, NO_WAKE)
+        return k if drag is None else k + (drag.rates(ev.system, theta, z0, ev.q, Psi),)
 
     def _rhs_first(self, t: float, theta: float, z0: complex, zeta_y: float, ctrl: np.ndarray,
                    Z: np.ndarray, *impulse) -> tuple:
