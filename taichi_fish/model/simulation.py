@@ -17,23 +17,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..base import faults
+from . import rk_state as rk
 from .drag import Drag, DragLaw, make_drag
 from .dynamics import Dynamics, Evaluation
 from .inputs import Gait, Pose
 from .loads import LoadRecorder
 from .local_wake import LocalWake
 from .positions import HeldPositions
-from .rk_state import (
-    NO_WAKE,
-    body_rates,
-    external,
-    external_now,
-    rates,
-    rk4_combine,
-    set_body,
-    shifted,
-    state_tuple,
-)
 from .shape import Shape
 from .shedding import shed_vortex
 from .wake_stepper import GAP_MARGIN, RATIO_MARGIN, WakeStepper
@@ -115,7 +105,7 @@ class SimState:
 
     def copy(self) -> SimState:
         c = SimState(self.step, self.theta, self.z0, self.zeta_y, self.ctrl.copy(),
-                     NO_WAKE, self.gamma.copy(), self.t_shed.copy(), self.n_shed,
+                     rk.NO_WAKE, self.gamma.copy(), self.t_shed.copy(), self.n_shed,
                      self.n_removed, self.Pi, self.Lam)
         if self._held is not None:  # shared: held positions never change (model.positions)
             c._held, c._Z = self._held, self._Z
@@ -248,8 +238,8 @@ class Simulation:
         pose = Pose(t, theta, z0, zeta_y)
         Psi, dctrl = self.gait.rates(pose, ctrl)
         ev = self.dyn.evaluate(theta, z0, zeta_y, Psi, Z, self.state.gamma,
-                               external=external(self.drag, theta, z0, impulse))
-        return body_rates(self.drag, ev, theta, z0, Psi, dctrl, ev.dZ), ev, pose
+                               external=rk.external(self.drag, theta, z0, impulse))
+        return rk.body_rates(self.drag, ev, theta, z0, Psi, dctrl, ev.dZ), ev, pose
 
     def _stage(self, t: float, y: tuple, S: np.ndarray, n: int) -> tuple:
         """Rates of an RK stage whose n vortices are at the kernel buffer ``S``; the vortex
@@ -259,7 +249,7 @@ class Simulation:
         Psi, dctrl = self.gait.rates(Pose(t, theta, z0, zeta_y), ctrl)
         ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, S, n, self.state.gamma, self._stepper.K,
                                     external=None if drag is None else drag.external(theta, z0, y[5]))
-        k = rates(ev.q, theta, Psi, dctrl, NO_WAKE)
+        k = rk.rates(ev.q, theta, Psi, dctrl, rk.NO_WAKE)
         return k if drag is None else k + (drag.rates(ev.system, theta, z0, ev.q, Psi),)
 
     def _rhs_first(self, t: float, theta: float, z0: complex, zeta_y: float, ctrl: np.ndarray,
@@ -272,9 +262,9 @@ class Simulation:
         ws = self._wake_stepper()
         ws.load(Z)
         ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, ws.Z, ws.n, self.state.gamma, ws.K1,
-                                    first_wake=ws.wake1, external=external(self.drag, theta, z0, impulse))
+                                    first_wake=ws.wake1, external=rk.external(self.drag, theta, z0, impulse))
         ws.keep(ev)
-        return body_rates(self.drag, ev, theta, z0, Psi, dctrl, NO_WAKE), ev, pose
+        return rk.body_rates(self.drag, ev, theta, z0, Psi, dctrl, rk.NO_WAKE), ev, pose
 
     def _wake_stepper(self) -> WakeStepper:
         if self._stepper is None:  # made late: Taichi is started by then
@@ -449,7 +439,7 @@ class Simulation:
         replaces, so a false alarm is cheap); as in :meth:`_end_check`, the kernel's ratio is
         rechecked by the host's :func:`radial_rate` near the threshold."""
         s = self.state
-        k1, ev = self._first_stage(t, state_tuple(s, self.drag, s.positions), record)
+        k1, ev = self._first_stage(t, rk.state_tuple(s, self.drag, s.positions), record)
         ws = self._stepper
         n = ws.n
         fraction = self.resolve_fraction
@@ -459,14 +449,14 @@ class Simulation:
         if predict and (bad or ratio > 1.0 - RATIO_MARGIN):
             rate = radial_rate(shape, s.theta, s.z0, ev.zeta, k1[:4] + (ev.dZ,))
             self._check_radial(np.abs(ev.zeta), np.abs(rate) * dt)
-        y = state_tuple(s, self.drag, NO_WAKE)
+        y = rk.state_tuple(s, self.drag, rk.NO_WAKE)
         a = k1
-        b = self._stage(t + 0.5 * dt, shifted(y, a, 0.5 * dt), ws.S, n)
+        b = self._stage(t + 0.5 * dt, rk.shifted(y, a, 0.5 * dt), ws.S, n)
         ws.next(0.5 * dt)
-        c = self._stage(t + 0.5 * dt, shifted(y, b, 0.5 * dt), ws.S, n)
+        c = self._stage(t + 0.5 * dt, rk.shifted(y, b, 0.5 * dt), ws.S, n)
         ws.next(dt)
-        d = self._stage(t + dt, shifted(y, c, dt), ws.S, n)
-        set_body(s, self.drag, self._project(rk4_combine(y, a, b, c, d, dt)))
+        d = self._stage(t + dt, rk.shifted(y, c, dt), ws.S, n)
+        rk.set_body(s, self.drag, self._project(rk.rk4_combine(y, a, b, c, d, dt)))
         # Taichi-owned, the end positions stay on the device (held)
         s.positions, tests = ws.end(dt, self.dyn.shape(s.zeta_y), s.theta, s.z0, fraction)
         return ev, tests
@@ -535,7 +525,7 @@ class Simulation:
             raise _LocalFailed
         C, R = np.flatnonzero(near).astype(np.int32), np.flatnonzero(~near).astype(np.int32)
         Z0 = s.Z
-        y0 = state_tuple(s, self.drag, Z0)
+        y0 = rk.state_tuple(s, self.drag, Z0)
         k1, ev1 = self._first_stage(t0, y0, record=s.step % self.record_every == 0,
                                     on_buffers=False)
         dZ1 = ev1.dZ
@@ -551,12 +541,12 @@ class Simulation:
             theta, z0, zeta_y, ctrl = y[:4]
             Psi, dctrl = self.gait.rates(Pose(t, theta, z0, zeta_y), ctrl)
             ev = self.dyn.evaluate_into(theta, z0, zeta_y, Psi, lw.P, n, gamma, out,
-                                        targets=targets, external=external(self.drag, theta, z0, y[5:]))
+                                        targets=targets, external=rk.external(self.drag, theta, z0, y[5:]))
             return ev, theta, z0, Psi, dctrl
 
         def fast_rates(t: float, y: tuple) -> tuple:
             ev, theta, z0, Psi, dctrl = rates(t, y, C, lw.VC)
-            return body_rates(self.drag, ev, theta, z0, Psi, dctrl, lw.near_rates())
+            return rk.body_rates(self.drag, ev, theta, z0, Psi, dctrl, lw.near_rates())
 
         def substepped(far_at: Callable[[float], None]) -> dict[int, tuple]:
             """Body and C through the substeps (the far set placed by ``far_at(t)`` at each
@@ -572,11 +562,11 @@ class Simulation:
                     far_at(t)
                     a = fast_rates(t, y)
                 far_at(t + 0.5 * h)
-                b = fast_rates(t + 0.5 * h, shifted(y, a, 0.5 * h))
-                c = fast_rates(t + 0.5 * h, shifted(y, b, 0.5 * h))
+                b = fast_rates(t + 0.5 * h, rk.shifted(y, a, 0.5 * h))
+                c = fast_rates(t + 0.5 * h, rk.shifted(y, b, 0.5 * h))
                 far_at(t + h)
-                d = fast_rates(t + h, shifted(y, c, h))
-                y = self._project(rk4_combine(y, a, b, c, d, h))
+                d = fast_rates(t + h, rk.shifted(y, c, h))
+                y = self._project(rk.rk4_combine(y, a, b, c, d, h))
                 zeta1 = circle_plane(self.dyn, y[0], y[1], y[2], y[4])
                 if substeps < MAX_SUBSTEPS:
                     self._check_resolved(zeta, zeta1)
@@ -608,7 +598,7 @@ class Simulation:
         # pass 3: body and C again, the far set on the Hermite curve of pass 2 (its end
         # velocity is that of the RK4 estimate of the end)
         y1 = substepped(lambda t: lw.far_hermite((t - t0) / H, H))[substeps]
-        set_body(s, self.drag, y1)
+        rk.set_body(s, self.drag, y1)
         Z = np.empty_like(Z0)
         Z[C], Z[R] = y1[4], lw.far_positions()
         s.Z = Z
@@ -628,7 +618,7 @@ class Simulation:
         held = self._stepper.holding(positions) if self._stepper is not None else None
         new = shed_vortex(self.dyn, s.theta, s.z0, s.zeta_y, Psi,
                           s.Z if held is None else positions, s.gamma, self.placement, held,
-                          external_now(self.drag, s))
+                          rk.external_now(self.drag, s))
         clear = self._is_clear()
         on_device = s.held is not None and s.held.on_device  # then the new one joins the tail
         s.positions = s.held.appended(new.Z) if on_device else np.append(s.Z, new.Z)
@@ -727,7 +717,7 @@ class Simulation:
         pose = Pose(self.t, s.theta, s.z0, s.zeta_y)
         Psi, _ = self.gait.rates(pose, s.ctrl)
         return pose, self.dyn.evaluate(s.theta, s.z0, s.zeta_y, Psi, s.Z, s.gamma,
-                                       external=external_now(self.drag, s))
+                                       external=rk.external_now(self.drag, s))
 
     def record_now(self) -> None:
         """Record the current state (used at the end of a run)."""
