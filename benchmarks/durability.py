@@ -1,4 +1,4 @@
-"""Benchmark: memory and checkpoint cost of a long small-N run against simulated time (issue 13).
+"""Benchmark: memory and checkpoint cost of a long small-N run against simulated time.
 
 Runs a forward gait with far-wake merging (``wake.merge = true``) for ``--t-end`` seconds of
 simulated time through the same path as ``taichi-fish run`` (:func:`runner.execute`, no plot)
@@ -6,7 +6,7 @@ and, at each checkpoint, records the simulated time, the number of vortices N, t
 and peak memory of the process (``/proc/self/status``: VmRSS, VmHWM), the wall time of that
 checkpoint (flushing the tables and writing ``checkpoint.npz``) and the sizes of the checkpoint
 and of ``trajectory.csv``. With the streamed tables the memory and the checkpoint follow N;
-before issue 13 every row stayed in memory and every checkpoint rewrote all of them.
+when every row stayed in memory and every checkpoint rewrote all of them.
 
 The package imported is whichever ``taichi_fish`` is first on the path, so the same script
 measures an older checkout too: ``PYTHONPATH=/path/to/old/checkout python benchmarks/durability.py``.

@@ -1,4 +1,4 @@
-"""GPU check (issue 15, item 5): the 0.5 s turning scenario and direct/fast evaluations, on a GPU
+"""GPU check: the 0.5 s turning scenario and direct/fast evaluations, on a GPU
 arch against the CPU, each arch in its own process (Taichi starts one arch per process).
 
 1. Pose agreement: ``scenarios/turning.toml`` to t = 0.5 on both archs (f64 everywhere); prints the

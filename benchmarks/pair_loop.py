@@ -1,4 +1,4 @@
-"""What bounds the direct pair loop (issue 15's kernel-bound targets): variants of
+"""What bounds the direct pair loop: variants of
 ``kernels.wake.pair_sum`` on one packed wake, timed alternately in one process.
 
 Every row is N targets x N (vortex + image) sources, serial, best of ``--rounds`` alternated

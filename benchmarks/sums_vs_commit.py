@@ -4,7 +4,7 @@ Checks out REV into a temporary git worktree, then alternates the two codes (one
 each, ``--repeat`` rounds, so both see the same load) on the same synthetic wakes
 (``benchmarks/kernels.py``): direct Cauchy sums at N = 3e3, 1e4 and fast (FMM) Cauchy and log
 sums at N = 2e4, 1e5. Prints the best time of each code over all rounds, the ratio and whether
-the outputs are bit-identical. Made for kernel refactors (issue 14 folded the 4-lane pair loop of
+the outputs are bit-identical. Made for kernel refactors (made when the code folded the 4-lane pair loop of
 ``kernels/cauchy.py`` and ``kernels/treecode.py`` into one ``ti.func``).
 
     python benchmarks/sums_vs_commit.py --rev HEAD~1 [--repeat 3] [--json]

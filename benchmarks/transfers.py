@@ -1,4 +1,4 @@
-"""What a GPU arch would copy per step (issue 15, items 1 and 5): kernel launches with numpy
+"""What a GPU arch would copy per step: kernel launches with numpy
 arguments in the Taichi-owned layout, counted on the CPU.
 
 On a GPU arch Taichi copies every numpy argument of a launch to the device and back, with a
@@ -9,7 +9,7 @@ it runs on the CPU too, so the launches it makes can be counted without a GPU (w
 a GPU arch would not serialise, ``base.backend.serial_loops`` False). For each
 scenario (``--scenarios``, run to ``--t-end``, as configured but the arch) this prints per
 step: all launches, the launches of compute kernels that take a numpy array (each a per-launch
-copy on a GPU; issue 15 item 5 wants none), the launches of the transfer kernels
+copy on a GPU; the goal is none), the launches of the transfer kernels
 (``kernels.buffers.copy_*``, Taichi's ``from_numpy`` / ``to_numpy``: the data that must cross)
 and the bytes of numpy arguments. ``--rev REV`` counts the same for an earlier commit (exported
 as ``host_vs_commit.py`` does) and says whether both end in the same state bit for bit (the

@@ -1,4 +1,4 @@
-"""Moving data in and out of Taichi-owned buffers (``taichi_fish.model.buffers``, issue 15).
+"""Moving data in and out of Taichi-owned buffers (``taichi_fish.model.buffers``).
 
 On a GPU arch a numpy argument is copied to the device and back at every launch (Taichi's CUDA
 launcher allocates device memory, copies in, synchronises the stream, launches, synchronises

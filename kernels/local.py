@@ -1,4 +1,4 @@
-"""The far wake of a locally refined step on kernel buffers (issue 15, item 1).
+"""The far wake of a locally refined step on kernel buffers.
 
 A locally refined step (``taichi_fish.model.simulation.Simulation._step_local``) substeps the
 body and the near set C and takes one RK4 step of dt for the far set R. Every evaluation there

@@ -1,4 +1,4 @@
-"""RK4 stage combinations and the radial refinement test on the wake (issue 15, item 1).
+"""RK4 stage combinations and the radial refinement test on the wake.
 
 The wake's part of a classic RK4 step runs here, on the buffers the evaluation kernels read and
 write (``taichi_fish.model.wake_stepper``); the host keeps the body state (theta, z0, zeta_y,

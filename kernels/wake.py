@@ -6,7 +6,7 @@ right-hand-side evaluation; the host solves the 3x3 momentum balance between the
 Few, packed arguments: Taichi's Python-side cost is ~20 us per ndarray argument per launch.
 
 Every kernel takes the vortex count ``n``: the arrays are the capacity-grown buffers of
-``taichi_fish.model.dynamics`` / ``wake_stepper`` (issue 15: allocated once, grown
+``taichi_fish.model.dynamics`` / ``wake_stepper`` (allocated once, grown
 geometrically as vortices are shed), of which the first ``n`` columns or rows are the wake.
 
 ``serial`` (compile-time) runs the loop on the calling thread: Taichi's parallel-for costs about

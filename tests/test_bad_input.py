@@ -1,4 +1,4 @@
-"""Property-based bad input (issue 6): every broken config stops before any work with an error
+"""Property-based bad input: every broken config stops before any work with an error
 naming the key, and leaves no output behind."""
 
 import numpy as np

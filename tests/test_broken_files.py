@@ -1,4 +1,4 @@
-"""Issue 13.3: every broken input file gets a clear error naming it (exit 2, no traceback).
+"""Every broken input file gets a clear error naming it (exit 2, no traceback).
 
 Random truncations and byte flips of real checkpoint and snapshot files either load exactly
 what was written or are refused with a BadFileError naming the file; never another exception.
@@ -113,7 +113,7 @@ def test_foreign_and_old_checkpoints(copy, capsys):
         np.savez(f, a=np.arange(3))
     code, err = _cli(["resume", str(copy), "--t-end", "0.1", "--quiet"], capsys)
     assert code == 2 and "is not a taichi-fish checkpoint" in err
-    with open(ck, "wb") as f:  # the layout before issue 13: format 1, no magic, rows inside
+    with open(ck, "wb") as f:  # the older layout: format 1, no magic, rows inside
         np.savez_compressed(f, format=1, step=3, rows=np.zeros((3, 10)))
     code, err = _cli(["resume", str(copy), "--t-end", "0.1", "--quiet"], capsys)
     assert code == 2 and "checkpoint of format 1" in err and str(ck) in err

@@ -1,4 +1,4 @@
-"""Issue 13.4: validation reports every problem of a config at once, one line each."""
+"""Validation reports every problem of a config at once, one line each."""
 
 import pytest
 from hypothesis import given, settings

@@ -100,7 +100,7 @@ FIELDS = [
 
 @pytest.mark.parametrize("field", FIELDS, ids=lambda f: f.kind)
 def test_point_value_is_the_call_bit_for_bit(field: Field, rng) -> None:
-    """Field.value (the sensor's scalar path, issue 15) returns float(J(x, y)) exactly."""
+    """Field.value (the sensor's scalar path) returns float(J(x, y)) exactly."""
     for x, y in rng.uniform(-30.0, 30.0, (300, 2)):
         v = field.value(float(x), float(y))
         assert type(v) is float

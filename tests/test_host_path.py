@@ -1,4 +1,4 @@
-"""The prepared kernel launches and the shape caches of the host path (issue 15)."""
+"""The prepared kernel launches and the shape caches of the host path."""
 
 import numpy as np
 import pytest

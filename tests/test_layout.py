@@ -1,4 +1,4 @@
-"""The package layering of issue 14: no module imports from a layer above its own.
+"""The package layering: no module imports from a layer above its own.
 
 Read from the source (ast), so a forbidden import fails here even if it sits inside a function.
 """

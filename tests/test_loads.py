@@ -1,4 +1,4 @@
-"""Loads from the surface pressure (issue 12, docs/forces.md) against independent computations:
+"""Loads from the surface pressure (docs/forces.md) against independent computations:
 the rate of the fluid impulse, d'Alembert, the fluid's kinetic energy, Newton on the simulated
 trajectory, and the momentum jump across a shed."""
 

@@ -1,4 +1,4 @@
-"""A locally refined step's far wake on kernel buffers (issue 15 item 1, ``model.local_wake``).
+"""A locally refined step's far wake on kernel buffers (``model.local_wake``).
 
 The far-set kernels against the numpy expressions of the local step they replace (bit for bit,
 serial and parallel), the far radial test against the host's own, the Taichi-owned layout

@@ -72,7 +72,7 @@ def test_body_impulse_matches_area_quadrature():
 
 @pytest.mark.parametrize("zy", [-0.6, 0.0, 0.35, 0.8])
 def test_scalar_solve_matches_lapack(zy):
-    """The once-factored scalar elimination (issue 15) against numpy's pivoted LAPACK solve."""
+    """The once-factored scalar elimination against numpy's pivoted LAPACK solve."""
     sysm = MomentumSystem(Shape(zy), 1.3, 0.7)
     assert sysm._factors is not None  # I is positive definite: the unpivoted path is taken
     for Psi, A_v, P_v in [(0.7, -3.6, -6.2 + 1.7j), (-2.0, 0.0, 0j), (0.0, 40.0, 3 - 25j)]:
@@ -103,7 +103,7 @@ def test_added_mass_is_exactly_symmetric():
 
 @pytest.mark.parametrize("r_c, mu, rho, rho_b", [(1.0, 0.74, 1.0, 1.0), (1.3, 0.6, 1.3, 0.7)])
 def test_inlined_system_equals_the_reference_assembly_bit_for_bit(r_c, mu, rho, rho_b):
-    """MomentumSystem inlines basis, added_mass_rows and BodyMass (issue 15): the same values,
+    """MomentumSystem inlines basis, added_mass_rows and BodyMass: the same values,
     to the bit, as assembling it from those functions."""
     for zy in [0.0, -0.0, 1e-300, 0.5] + list(np.random.default_rng(3).uniform(-0.95, 0.95, 200)):
         shape = Shape(zy * r_c, r_c, mu)

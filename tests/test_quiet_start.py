@@ -1,4 +1,4 @@
-"""Issue 13.5: no Taichi banner on stdout or stderr for any command; --help never loads Taichi."""
+"""No Taichi banner on stdout or stderr for any command; --help never loads Taichi."""
 
 import subprocess
 import sys

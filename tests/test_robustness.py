@@ -1,4 +1,4 @@
-"""Issue 6: checkpoint/resume, signals, numerical faults, bad input, run metadata."""
+"""Checkpoint/resume, signals, numerical faults, bad input, run metadata."""
 
 import json
 import os

@@ -70,7 +70,7 @@ def test_reference_body_moments():
 
 @pytest.mark.parametrize("r_c, mu", [(1.0, 0.74), (1.3, 0.6), (0.7, 0.2), (2.0, 0.9)])
 def test_polar_moment_closed_form_equals_the_series(r_c, mu):
-    """The closed form of int |z|^2 dA sums the Laurent series it replaced (issue 15)."""
+    """The closed form of int |z|^2 dA sums the Laurent series it replaced."""
     for zy in np.linspace(-0.9, 0.9, 19) * r_c:
         s = Shape(zy, r_c, mu)
         assert s.polar_moment == pytest.approx(polar_moment_series(s), rel=1e-13, abs=0)
@@ -99,7 +99,7 @@ def test_invalid_shape_raises(kw):
 
 
 def test_shape_of_a_checked_foil_is_the_same_shape():
-    """Shape.of_checked_foil (the per-stage constructor, issue 15) gives the dataclass's object."""
+    """Shape.of_checked_foil (the per-stage constructor) gives the dataclass's object."""
     for zy in (0.0, -0.0, 0.37, -0.9):
         a, b = Shape(zy, 1.3, 0.6), Shape.of_checked_foil(zy, 1.3, 0.6)
         assert a == b and hash(a) == hash(b) and list(vars(a)) == list(vars(b))

@@ -1,4 +1,4 @@
-"""Issue 11: parameter sweeps and ensembles on Dask, with real worker processes (no mocks).
+"""Parameter sweeps and ensembles on Dask, with real worker processes (no mocks).
 
 Every Dask process listens on 127.0.0.1 only. Runs are tiny (t_end 0.1 s of the Fig. 4
 scenario at dt = 0.005) except where a run must last long enough to be killed or interrupted.

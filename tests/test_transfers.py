@@ -1,4 +1,4 @@
-"""What crosses between the host and Taichi-owned buffers (issue 15, items 1 and 5).
+"""What crosses between the host and Taichi-owned buffers.
 
 On a GPU arch Taichi copies every numpy argument to the device and back at every launch, with two
 stream synchronisations. In the Taichi-owned layout (``model.buffers``) only the transfer kernels

@@ -1,4 +1,4 @@
-"""Wake management (issue 5): Krasny blob regularisation and far-wake merging."""
+"""Wake management: Krasny blob regularisation and far-wake merging."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""The wake's RK4 half on kernel buffers (issue 15 item 1, ``model.wake_stepper``).
+"""The wake's RK4 half on kernel buffers (``model.wake_stepper``).
 
 The stage kernels against the numpy expressions they replace (bit for bit), the radial tests
 against the host's own computation, and whole runs whose every decision the host makes against

@@ -1,4 +1,4 @@
-"""Kernel launches without Taichi's per-call argument parsing (issue 15, host overhead).
+"""Kernel launches without Taichi's per-call argument parsing (the host path's overhead).
 
 A ``@ti.kernel`` call costs ~12 us plus ~9 us per numpy argument in Taichi's Python layer
 (type checks, template lookup, a fresh launch context) before the kernel runs; at small N that

@@ -1,4 +1,4 @@
-"""The wake of a locally refined step on buffers the kernels chain on (issue 15, item 1).
+"""The wake of a locally refined step on buffers the kernels chain on.
 
 ``Simulation._step_local`` (REFINEMENTS "local") substeps the body and the near set C and
 takes one RK4 step of dt for the far set R; each of its evaluations needs all N positions.

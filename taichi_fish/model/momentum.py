@@ -152,7 +152,7 @@ def _build(out: MomentumSystem, shape: Shape, rho: float, rho_b: float) -> None:
     factored balance (MODEL.md sections 2-4), with those functions' expressions inlined term by
     term, in the same order, so every value is the same to the bit
     (:meth:`MomentumSystem.reference`): a new camber, i.e. every RK stage, then costs no
-    function calls, loops or temporary lists (issue 15, lean host path)."""
+    function calls, loops or temporary lists (a lean host path)."""
     # basis (MODEL.md section 3)
     r2 = shape.r_c**2
     al, zc, mu = shape.alpha, shape.zeta_c, shape.mu

@@ -1,4 +1,4 @@
-"""Vortex positions that stay in a kernel buffer between steps (issue 15, item 1).
+"""Vortex positions that stay in a kernel buffer between steps.
 
 In the Taichi-owned layout (``model.buffers``, a GPU arch's) a step's end positions are written
 by ``kernels.stepping.stage_last`` into a device buffer, and the next step starts from there.

@@ -4,7 +4,7 @@ State (world frame): heading theta, body-frame origin z0, camber zeta_y, control
 vortex positions Z_k with fixed strengths gamma_k. After the step that ends at each multiple of
 the shedding interval a vortex is added (:func:`shed_vortex`); vortices that reach the body are
 removed with their images and counted. The host owns the state and combines the body's RK4;
-the wake's stages, RK4 sum and tests run on kernel buffers (:mod:`.wake_stepper`, issue 15).
+the wake's stages, RK4 sum and tests run on kernel buffers (:mod:`.wake_stepper`).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The wake's half of an RK4 step, on buffers the kernels chain on (issue 15, item 1).
+"""The wake's half of an RK4 step, on buffers the kernels chain on.
 
 :class:`WakeStepper` holds the stage positions S, the stage rates K and the running RK4 sum
 of the vortices as capacity-grown (2 x growth) arrays of ``kernels.stepping``; the evaluation

@@ -1,4 +1,4 @@
-"""Far-wake merging (issue 5): fewer vortices where they no longer matter (off by default).
+"""Far-wake merging: fewer vortices where they no longer matter (off by default).
 
 Same-sign vortices that are far from the body (|zeta| > ``distance`` r_c in the circle plane)
 and share a small grid cell are replaced by one vortex that keeps
