@@ -13,17 +13,15 @@ same law, bit for bit. State: ``(x1, x2, beta)``.
 from __future__ import annotations
 
 from ..law import nonneg
-from .paper import PaperLaw
 from .shared import ES_PARAMS
+from .washout import WashoutLaw
 
 
-class LeakyLaw(PaperLaw):
+class LeakyLaw(WashoutLaw):
     """The paper's law with a leak on beta: beta_dot = sat(c xi sin(omega t)) - beta_leak beta."""
 
     name = "leaky"
     params = {**ES_PARAMS, "beta_leak": nonneg("leak lambda: d beta/dt -= lambda beta", 1.0)}
-    config_aliases: dict = {}
-    from_config = None  # type: ignore[assignment]  # plain construction
 
     def _leak(self) -> float:
         return self.beta_leak
