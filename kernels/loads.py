@@ -68,3 +68,178 @@ def circle_series(sources: F2, weights: F2, terms: I1, r: ti.f64, out: F2):
                 p1 = _next(p1)
                 p2 = _next(p2)
                 p3 = _next(p3)
+
+
+# --- the loads of one recorded row in two passes (taichi_fish.model.load_row) -------------------
+# Parameters ``par`` (F1) of both kernels, by index: the pose angle theta, the body velocities, the
+# shape (zeta_c, alpha and their zeta_y-rates, r_c), the node count n, the first node's angle and
+# the quadrature's NODE_DIGITS (a vortex at radius ratio R needs 2 NODE_DIGITS / ln R nodes)
+P_THETA, P_U, P_V, P_OMEGA, P_PSI, P_ZCX, P_ZCY, P_ALPHA, P_DZCX, P_DZCY, P_DALPHA, P_RC = range(12)
+P_NODES, P_PHI0, P_DIGITS = 12, 13, 14
+#: the second pass's body potentials (complex, as re, im) from index P_BODY on: w' of the body
+#: (d, a, b: -a/zeta^2 - b/s^2 + d/s - d/zeta), then its dw/dt at fixed zeta (A, B, E, D, K:
+#: A/zeta + B/s + E/s^2 + D log(s/zeta) + K), then z_cm
+P_BODY = 15
+N_PAR = P_BODY + 18
+#: ``sums`` of the first pass: complex sums over the vortices (re, im) of gamma zeta',
+#: gamma zeta'/zeta^2, gamma zeta'/s^2, gamma/zeta, gamma/s, gamma/s^2, then the real sums of
+#: gamma and gamma Re(conj(z) z'), the number of near vortices and the series' length, then the
+#: vortices' w' (with their images) at the trailing edge zeta_te = alpha - zeta_c (re, im)
+S_GZD, S_GZD_IZ2, S_GZD_INV2, S_G_IZ, S_G_INV, S_G_INV2 = 0, 2, 4, 6, 8, 10
+S_G, S_KINETIC, S_NEAR, S_TERMS, S_EDGE = 12, 13, 14, 15, 16
+N_SUMS = 18
+
+F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+vec2 = ti.math.vec2
+
+
+@ti.func
+def _c(a: vec2, b: vec2) -> vec2:
+    return vec2(a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0])
+
+
+@ti.func
+def _inv(a: vec2) -> vec2:
+    r2 = a[0] * a[0] + a[1] * a[1]
+    return vec2(a[0] / r2, -a[1] / r2)
+
+
+@ti.kernel
+def wake_load_sums(wake: F2, m: ti.i32, par: F1, sums: F1, series: F2):
+    """Per vortex j < m of ``wake`` (rows: zeta (re, im), world-frame dZ (re, im), gamma): the
+    circle-plane velocity zeta' = (z' - dF/dzeta_y Psi)/F', z' = e^{-i theta} dZ - (U + iV) -
+    i Omega z (MODEL.md 5), the sums of the vortex impulse's rate (``sums``, S_*), the vortices'
+    w' at the trailing edge and, for each vortex that the nodes resolve (2 NODE_DIGITS /
+    ln(|zeta|/r_c) <= P_NODES, NODE_DIGITS = P_DIGITS; the others are counted in S_NEAR), its
+    terms of the series of ``circle_series`` turned by the first node's angle phi0,
+    G_k e^{i k phi0} (weight gamma) and H_k e^{i k phi0} (gamma zeta'), ceil(need/2) + 1 of them
+    (at most n/2), into ``series`` (n/2 rows, zeroed here). Serial: every sum in vortex order."""
+    th = par[P_THETA]
+    rot = vec2(ti.cos(th), -ti.sin(th))
+    uv = vec2(par[P_U], par[P_V])
+    om, psi = par[P_OMEGA], par[P_PSI]
+    zc = vec2(par[P_ZCX], par[P_ZCY])
+    dzc = vec2(par[P_DZCX], par[P_DZCY])
+    al, dal, r = par[P_ALPHA], par[P_DALPHA], par[P_RC]
+    n_nodes = par[P_NODES]
+    turn = r * vec2(ti.cos(par[P_PHI0]), ti.sin(par[P_PHI0]))
+    half = ti.cast(n_nodes, ti.i32) // 2
+    ti.loop_config(serialize=True)
+    for k in range(half):
+        for c in ti.static(range(4)):
+            series[k, c] = 0.0
+    te = vec2(al - zc[0], -zc[1])
+    s_gzd, s_iz2, s_inv2 = vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0)
+    s_giz, s_ginv, s_ginv2, s_edge = vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0)
+    s_g, s_kin, near, longest = 0.0, 0.0, 0.0, 0
+    ti.loop_config(serialize=True)
+    for j in range(m):
+        zeta = vec2(wake[j, 0], wake[j, 1])
+        g = wake[j, 4]
+        inv = _inv(zeta + zc)
+        a2inv = al * al * inv
+        dF = vec2(1.0, 0.0) - _c(a2inv, inv)
+        z = zeta + zc + a2inv
+        dFy = _c(dF, dzc) + 2.0 * al * dal * inv
+        z_dot = _c(rot, vec2(wake[j, 2], wake[j, 3])) - uv - om * vec2(-z[1], z[0])
+        zd = _c(z_dot - psi * dFy, _inv(dF))
+        iz = _inv(zeta)
+        gzd = g * zd
+        inv2 = _c(inv, inv)
+        s_gzd += gzd
+        s_iz2 += _c(gzd, _c(iz, iz))
+        s_inv2 += _c(gzd, inv2)
+        s_giz += g * iz
+        s_ginv += g * inv
+        s_ginv2 += g * inv2
+        s_g += g
+        s_kin += g * (z[0] * z_dot[0] + z[1] * z_dot[1])
+        # i gamma [1/(te - zeta) - 1/(te - r_c^2/conj(zeta))]
+        edge = _inv(te - zeta) - _inv(te - r * r * vec2(iz[0], -iz[1]))
+        s_edge += g * vec2(-edge[1], edge[0])
+        need = 4.0 * par[P_DIGITS] / ti.max(ti.log((zeta[0] * zeta[0] + zeta[1] * zeta[1]) / (r * r)), 1e-300)
+        if need > n_nodes:
+            near += 1.0
+        else:
+            terms = ti.min(ti.cast(ti.ceil(0.5 * need), ti.i32) + 1, half)
+            longest = ti.max(longest, terms)
+            p = -iz  # -1/s, then times x = r e^{i phi0}/s per term
+            x = _c(turn, iz)
+            for k in range(terms):
+                h = _c(gzd, p)
+                series[k, 0] += g * p[0]
+                series[k, 1] += g * p[1]
+                series[k, 2] += h[0]
+                series[k, 3] += h[1]
+                p = _c(p, x)
+    for c in ti.static(range(2)):
+        sums[S_GZD + c] = s_gzd[c]
+        sums[S_GZD_IZ2 + c] = s_iz2[c]
+        sums[S_GZD_INV2 + c] = s_inv2[c]
+        sums[S_G_IZ + c] = s_giz[c]
+        sums[S_G_INV + c] = s_ginv[c]
+        sums[S_G_INV2 + c] = s_ginv2[c]
+        sums[S_EDGE + c] = s_edge[c]
+    sums[S_G] = s_g
+    sums[S_KINETIC] = s_kin
+    sums[S_NEAR] = near
+    sums[S_TERMS] = ti.cast(longest, ti.f64)
+
+
+@ti.func
+def _pc(par: ti.template(), i: ti.i32) -> vec2:
+    return vec2(par[i], par[i + 1])
+
+
+@ti.kernel
+def circle_pressure(vals: F2, par: F1, means: F1):
+    """Means over the n = P_NODES nodes zeta_j = r_c e^{i phi_j}, phi_j = phi0 + 2 pi j / n, of
+    p/rho times the three output kernels (force i dz, torque Re(conj(z - z_cm) dz), power
+    Im(conj(u_s) dz)), p/rho = -Re(dw/dt) + Re(W' u_s) - |W'|^2/2, W' = w'/F' (MODEL.md 3-5,
+    docs/forces.md): w' and dw/dt are the body's closed forms (P_BODY on) plus the vortices'
+    values on the nodes (``vals``: rows w', dw/dt; node j at columns 2j, 2j + 1 as re, im).
+    ``means``: (force re, im, torque, power), each times n. Serial: the sums in node order."""
+    n = ti.cast(par[P_NODES], ti.i32)
+    uv = vec2(par[P_U], par[P_V])
+    om, psi = par[P_OMEGA], par[P_PSI]
+    zc = vec2(par[P_ZCX], par[P_ZCY])
+    dzc = vec2(par[P_DZCX], par[P_DZCY])
+    al, dal, r = par[P_ALPHA], par[P_DALPHA], par[P_RC]
+    bd, ba, bb = _pc(par, P_BODY), _pc(par, P_BODY + 2), _pc(par, P_BODY + 4)
+    tA, tB, tE = _pc(par, P_BODY + 6), _pc(par, P_BODY + 8), _pc(par, P_BODY + 10)
+    tD, tK = _pc(par, P_BODY + 12), _pc(par, P_BODY + 14)
+    z_cm = _pc(par, P_BODY + 16)
+    phi0 = par[P_PHI0]
+    f_x, f_y, tq, pw = 0.0, 0.0, 0.0, 0.0
+    ti.loop_config(serialize=True)
+    for j in range(n):
+        phi = phi0 + (2.0 * 3.141592653589793 / n) * j
+        u = vec2(ti.cos(phi), ti.sin(phi))
+        zeta = r * u
+        s = zeta + zc
+        inv = _inv(s)
+        iz = vec2(u[0], -u[1]) / r
+        a2inv = al * al * inv
+        dF = vec2(1.0, 0.0) - _c(a2inv, inv)
+        z = s + a2inv
+        dFy = _c(dF, dzc) + 2.0 * al * dal * inv
+        inv2, iz2 = _c(inv, inv), _c(iz, iz)
+        wp = vec2(vals[0, 2 * j], vals[0, 2 * j + 1]) + _c(bd, inv - iz) - _c(ba, iz2) - _c(bb, inv2)
+        ls = _c(s, iz)
+        log_s = vec2(0.5 * ti.log(ls[0] * ls[0] + ls[1] * ls[1]), ti.atan2(ls[1], ls[0]))
+        wt = (vec2(vals[1, 2 * j], vals[1, 2 * j + 1]) + _c(tA, iz) + _c(tB, inv) + _c(tE, inv2)
+              + _c(tD, log_s) + tK)
+        u_s = uv + om * vec2(-z[1], z[0]) + psi * dFy
+        C = 1.0 / (dF[0] * dF[0] + dF[1] * dF[1])
+        A = C * _c(u_s, vec2(dF[0], -dF[1]))  # u_s / F'
+        dz = _c(vec2(-zeta[1], zeta[0]), dF)  # i zeta F'
+        f = -wt[0] + (wp[0] * A[0] - wp[1] * A[1]) - 0.5 * (wp[0] * wp[0] + wp[1] * wp[1]) * C
+        zr = z - z_cm
+        f_x += -dz[1] * f  # i dz
+        f_y += dz[0] * f
+        tq += (zr[0] * dz[0] + zr[1] * dz[1]) * f
+        pw += (u_s[0] * dz[1] - u_s[1] * dz[0]) * f  # Im(conj(u_s) dz)
+    means[0] = f_x
+    means[1] = f_y
+    means[2] = tq
+    means[3] = pw

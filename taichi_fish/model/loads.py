@@ -46,6 +46,7 @@ from ..base import backend
 from ..base.arrays import as_vec2, device_copy, device_zeros
 from .basis import Laurent, LaurentRate, added_mass_rate, basis_rates, combine_rates
 from .inputs import Gait, Pose
+from .load_row import RowLoads
 from .momentum import MomentumSystem, vortex_impulse
 from .shape import Shape
 
@@ -205,9 +206,14 @@ def body_acceleration(system: MomentumSystem, rates: ShapeRates, q: np.ndarray, 
     """
     Psi = float(q[3])
     dA, dP = vortex_impulse_rate(system, rates, wake, Psi)
-    shape_part = (rates.total @ q * Psi).tolist()
-    # the balance's own solve (I factored once per camber): I x = -(b Psi' + p) with
-    # p = dT/dzeta_y Psi q + p_v'
+    return solve_acceleration(system, (rates.total @ q * Psi).tolist(), dA, dP, dPsi)
+
+
+def solve_acceleration(system: MomentumSystem, shape_part, dA: float, dP: complex,
+                       dPsi: float) -> np.ndarray:
+    """(Omega, U, V, Psi)' from the balance's own solve (I factored once per camber):
+    I x = -(b Psi' + p), p = dT/dzeta_y Psi q (``shape_part``, rows A, P_x, P_y) + p_v'
+    (``dA``, ``dP``); both paths of :class:`LoadRecorder` end here."""
     x = system.solve(float(dPsi), shape_part[0] + dA,
                      complex(shape_part[1] + dP.real, shape_part[2] + dP.imag))
     return np.array([x[0], x[1], x[2], dPsi])
@@ -646,11 +652,27 @@ class LoadRecorder:
 
     def __init__(self) -> None:
         self.pending = np.zeros(3)
+        self._row: RowLoads | None = None
 
     def loads(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
               ev: Evaluation) -> Loads:
         """Loads of one evaluation ``ev`` (:class:`~taichi_fish.model.dynamics.Evaluation` with
-        all vortices as targets) at ``pose`` with controller state ``ctrl``."""
+        all vortices as targets) at ``pose`` with controller state ``ctrl``: by
+        :class:`~taichi_fish.model.load_row.RowLoads` on the CPU, by :meth:`reference` when a
+        vortex needs the near poles (or off the CPU); the same values to rounding."""
+        if backend.ensure() in backend.CPU_ARCHS:
+            if self._row is None:
+                self._row = RowLoads(NODE_DIGITS, MIN_NODES, MAX_NODES)
+            out = self._row.loads(gait, pose, ctrl, gamma, ev)
+            if out is not None:
+                return out
+        return self.reference(gait, pose, ctrl, gamma, ev)
+
+    @staticmethod
+    def reference(gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
+                  ev: Evaluation) -> Loads:
+        """:meth:`loads` step by step: :func:`wake_rates`, :func:`body_acceleration`,
+        :func:`pressure_loads` (the readable form, and the one with the near poles)."""
         system = ev.system
         q = np.append(ev.q, ev.Psi)
         wake = wake_rates(system.shape, pose.theta, q, ev.zeta, gamma, ev.dZ)
