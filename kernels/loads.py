@@ -104,16 +104,46 @@ def _inv(a: vec2) -> vec2:
     return vec2(a[0] / r2, -a[1] / r2)
 
 
+@ti.func
+def _series_start(wake: ti.template(), j: ti.i32, m: ti.i32):
+    """Vortex j's series start p, ratio x and weights (g, Re h, Im h); zero past the end."""
+    p, x, w = vec2(0.0, 0.0), vec2(0.0, 0.0), ti.math.vec3(0.0, 0.0, 0.0)
+    if j < m:
+        p, x = vec2(wake[j, 5], wake[j, 6]), vec2(wake[j, 7], wake[j, 8])
+        w = ti.math.vec3(wake[j, 9], wake[j, 10], wake[j, 11])
+    return p, x, w
+
+
+@ti.func
+def _series_term(p: vec2, w: ti.math.vec3) -> V4:
+    """(g p, h p) as (re, im, re, im)."""
+    return V4(w[0] * p[0], w[0] * p[1], w[1] * p[0] - w[2] * p[1], w[1] * p[1] + w[2] * p[0])
+
+
 @ti.kernel
-def wake_load_sums(wake: F2, m: ti.i32, par: F1, sums: F1, series: F2):
-    """Per vortex j < m of ``wake`` (rows: zeta (re, im), world-frame dZ (re, im), gamma): the
+def wake_load_sums(wake: F2, m: ti.i32, par: F1, sums: F1, series: F2, waves: F2):
+    """Per vortex j < m of ``wake`` (rows: zeta (re, im), world-frame dZ (re, im), gamma, then
+    eight scratch columns for the series): the
     circle-plane velocity zeta' = (z' - dF/dzeta_y Psi)/F', z' = e^{-i theta} dZ - (U + iV) -
     i Omega z (MODEL.md 5), the sums of the vortex impulse's rate (``sums``, S_*), the vortices'
     w' at the trailing edge and, for each vortex that the nodes resolve (2 NODE_DIGITS /
     ln(|zeta|/r_c) <= P_NODES, NODE_DIGITS = P_DIGITS; the others are counted in S_NEAR), its
     terms of the series of ``circle_series`` turned by the first node's angle phi0,
     G_k e^{i k phi0} (weight gamma) and H_k e^{i k phi0} (gamma zeta'), ceil(need/2) + 1 of them
-    (at most n/2), into ``series`` (n/2 rows, zeroed here). Serial: every sum in vortex order."""
+    (at most n/2), into ``series`` (n/2 rows, zeroed here); then the waves of ``circle_node_sums``
+    on the nodes, turned by phi0, into ``waves`` (2, n complex as re, im: w', dw/dt; wave m at
+    m mod n), whose inverse FFT (no 1/n) is the vortices' values on the nodes: with the series'
+    G~_k = G_k e^{i k phi0}, w' has i G~_k at k >= 0, i conj(G~_(m-1)) e^{-2 i phi0} at -(m+1)
+    and i conj(G_-1) e^{-i phi0} at -1 (G_-1 = -sum gamma / r_c), dw/dt -i H~_k at k >= 0 and
+    i conj(H~_(m+1)) at -(m+1). Serial: every sum in vortex order."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):  # one serial task: the loops inside run in order
+        _wake_load_sums(wake, m, par, sums, series, waves)
+
+
+@ti.func
+def _wake_load_sums(wake: ti.template(), m: ti.i32, par: ti.template(), sums: ti.template(),
+                    series: ti.template(), waves: ti.template()):
     th = par[P_THETA]
     rot = vec2(ti.cos(th), -ti.sin(th))
     uv = vec2(par[P_U], par[P_V])
@@ -124,7 +154,6 @@ def wake_load_sums(wake: F2, m: ti.i32, par: F1, sums: F1, series: F2):
     n_nodes = par[P_NODES]
     turn = r * vec2(ti.cos(par[P_PHI0]), ti.sin(par[P_PHI0]))
     half = ti.cast(n_nodes, ti.i32) // 2
-    ti.loop_config(serialize=True)
     for k in range(half):
         for c in ti.static(range(4)):
             series[k, c] = 0.0
@@ -132,7 +161,6 @@ def wake_load_sums(wake: F2, m: ti.i32, par: F1, sums: F1, series: F2):
     s_gzd, s_iz2, s_inv2 = vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0)
     s_giz, s_ginv, s_ginv2, s_edge = vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0)
     s_g, s_kin, near, longest = 0.0, 0.0, 0.0, 0
-    ti.loop_config(serialize=True)
     for j in range(m):
         zeta = vec2(wake[j, 0], wake[j, 1])
         g = wake[j, 4]
@@ -157,21 +185,39 @@ def wake_load_sums(wake: F2, m: ti.i32, par: F1, sums: F1, series: F2):
         # i gamma [1/(te - zeta) - 1/(te - r_c^2/conj(zeta))]
         edge = _inv(te - zeta) - _inv(te - r * r * vec2(iz[0], -iz[1]))
         s_edge += g * vec2(-edge[1], edge[0])
-        need = 4.0 * par[P_DIGITS] / ti.max(ti.log((zeta[0] * zeta[0] + zeta[1] * zeta[1]) / (r * r)), 1e-300)
+        ratio2 = (zeta[0] * zeta[0] + zeta[1] * zeta[1]) / (r * r)
+        need = 4.0 * par[P_DIGITS] / ti.max(ti.log(ratio2), 1e-300)
+        # the series' start (p = -1/s, ratio x = r e^{i phi0}/s), weights and length in the
+        # scratch columns; a near vortex gets none (weights and length zero)
+        x = _c(turn, iz)
+        terms = 0
         if need > n_nodes:
             near += 1.0
+            g = 0.0
+            gzd = vec2(0.0, 0.0)
         else:
             terms = ti.min(ti.cast(ti.ceil(0.5 * need), ti.i32) + 1, half)
             longest = ti.max(longest, terms)
-            p = -iz  # -1/s, then times x = r e^{i phi0}/s per term
-            x = _c(turn, iz)
-            for k in range(terms):
-                h = _c(gzd, p)
-                series[k, 0] += g * p[0]
-                series[k, 1] += g * p[1]
-                series[k, 2] += h[0]
-                series[k, 3] += h[1]
-                p = _c(p, x)
+        wake[j, 5], wake[j, 6], wake[j, 7], wake[j, 8] = -iz[0], -iz[1], x[0], x[1]
+        wake[j, 9], wake[j, 10], wake[j, 11], wake[j, 12] = g, gzd[0], gzd[1], ti.cast(terms, ti.f64)
+    # four vortices at a time (as circle_series: four independent running powers per term, the
+    # group's longest series), each term of G and H summed in vortex order
+    for grp in range((m + 3) // 4):
+        j = 4 * grp
+        n_k = 0
+        for i in ti.static(range(4)):
+            if j + i < m:
+                n_k = ti.max(n_k, ti.cast(wake[j + i, 12], ti.i32))
+        p0, x0, w0 = _series_start(wake, j, m)
+        p1, x1, w1 = _series_start(wake, j + 1, m)
+        p2, x2, w2 = _series_start(wake, j + 2, m)
+        p3, x3, w3 = _series_start(wake, j + 3, m)
+        for kk in range(n_k):
+            t = ((_series_term(p0, w0) + _series_term(p1, w1))
+                 + (_series_term(p2, w2) + _series_term(p3, w3)))
+            for c in ti.static(range(4)):
+                series[kk, c] += t[c]
+            p0, p1, p2, p3 = _c(p0, x0), _c(p1, x1), _c(p2, x2), _c(p3, x3)
     for c in ti.static(range(2)):
         sums[S_GZD + c] = s_gzd[c]
         sums[S_GZD_IZ2 + c] = s_iz2[c]
@@ -184,6 +230,28 @@ def wake_load_sums(wake: F2, m: ti.i32, par: F1, sums: F1, series: F2):
     sums[S_KINETIC] = s_kin
     sums[S_NEAR] = near
     sums[S_TERMS] = ti.cast(longest, ti.f64)
+    # the waves (all n of both rows written: the rest zero)
+    n = ti.cast(n_nodes, ti.i32)
+    for i in range(n):
+        for row in ti.static(range(2)):
+            waves[row, 2 * i] = 0.0
+            waves[row, 2 * i + 1] = 0.0
+    e1 = vec2(ti.cos(par[P_PHI0]), -ti.sin(par[P_PHI0]))  # e^{-i phi0}
+    e2 = _c(e1, e1)
+    if longest > 0:
+        waves[0, 2 * (n - 1)] = s_g / r * e1[1]  # i conj(G_-1) e^{-i phi0}, G_-1 real
+        waves[0, 2 * (n - 1) + 1] = -s_g / r * e1[0]
+    neg = ti.min(longest + 1, half)
+    for kk in range(longest):
+        G = vec2(series[kk, 0], series[kk, 1])
+        H = vec2(series[kk, 2], series[kk, 3])
+        waves[0, 2 * kk], waves[0, 2 * kk + 1] = -G[1], G[0]  # i G
+        waves[1, 2 * kk], waves[1, 2 * kk + 1] = H[1], -H[0]  # -i H
+        if kk + 1 < neg:  # wave -(kk + 2): i e^{-2 i phi0} conj(G_kk)
+            t = _c(e2, vec2(G[0], -G[1]))
+            waves[0, 2 * (n - 2 - kk)], waves[0, 2 * (n - 2 - kk) + 1] = -t[1], t[0]
+        if kk >= 1:  # wave -kk: i conj(H_kk)
+            waves[1, 2 * (n - kk)], waves[1, 2 * (n - kk) + 1] = H[1], H[0]
 
 
 @ti.func
@@ -199,6 +267,13 @@ def circle_pressure(vals: F2, par: F1, means: F1):
     docs/forces.md): w' and dw/dt are the body's closed forms (P_BODY on) plus the vortices'
     values on the nodes (``vals``: rows w', dw/dt; node j at columns 2j, 2j + 1 as re, im).
     ``means``: (force re, im, torque, power), each times n. Serial: the sums in node order."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):  # one serial task: the loops inside run in order
+        _circle_pressure(vals, par, means)
+
+
+@ti.func
+def _circle_pressure(vals: ti.template(), par: ti.template(), means: ti.template()):
     n = ti.cast(par[P_NODES], ti.i32)
     uv = vec2(par[P_U], par[P_V])
     om, psi = par[P_OMEGA], par[P_PSI]
@@ -211,7 +286,6 @@ def circle_pressure(vals: F2, par: F1, means: F1):
     z_cm = _pc(par, P_BODY + 16)
     phi0 = par[P_PHI0]
     f_x, f_y, tq, pw = 0.0, 0.0, 0.0, 0.0
-    ti.loop_config(serialize=True)
     for j in range(n):
         phi = phi0 + (2.0 * 3.141592653589793 / n) * j
         u = vec2(ti.cos(phi), ti.sin(phi))

@@ -101,18 +101,19 @@ class RowLoads:
         self.par[kl.P_DIGITS] = digits
         self.sums = np.zeros(kl.N_SUMS)
         self.means = np.zeros(4)
-        self.wake = np.zeros((64, 5))
-        self._waves: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.wake = np.zeros((64, 13))
+        self._waves: dict[int, tuple[np.ndarray, ...]] = {}
 
-    def _buffers(self, m: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The series (n/2 rows), waves W (2, n), node values and their float view, for n nodes."""
+    def _buffers(self, m: int, n: int) -> tuple[np.ndarray, ...]:
+        """The series (n/2 rows), waves W (2, n), node values, each complex one with its float
+        view (the kernels'), for n nodes."""
         if self.wake.shape[0] < m:
-            self.wake = np.zeros((max(m, 2 * self.wake.shape[0]), 5))
+            self.wake = np.zeros((max(m, 2 * self.wake.shape[0]), 13))
         out = self._waves.get(n)
         if out is None:
-            vals = np.zeros((2, n), dtype=np.complex128)
-            out = self._waves[n] = (np.zeros((n // 2, 4)), np.zeros((2, n), dtype=np.complex128),
-                                    vals, vals.view(np.float64))
+            W, vals = (np.zeros((2, n), dtype=np.complex128) for _ in range(2))
+            out = self._waves[n] = (np.zeros((n // 2, 4)), W, W.view(np.float64), vals,
+                                    vals.view(np.float64))
         return out
 
     def loads(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray, ev: Evaluation):
@@ -127,7 +128,7 @@ class RowLoads:
         Psi = float(ev.Psi)
         zeta, dZ = ev.zeta, ev.dZ
         m = zeta.size
-        series, W, vals, vals_f = self._buffers(m, n)
+        series, W, W_f, vals, vals_f = self._buffers(m, n)
         w = self.wake
         w[:m, 0], w[:m, 1], w[:m, 2], w[:m, 3], w[:m, 4] = zeta.real, zeta.imag, dZ.real, dZ.imag, gamma
         zeta_te = sh.zeta_te
@@ -135,7 +136,7 @@ class RowLoads:
         phi0 = th0 + math.pi / n  # the first node's angle: the nodes are symmetric about th0
         par[:k.P_DIGITS] = (pose.theta, U, V, Om, Psi, zc.real, zc.imag, al, dzc.real, dzc.imag,
                             sh.dalpha, r_c, n, phi0)
-        self._sums_kernel(w, m, par, self.sums, series)
+        self._sums_kernel(w, m, par, self.sums, series, W_f)
         (gzd, gzd_y, iz2, iz2_y, inv2, inv2_y, giz, giz_y, ginv, ginv_y, ginv2, ginv2_y, g_sum, kinetic,
          near, K, edge, edge_y) = self.sums.tolist()
         if near:
@@ -165,22 +166,8 @@ class RowLoads:
         sp = shape_rate_product(system, q, body, dc, dv)
         dq = ref.solve_acceleration(system, (sp[0] * Psi, sp[1] * Psi, sp[2] * Psi), dA, dP, dPsi)
         w_t = system.body_potential(*dq.tolist())  # the body potential of the accelerations
-        # the vortices' waves on the nodes (loads.circle_node_sums; the series come turned by
-        # phi0, so that the nodes' phases are two constants) and one inverse FFT
-        K = int(K)
-        if K:
-            GH = series[:K].view(np.complex128)
-            G, H = GH[:, 0], GH[:, 1]
-            neg = min(K + 1, n // 2)
-            W.fill(0.0)
-            W[0, :K], W[1, :K] = 1j * G, -1j * H
-            W[0, n - 1] = (-1j * g_sum / r_c) * complex(math.cos(phi0), -math.sin(phi0))  # G_-1
-            W[0, n - neg:n - 1] = ((1j * complex(math.cos(2 * phi0), -math.sin(2 * phi0)))
-                                   * np.conj(G[neg - 2::-1]))
-            W[1, n - K + 1:] = 1j * np.conj(H[:0:-1])
-            np.fft.ifft(W, axis=-1, norm="forward", out=vals)
-        else:
-            vals.fill(0.0)
+        # the vortices' values on the nodes: one inverse FFT of the kernel's waves
+        np.fft.ifft(W, axis=-1, norm="forward", out=vals)
         z_cm = sh.z_cm
         tA, tB, tD, tK = w_t.a + Psi * ra, w_t.b + Psi * rb, w_t.d + Psi * rd, w_t.const + Psi * rk
         tE = Psi * re
