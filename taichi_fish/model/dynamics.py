@@ -18,6 +18,7 @@ import numpy as np
 from ..base import backend
 from ..base.arrays import as_vec2, device_copy
 from ..base.launch import Launcher
+from ..vortex_sums.pair_terms import COUNTS, PairTerms
 from . import buffers
 from .momentum import MomentumSystem
 from .shape import Shape, check_foil
@@ -152,6 +153,8 @@ class Dynamics:
         if blob < 0 or (blob > 0 and cauchy_sum is not None):
             raise ValueError("wake.blob must be >= 0 and needs solver.summation = 'direct'")
         self.blob = float(blob)  # Krasny blob radius delta in the circle plane (0: point vortices)
+        #: the pair terms of every vortex sum evaluated so far (refined and near-set ones too)
+        self.pair_terms = PairTerms()
         # Host-path state (issue 15): prepared launches, parameter buffers filled in place, wake
         # buffers grown by doubling, and the shape-only systems of recent cambers.
         # One launcher per buffer slot (HOST: evaluate()'s numpy buffers; STAGE, FIRST: an RK
@@ -374,6 +377,10 @@ class Dynamics:
         m = n if targets is None else targets.shape[0]
         if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
             serial = 2 * n * m < self._serial_pairs
+            if serial:
+                self.pair_terms.serial += 2 * n * m
+            else:
+                self.pair_terms.parallel += 2 * n * m
             if targets is None:
                 self._launch_direct[slot](wake, vel, dZ, n, serial, self.blob > 0)
             else:
@@ -383,8 +390,10 @@ class Dynamics:
             host = buffers.to_host(wake, n)
             zeta, sources, weights = cauchy_sources(host)
             own = wake if targets is None else np.ascontiguousarray(host[:, targets])
+            before = COUNTS.copy()
             pair = as_vec2(self.cauchy_sum(zeta if targets is None else zeta[targets], sources,
                                            weights))
+            self.pair_terms.add(COUNTS.since(before))
             if self.owned and slot != HOST:
                 pair = device_copy(pair, vec2=True)
                 if targets is not None:
@@ -406,6 +415,7 @@ class Dynamics:
         Zv, slot = self._staged(Z, positions)
         wake, A_v, P_v = self._geometry(system, theta, z0, Zv, n, gamma, slot)
         self._edge_t.values[:] = (zeta_te.real, zeta_te.imag)
+        self.pair_terms.serial += 2 * n  # one target (the edge), the vortices and images
         if self._edge_blocks is None:
             self._launch_edge[slot](wake, self._edge_t.sync(), self._edge_out.arg, n)
         else:

@@ -41,6 +41,9 @@ class Result:
     wall_time: float = 0.0
     extra_columns: list[str] = field(default_factory=list)
     status: str = "complete"
+    #: The pair terms of the run's vortex sums (``vortex_sums.pair_terms.PairTerms.as_dict``),
+    #: counted by this process (a resumed run counts from its resumption), or None.
+    pair_terms: dict[str, int] | None = None
     #: A streamed run's row sums (``running.metrics.RowTotals``): summary.json takes the metrics
     #: and the load summary from them, since ``trajectory`` then holds only the last row.
     totals: Any = None
@@ -73,6 +76,8 @@ class Result:
             "max_edge_velocity_after_shed": self.max_edge_velocity,
             "wall_time_s": self.wall_time,
         }
+        if self.pair_terms is not None:
+            out["pair_terms"] = dict(self.pair_terms)
         # The sweep metrics, same names as runs.csv columns (n_vortices, n_refined_steps agree),
         # and work, mean_power, energy_per_distance (model.loads): the same row-by-row sums
         # whether the rows were streamed (totals) or are all here.

@@ -106,6 +106,7 @@ def result_of(sim: Simulation, wall_time: float = 0.0, status: str = "complete",
         wall_time=wall_time,
         extra_columns=list(sim.extra_columns or []),
         status=status,
+        pair_terms=sim.dyn.pair_terms.as_dict(),
     )
 
 

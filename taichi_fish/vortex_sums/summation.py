@@ -53,6 +53,7 @@ import numpy as np
 
 from ..base import backend
 from ..base.arrays import as_vec2, from_vec2
+from .pair_terms import COUNTS
 
 METHODS = ("auto", "direct", "fast")
 
@@ -125,6 +126,7 @@ def _direct(t: np.ndarray, s: np.ndarray, w: np.ndarray, log: bool) -> np.ndarra
         return from_vec2(out)
     kern = log_abs_sum_direct if log else cauchy_sum_direct
     kern(as_vec2(t), as_vec2(s), as_vec2(w), out)
+    COUNTS.parallel += t.shape[0] * s.shape[0]
     return from_vec2(out)
 
 
@@ -308,6 +310,9 @@ def _fast(
     near_pairs = float(np.dot(np.repeat(leaf_n, np.diff(inter.p2p_ptr)), near))
     eval_serial = _serial(0.5 * near_pairs + 4 * n_t * p1)
     tm.lap("prepare")
+    n_passes = (int(np.any(w.real)) + int(np.any(w.imag))) if log else 1
+    COUNTS.near += int(near_pairs) * n_passes
+    COUNTS.far += int(inter.m2l_sources.size) * n_passes
 
     # Log sums use real weights (Re F is branch free), so complex weights take two passes.
     passes = [w.real, w.imag] if log else [w]
