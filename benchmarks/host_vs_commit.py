@@ -17,6 +17,9 @@ shared machine the CPU time is the steadier one (all these cases run their kerne
 - ``seeking 2 s``: the Fig. 4 source-seeking scenario, 2 s simulated at dt = 1e-3 (400 vortices
   at the end), wall time of ``Simulation.run``, with ``[output] forces = false`` where the code
   has the loads (their cost is ``benchmarks/forces.py``'s);
+- ``seeking 2 s, loads`` (``--cases seeking_loads``): the same run with the defaults, a row every
+  step and the loads on where the code has them (a code before them records the rows without);
+  the first 2 steps (the kernels' compilation) before the clock starts;
 - ``direct N=10000``, ``fast N=20000``, ``step N=2000`` (``--cases ...,large``): kernel-bound
   evaluations (direct, parallel; the treecode) and whole unrefined RK4 steps at N = 2 000
   (a Vogel-spiral wake, direct sums, per RK stage), best of 3;
@@ -129,6 +132,19 @@ if "seeking" in cases:
     s = sim.state
     out["seeking pose"] = [s.z0.real, s.z0.imag, s.theta, s.zeta_y, int(s.Z.size)]
 
+if "seeking_loads" in cases:  # the same 2 s with the defaults: loads on where the code has them,
+    from taichi_fish.running import config  # and a row every step
+    from taichi_fish.running.runner import build
+    cfg = config.load(root + "/scenarios/source_seeking.toml")
+    cfg["run"]["t_end"] = 2.0
+    cfg["integrator"]["dt"] = 1e-3
+    cfg["output"]["every"] = 0.0
+    sim = build(config.resolve(cfg))
+    sim.run(0.002)  # compile (the old code's kernels too) before the clock starts
+    t0, c0 = time.perf_counter(), time.process_time()
+    sim.run(2.0)
+    out["seeking 2 s, loads"] = [time.perf_counter() - t0, time.process_time() - c0]
+
 if "fig4" in cases:  # the whole Fig. 4 scenario as configured (20 s, 4 000 vortices, loads on)
     from taichi_fish.running import config
     from taichi_fish.running.runner import build
@@ -194,8 +210,9 @@ if "large" in cases:  # kernel-bound: issue 15's "no loss at large N"
 print(json.dumps(out))
 """
 
-CASES = ("launch", "stage N=0", "stage N=10", "stage N=100", "step N=100", "seeking 2 s", "near set N=4000",
-         "direct N=10000", "fast N=20000", "step N=2000", "Fig. 4 20 s")
+CASES = ("launch", "stage N=0", "stage N=10", "stage N=100", "step N=100", "seeking 2 s",
+         "seeking 2 s, loads", "near set N=4000", "direct N=10000", "fast N=20000", "step N=2000",
+         "Fig. 4 20 s")
 #: The runs whose final state (pose, N, ...) is compared between the codes.
 POSES = ("seeking pose", "Fig. 4 pose")
 
@@ -270,7 +287,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="compare against this commit instead of the checkout (e.g. a bit-identical one)")
     ap.add_argument("--repeat", type=int, default=3, help="rounds of old/new (default 3)")
     ap.add_argument("--cases", default="stage,step,seeking,near",
-                    help="subset of launch,stage,step,seeking,near,large,fig4 (large: direct N = 1e4 and "
+                    help="subset of launch,stage,step,seeking,seeking_loads,near,large,fig4 (large: direct "
+                         "N = 1e4 and "
                          "fast N = 2e4 evaluations, whole steps at N = 2 000; fig4: the whole 20 s "
                          "Fig. 4 run, ~80 s a round and code)")
     ap.add_argument("--identity", nargs="?", type=float, const=0.3, default=None, metavar="T",

@@ -166,8 +166,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{pt['near']:.4g}, far-field cell pairs {pt['far']:.3g}")
         print(f"  wall {r['wall_s']:.2f} s (cpu {r['cpu_s']:.2f} s); bound {r['bound_s']:.2f} s; "
               f"wall / bound {r['wall_over_bound']:.2f}")
-        print(f"  inside the direct kernels {r['direct_kernels_s']:.2f} s, fast sums {r['fast_sum_s']:.2f} s, "
-              f"loads {r['loads_s']:.2f} s, rest {r['rest_s']:.2f} s")
+        print(f"  inside the direct kernels {r['direct_kernels_s']:.2f} s, "
+              f"fast sums {r['fast_sum_s']:.2f} s, loads {r['loads_s']:.2f} s, rest {r['rest_s']:.2f} s")
     if args.json:
         sys.path.insert(0, str(HERE))
         from _results import merge
