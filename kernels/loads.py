@@ -100,8 +100,8 @@ def _c(a: vec2, b: vec2) -> vec2:
 
 @ti.func
 def _inv(a: vec2) -> vec2:
-    r2 = a[0] * a[0] + a[1] * a[1]
-    return vec2(a[0] / r2, -a[1] / r2)
+    t = 1.0 / (a[0] * a[0] + a[1] * a[1])  # one division
+    return vec2(a[0] * t, -a[1] * t)
 
 
 @ti.func
@@ -183,7 +183,8 @@ def _wake_load_sums(wake: ti.template(), m: ti.i32, par: ti.template(), sums: ti
         s_g += g
         s_kin += g * (z[0] * z_dot[0] + z[1] * z_dot[1])
         # i gamma [1/(te - zeta) - 1/(te - r_c^2/conj(zeta))]
-        edge = _inv(te - zeta) - _inv(te - r * r * vec2(iz[0], -iz[1]))
+        e1, e2 = te - zeta, te - r * r * vec2(iz[0], -iz[1])
+        edge = _c(e2 - e1, _inv(_c(e1, e2)))  # 1/e1 - 1/e2 with one division
         s_edge += g * vec2(-edge[1], edge[0])
         ratio2 = (zeta[0] * zeta[0] + zeta[1] * zeta[1]) / (r * r)
         need = 4.0 * par[P_DIGITS] / ti.max(ti.log(ratio2), 1e-300)

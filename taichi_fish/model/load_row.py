@@ -143,7 +143,7 @@ class RowLoads:
             return None
         q = (Om, U, V, Psi)
         ws = (system.w_Omega, system.w_U, system.w_V, system.w_s)
-        dPsi = ref.input_rate(gait, pose, ctrl, np.array(q))
+        dPsi = ref.input_rate(gait, pose, ctrl, q)
         dc = coefficient_rates(sh, ws)
         # sum_j q_j of each coefficient rate; then the shape rate of the body potential
         # (basis_rates combined: a', b' + d zeta_c', -b zeta_c', d', const') and of w_Omega

@@ -627,19 +627,19 @@ def shed_impulse(system: MomentumSystem, theta: float, q_before: np.ndarray, q_a
 GAIT_STEP = 1e-6
 
 
-def input_rate(gait: Gait, pose: Pose, ctrl: np.ndarray, q: np.ndarray) -> float:
+def input_rate(gait: Gait, pose: Pose, ctrl: np.ndarray, q) -> float:
     """Psi' = dPsi/dt along the motion: a central difference of ``gait.rates`` in time with the
     pose, camber and controller state moved by their own rates (a gait that reads the pose, e.g.
     extremum seeking, changes Psi through them). Nothing of the gait is modified."""
     Omega, U, V, Psi = (float(x) for x in q)
     _, dctrl = gait.rates(pose, ctrl)
-    dz0 = np.exp(1j * pose.theta) * complex(U, V)
+    dctrl = np.asarray(dctrl, dtype=np.float64)
+    dz0 = cmath.exp(1j * pose.theta) * complex(U, V)
     h = GAIT_STEP
-    out = []
-    for s in (h, -h):
-        moved = Pose(pose.t + s, pose.theta + s * Omega, pose.z0 + s * dz0, pose.zeta_y + s * Psi)
-        out.append(gait.rates(moved, ctrl + s * np.asarray(dctrl, dtype=np.float64))[0])
-    return float((out[0] - out[1]) / (2.0 * h))
+    t, theta, z0, zeta_y = pose.t, pose.theta, pose.z0, pose.zeta_y
+    up = gait.rates(Pose(t + h, theta + h * Omega, z0 + h * dz0, zeta_y + h * Psi), ctrl + h * dctrl)[0]
+    down = gait.rates(Pose(t - h, theta - h * Omega, z0 - h * dz0, zeta_y - h * Psi), ctrl - h * dctrl)[0]
+    return float((up - down) / (2.0 * h))
 
 
 class LoadRecorder:
