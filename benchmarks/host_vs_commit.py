@@ -56,13 +56,28 @@ ROOT = HERE.parent
 SCENARIOS = ("forward", "turning", "source_seeking", "source_seeking_slow", "path_following")
 
 WORKER = r"""
-import json, sys, time
+import importlib, json, os, sys, time
 import numpy as np
-from taichi_fish.base import backend
+# an editable install's finder would fill in a module that the exported tree lacks from the
+# checkout (a mixed code): with the tree on PYTHONPATH only the tree is imported
+if os.environ.get("PYTHONPATH"):
+    sys.meta_path[:] = [f for f in sys.meta_path
+                        if not getattr(f, "__module__", "").startswith("__editable__")]
+
+
+def mod(name):
+    # the package's modules in its layered layout, or flat as before (e.g. c20fbbc)
+    try:
+        return importlib.import_module("taichi_fish." + name)
+    except ModuleNotFoundError:
+        return importlib.import_module("taichi_fish." + name.rsplit(".", 1)[-1])
+
+
+backend = mod("base.backend")
 backend.init("cpu")
-from taichi_fish.model.dynamics import Dynamics
-from taichi_fish.model.simulation import SimState, Simulation
-from taichi_fish.steering.gaits import SinusoidalGait
+Dynamics = mod("model.dynamics").Dynamics
+SimState, Simulation = mod("model.simulation").SimState, mod("model.simulation").Simulation
+SinusoidalGait = mod("steering.gaits").SinusoidalGait
 
 root, cases = sys.argv[1], json.loads(sys.argv[2])
 out = {}
@@ -96,7 +111,7 @@ if "stage" in cases:
         out[f"stage N={n}"] = best(lambda i=0: dyn.evaluate(0.2, 0j, 0.1 + 1e-6 * i, 0.5, Z, gamma), 400)
 
 if "launch" in cases:  # one prepared launch of a 4-argument kernel with no work (n = 0)
-    from taichi_fish.base.launch import Launcher
+    Launcher = mod("base.launch").Launcher
     from taichi_fish.kernels import wake as wake_kernels
     edge = Launcher(wake_kernels.edge_sum)
     w, t = np.zeros((8, 16)), np.zeros(2)
@@ -118,8 +133,7 @@ if "step" in cases:
     out["step N=100"] = [v / 4 for v in out["step N=100"]]  # per RK stage
 
 if "seeking" in cases:
-    from taichi_fish.running import config
-    from taichi_fish.running.runner import build
+    config, build = mod("running.config"), mod("running.runner").build
     cfg = config.load(root + "/scenarios/source_seeking.toml")
     cfg["run"]["t_end"] = 2.0
     cfg["integrator"]["dt"] = 1e-3
@@ -133,8 +147,7 @@ if "seeking" in cases:
     out["seeking pose"] = [s.z0.real, s.z0.imag, s.theta, s.zeta_y, int(s.Z.size)]
 
 if "seeking_loads" in cases:  # the same 2 s with the defaults: loads on where the code has them,
-    from taichi_fish.running import config  # and a row every step
-    from taichi_fish.running.runner import build
+    config, build = mod("running.config"), mod("running.runner").build  # and a row every step
     cfg = config.load(root + "/scenarios/source_seeking.toml")
     cfg["run"]["t_end"] = 2.0
     cfg["integrator"]["dt"] = 1e-3
@@ -146,8 +159,7 @@ if "seeking_loads" in cases:  # the same 2 s with the defaults: loads on where t
     out["seeking 2 s, loads"] = [time.perf_counter() - t0, time.process_time() - c0]
 
 if "fig4" in cases:  # the whole Fig. 4 scenario as configured (20 s, 4 000 vortices, loads on)
-    from taichi_fish.running import config
-    from taichi_fish.running.runner import build
+    config, build = mod("running.config"), mod("running.runner").build
     cfg = config.load(root + "/scenarios/source_seeking.toml")
     sim = build(config.resolve(cfg))
     t0, c0 = time.perf_counter(), time.process_time()
@@ -187,7 +199,7 @@ if "near" in cases:
     out["near targets"] = int(near.size)
 
 if "large" in cases:  # kernel-bound: issue 15's "no loss at large N"
-    from taichi_fish.vortex_sums.summation import make_cauchy_sum
+    make_cauchy_sum = mod("vortex_sums.summation").make_cauchy_sum
     for label, n, summed in (("direct N=10000", 10000, None),
                              ("fast N=20000", 20000, make_cauchy_sum("fast", 1e-10))):
         dyn = Dynamics(cauchy_sum=summed)
@@ -236,13 +248,24 @@ def run_code(pythonpath: str | None, cases: list[str]) -> dict:
 
 #: The CLI, optionally with the body inertia I_cm of every shape moved by one rounding unit: the
 #: yardstick of how far rounding alone carries these runs apart.
-CLI = """import sys
+CLI = """import importlib, os, sys
+if os.environ.get("PYTHONPATH"):  # the exported tree only (see WORKER)
+    sys.meta_path[:] = [f for f in sys.meta_path
+                        if not getattr(f, "__module__", "").startswith("__editable__")]
+
+
+def mod(name):
+    try:
+        return importlib.import_module("taichi_fish." + name)
+    except ModuleNotFoundError:
+        return importlib.import_module("taichi_fish." + name.rsplit(".", 1)[-1])
+
+
 if PERTURB:
-    from taichi_fish.model import shape
+    shape = mod("model.shape")
     exact = shape.Shape.I_cm
     shape.Shape.I_cm = lambda self, rho_b=1.0: exact(self, rho_b) * (1.0 + 2.0**-52)
-from taichi_fish.running.cli import main
-sys.exit(main())
+sys.exit(mod("running.cli").main())
 """
 
 

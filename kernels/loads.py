@@ -134,8 +134,8 @@ def wake_load_sums(wake: F2, m: ti.i32, par: F1, sums: F1, series: F2, waves: F2
     on the nodes, turned by phi0, into ``waves`` (2, n complex as re, im: w', dw/dt; wave m at
     m mod n), whose inverse FFT (no 1/n) is the vortices' values on the nodes: with the series'
     G~_k = G_k e^{i k phi0}, w' has i G~_k at k >= 0, i conj(G~_(m-1)) e^{-2 i phi0} at -(m+1)
-    and i conj(G_-1) e^{-i phi0} at -1 (G_-1 = -sum gamma / r_c), dw/dt -i H~_k at k >= 0 and
-    i conj(H~_(m+1)) at -(m+1). Serial: every sum in vortex order."""
+    and i conj(G_-1) e^{-i phi0} at -1 (G_-1 = -sum gamma / r_c over the series' vortices),
+    dw/dt -i H~_k at k >= 0 and i conj(H~_(m+1)) at -(m+1). Serial: every sum in vortex order."""
     ti.loop_config(serialize=True)
     for _ in range(1):  # one serial task: the loops inside run in order
         _wake_load_sums(wake, m, par, sums, series, waves)
@@ -160,7 +160,7 @@ def _wake_load_sums(wake: ti.template(), m: ti.i32, par: ti.template(), sums: ti
     te = vec2(al - zc[0], -zc[1])
     s_gzd, s_iz2, s_inv2 = vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0)
     s_giz, s_ginv, s_ginv2, s_edge = vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0)
-    s_g, s_kin, near, longest = 0.0, 0.0, 0.0, 0
+    s_g, s_kin, near, longest, s_g_series = 0.0, 0.0, 0.0, 0, 0.0
     for j in range(m):
         zeta = vec2(wake[j, 0], wake[j, 1])
         g = wake[j, 4]
@@ -199,6 +199,7 @@ def _wake_load_sums(wake: ti.template(), m: ti.i32, par: ti.template(), sums: ti
         else:
             terms = ti.min(ti.cast(ti.ceil(0.5 * need), ti.i32) + 1, half)
             longest = ti.max(longest, terms)
+            s_g_series += g
         wake[j, 5], wake[j, 6], wake[j, 7], wake[j, 8] = -iz[0], -iz[1], x[0], x[1]
         wake[j, 9], wake[j, 10], wake[j, 11], wake[j, 12] = g, gzd[0], gzd[1], ti.cast(terms, ti.f64)
     # four vortices at a time (as circle_series: four independent running powers per term, the
@@ -240,8 +241,9 @@ def _wake_load_sums(wake: ti.template(), m: ti.i32, par: ti.template(), sums: ti
     e1 = vec2(ti.cos(par[P_PHI0]), -ti.sin(par[P_PHI0]))  # e^{-i phi0}
     e2 = _c(e1, e1)
     if longest > 0:
-        waves[0, 2 * (n - 1)] = s_g / r * e1[1]  # i conj(G_-1) e^{-i phi0}, G_-1 real
-        waves[0, 2 * (n - 1) + 1] = -s_g / r * e1[0]
+        # i conj(G_-1) e^{-i phi0}, G_-1 = -sum gamma / r_c over the series' vortices (real)
+        waves[0, 2 * (n - 1)] = s_g_series / r * e1[1]
+        waves[0, 2 * (n - 1) + 1] = -s_g_series / r * e1[0]
     neg = ti.min(longest + 1, half)
     for kk in range(longest):
         G = vec2(series[kk, 0], series[kk, 1])

@@ -27,15 +27,13 @@ def recorded_rows(cfg: dict, t_end: float) -> list[tuple]:
 
 
 def compare(rows: list[tuple]) -> tuple[int, float]:
-    """Rows taken by the fast path, and the largest difference from the reference relative to
-    the largest magnitude of its column over the rows (force, torque, power, suction, dq)."""
+    """Rows with near poles, and the largest difference from the reference relative to the
+    largest magnitude of its column over the rows (force, torque, power, suction, dq)."""
     rec = ld.LoadRecorder()
     fast, ref = [], []
     for row in rows:
-        got = rec.loads(*row)
-        if got.n_poles == 0 and rec._row.loads(*row) is not None:
-            fast.append(got)
-            ref.append(ld.LoadRecorder.reference(*row))
+        fast.append(rec.loads(*row))
+        ref.append(ld.LoadRecorder.reference(*row))
     worst = 0.0
     for get in (lambda x: x.force, lambda x: x.torque, lambda x: x.power, lambda x: x.suction,
                 lambda x: x.dq):
@@ -43,8 +41,8 @@ def compare(rows: list[tuple]) -> tuple[int, float]:
         b = np.array([get(x) for x in ref])
         worst = max(worst, float(np.abs(a - b).max() / np.abs(b).max()))
     for a, b in zip(fast, ref, strict=True):
-        assert a.n_nodes == b.n_nodes
-    return len(fast), worst
+        assert (a.n_nodes, a.n_poles) == (b.n_nodes, b.n_poles)
+    return sum(x.n_poles > 0 for x in ref), worst
 
 
 @pytest.mark.parametrize("gait", [{"kind": "source_seeking", "a": 0.3, "omega": 20.0},
@@ -55,28 +53,25 @@ def test_fast_loads_match_the_reference_on_a_recorded_run(gait):
     if gait["kind"] == "source_seeking":
         cfg["field"] = {"kind": "quadratic", "q_r": 10.2, "target": [10.0, 10.0]}
     rows = recorded_rows(cfg, 0.5)
-    n_fast, worst = compare(rows)
-    assert n_fast >= 0.9 * len(rows)  # the vortices stay clear of the nodes in these runs
+    _, worst = compare(rows)
     # the reference itself is this far from a 2048-node quadrature (cancellation in the means)
     assert worst < 1e-9
 
 
-def test_a_vortex_on_the_nodes_goes_to_the_reference():
-    """A vortex at 1.02 r_c needs more nodes than the smooth rule: the fast path declines and the
-    recorder's loads are the reference's, bit for bit, with the vortex and its image as poles."""
+def test_near_vortices_as_poles_match_the_reference():
+    """Vortices at 1.01-1.1 r_c need more nodes than the smooth rule: both paths take them as
+    poles (the series leaves them out) and agree to rounding, as without them."""
     cfg = {"gait": {"a": 0.2}, "output": {"forces": True, "every": 0.0}}
-    rows = recorded_rows(cfg, 0.02)
+    rows = recorded_rows(cfg, 0.1)
     gait, pose, ctrl, gamma, ev = rows[-1]
-    shape = ev.system.shape
-    zeta = np.append(ev.zeta, 1.02 * shape.r_c * np.exp(2.0j))
     from dataclasses import replace
-    ev2 = replace(ev, zeta=zeta, dZ=np.append(ev.dZ, 0.1 + 0.2j))
-    g2 = np.append(gamma, 0.05)
-    rec = ld.LoadRecorder()
-    assert rec.loads(*rows[-1]).n_poles == 0
-    assert rec._row.loads(gait, pose, ctrl, g2, ev2) is None
-    got, want = rec.loads(gait, pose, ctrl, g2, ev2), ld.LoadRecorder.reference(gait, pose, ctrl, g2, ev2)
-    assert got.n_poles == 2 and (got.force, got.torque, got.power) == (want.force, want.torque, want.power)
+
+    near = np.array([1.01, 1.03, 1.1]) * ev.system.shape.r_c * np.exp(1j * np.array([2.0, -1.0, 0.4]))
+    ev2 = replace(ev, zeta=np.append(ev.zeta, near), dZ=np.append(ev.dZ, [0.1 + 0.2j, -0.3j, 0.2]))
+    row = (gait, pose, ctrl, np.append(gamma, [0.05, -0.02, 0.03]), ev2)
+    n_near, worst = compare([rows[-1], row])
+    assert n_near == 1 and ld.LoadRecorder().loads(*row).n_poles == 6
+    assert worst < 1e-9
 
 
 @pytest.mark.parametrize("zeta_y", [0.0, 0.2, -0.45])

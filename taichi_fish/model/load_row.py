@@ -13,9 +13,9 @@ to rounding), in another order of operations and with no numpy call per term:
 3. ``kernels.loads.circle_pressure``, one serial pass over the nodes: the body's w' and dw/dt in
    closed form (no spectrum), the pressure and its three means.
 
-Rows with a vortex too close for the nodes (the near poles of docs/forces.md section 4) are left
-to the reference (:meth:`RowLoads.loads` returns None). The buffers are kept between rows, so each
-launch re-binds nothing (``base.launch``).
+The vortices too close for the nodes (the near poles of docs/forces.md section 4) are left out of
+the series and added as the reference adds them (``loads._near_pole_means``, in numpy). The
+buffers are kept between rows, so each launch re-binds nothing (``base.launch``).
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ class RowLoads:
 
     def loads(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray, ev: Evaluation):
         """:class:`~taichi_fish.model.loads.Loads` of ``ev`` as ``LoadRecorder.reference`` gives
-        them (to rounding), or None when a vortex needs the near poles."""
+        them (to rounding)."""
         k, par, ref = self.k, self.par, self._ref
         system = ev.system
         sh = system.shape
@@ -139,8 +139,6 @@ class RowLoads:
         self._sums_kernel(w, m, par, self.sums, series, W_f)
         (gzd, gzd_y, iz2, iz2_y, inv2, inv2_y, giz, giz_y, ginv, ginv_y, ginv2, ginv2_y, g_sum, kinetic,
          near, K, edge, edge_y) = self.sums.tolist()
-        if near:
-            return None
         q = (Om, U, V, Psi)
         ws = (system.w_Omega, system.w_U, system.w_V, system.w_s)
         dPsi = ref.input_rate(gait, pose, ctrl, q)
@@ -156,7 +154,7 @@ class RowLoads:
         wO = ws[0]
         rO_a, rO_b, rO_e, rO_c = a0, b0 + wO.d * dzc, -wO.b * dzc, k0
         # d/dt of the vortex impulse (loads.vortex_impulse_rate, from the kernel's sums)
-        rho = system.rho
+        rho = self._rho = system.rho
         g_zd_iz2 = complex(iz2, iz2_y)
         dP = 2j * math.pi * rho * (complex(gzd, gzd_y) + r_c * r_c * g_zd_iz2.conjugate())
         flow = -wO.a * g_zd_iz2 - wO.b * complex(inv2, inv2_y)
@@ -178,6 +176,11 @@ class RowLoads:
         f0, f1, tq, pw = self.means.tolist()
         scale = 2.0 * math.pi * rho / n
         force, torque, power = complex(f0, f1) * scale, tq * scale, pw * scale
+        n_poles = 0
+        if near:  # the near vortices and their images as poles, as pressure_loads takes them
+            pole = self._near_poles(sh, pose.theta, q, zeta, dZ, gamma, body, vals[0], n, th0, z_cm)
+            force, torque, power = force + pole[0], torque + pole[1], power + pole[2]
+            n_poles = 2 * int(near)
         # edge suction (as pressure_loads): the half residue at the cusp, acting at z_te
         wte = complex(body.derivative(zeta_te)) + complex(edge, edge_y)
         suction = -0.5 * rho * math.pi * (wte**2 / sh.d2F(zeta_te)).conjugate()
@@ -186,4 +189,27 @@ class RowLoads:
         torque += ((sh.z_te - z_cm).conjugate() * suction).imag
         power -= (suction * u_te.conjugate()).real
         rot = complex(math.cos(pose.theta), math.sin(pose.theta))
-        return ref.Loads(rot * force, torque, power, rot * suction, dq, n, 0)
+        return ref.Loads(rot * force, torque, power, rot * suction, dq, n, n_poles)
+
+    def _near_poles(self, sh, theta: float, q: tuple, zeta: np.ndarray, dZ: np.ndarray,
+                    gamma: np.ndarray, body: Laurent, wp_far: np.ndarray, n: int, th0: float,
+                    z_cm: complex) -> tuple[complex, float, float]:
+        """The near vortices' part of (force, torque, power), body frame: ``loads._near_pole_means``
+        on the nodes with the rest of w' (``wp_far``, the quadrature's vortices, plus the body)
+        and the smooth factors in numpy. The near vortices are those the first kernel left out
+        of the series (no terms)."""
+        ref = self._ref
+        idx = np.flatnonzero(self.wake[:zeta.size, 12] == 0.0)
+        Om, U, V, Psi = q
+        wake = ref.wake_rates(sh, theta, np.array(q), zeta[idx], gamma[idx], dZ[idx])
+        sources, wa, wb = ref.wake_sources(wake.zeta, wake.gamma, wake.zeta_dot, sh.r_c)
+        nodes = ref.circle_nodes(n, th0, sh.r_c)
+        z, dF, dF_dzeta_y = sh.map_and_rates(nodes)
+        wp = wp_far + body.derivative(nodes)
+        A = (complex(U, V) + 1j * Om * z + dF_dzeta_y * Psi) / dF
+        C = 1.0 / np.abs(dF) ** 2
+        dz = 1j * nodes * dF
+        K = np.array([1j * dz, np.real(np.conj(z - z_cm) * dz), np.imag(np.conj(A * dF) * dz)])
+        means = ref._near_pole_means(sources, wa, wb, wp, A, C, K, nodes, sh.zeta_te, th0, sh.r_c)
+        total = 2.0 * math.pi * self._rho * means
+        return complex(total[0]), float(total[1].real), float(total[2].real)

@@ -658,14 +658,12 @@ class LoadRecorder:
               ev: Evaluation) -> Loads:
         """Loads of one evaluation ``ev`` (:class:`~taichi_fish.model.dynamics.Evaluation` with
         all vortices as targets) at ``pose`` with controller state ``ctrl``: by
-        :class:`~taichi_fish.model.load_row.RowLoads` on the CPU, by :meth:`reference` when a
-        vortex needs the near poles (or off the CPU); the same values to rounding."""
+        :class:`~taichi_fish.model.load_row.RowLoads` on the CPU, by :meth:`reference` off it; the same
+        values to rounding."""
         if backend.ensure() in backend.CPU_ARCHS:
             if self._row is None:
                 self._row = RowLoads(NODE_DIGITS, MIN_NODES, MAX_NODES)
-            out = self._row.loads(gait, pose, ctrl, gamma, ev)
-            if out is not None:
-                return out
+            return self._row.loads(gait, pose, ctrl, gamma, ev)
         return self.reference(gait, pose, ctrl, gamma, ev)
 
     @staticmethod
