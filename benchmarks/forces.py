@@ -5,7 +5,9 @@ Cost in a real run (``--seeking-cost T0 WINDOW``): the Fig. 4 scenario from its 
 
 Cost (default): the same steps of a run at N vortices with ``[output] forces`` off and on, every
 step recorded (the most expensive setting), from the same state; prints the wall time per step,
-the time of the loads per recorded row (measured inside the run) and their share of the run.
+the time of the loads per recorded row (measured inside the run), the same for the step-by-step
+reference (``LoadRecorder.reference``, a third run alternated with the two), the loads' time
+against a step without them, and their share of the run.
 The wake is a synthetic staggered street of N vortices 3-40 r_c behind the body (strengths
 +-0.01): the cost depends on N, not on where the vortices are.
 
@@ -47,14 +49,18 @@ def synthetic_state(sim, n: int) -> None:
 
 
 def cost(n: int, steps: int, repeat: int) -> dict:
+    from taichi_fish.model.loads import LoadRecorder
     from taichi_fish.running.runner import build
 
     walls: dict[bool, list[float]] = {False: [], True: []}
     loads: list[float] = []
-    for _ in range(repeat):  # off and on alternated, so that the machine's drift hits both
-        for forces in (False, True):
-            sim = build({"gait": {"a": 0.2}, "output": {"forces": forces, "every": 0.0}})
+    reference: list[float] = []
+    for _ in range(repeat):  # off, on and the reference alternated: the machine's drift hits all
+        for forces in (False, True, "reference"):
+            sim = build({"gait": {"a": 0.2}, "output": {"forces": bool(forces), "every": 0.0}})
             synthetic_state(sim, n)
+            if forces == "reference":  # LoadRecorder.reference, the step-by-step path
+                sim.loads.loads = LoadRecorder.reference
             sim.step()  # compile and warm up
             spent = [0.0]
             if forces:
@@ -70,12 +76,17 @@ def cost(n: int, steps: int, repeat: int) -> dict:
             t0 = time.perf_counter()
             for _ in range(steps):
                 sim.step()
-            walls[forces].append((time.perf_counter() - t0) / steps)
+            wall = (time.perf_counter() - t0) / steps
+            if forces == "reference":
+                reference.append(spent[0] / steps)
+                continue
+            walls[forces].append(wall)
             if forces:
                 loads.append(spent[0] / steps)
     off, on, per_row = min(walls[False]), min(walls[True]), min(loads)
     shares = [lo / w for lo, w in zip(loads, walls[True], strict=True)]  # each run's own share
     return {"n": n, "step_off_ms": 1e3 * off, "step_on_ms": 1e3 * on, "loads_per_row_ms": 1e3 * per_row,
+            "reference_per_row_ms": 1e3 * min(reference), "loads_share_of_step": per_row / off,
             "overhead_measured": on / off - 1.0, "loads_share_of_run": min(shares),
             "loads_shares": shares}
 
@@ -220,13 +231,14 @@ def main(argv: list[str] | None = None) -> int:
     if not args.no_cost:
         print("loads cost, every step recorded (shared machine: take the ratio, not the times)")
         print(f"{'N':>6} {'step off ms':>12} {'step on ms':>11} {'loads/row ms':>13} "
-              f"{'overhead':>9} {'loads share':>12}")
+              f"{'reference ms':>13} {'of a step':>10} {'overhead':>9} {'loads share':>12}")
         data["cost"] = []
         for n in args.n:
             r = cost(n, args.steps, args.repeat)
             data["cost"].append(r)
             print(f"{n:6d} {r['step_off_ms']:12.2f} {r['step_on_ms']:11.2f} "
-                  f"{r['loads_per_row_ms']:13.2f} {100 * r['overhead_measured']:8.1f}% "
+                  f"{r['loads_per_row_ms']:13.3f} {r['reference_per_row_ms']:13.3f} "
+                  f"{100 * r['loads_share_of_step']:9.1f}% {100 * r['overhead_measured']:8.1f}% "
                   f"{100 * r['loads_share_of_run']:11.1f}%", flush=True)
     if args.seeking_cost:
         r = seeking_cost(*args.seeking_cost, args.repeat)

@@ -6,11 +6,12 @@
    second = 2 N^2 / time.
 2. Runs (``taichi-fish``'s own runner, in this process): each run counts the pair terms of its
    vortex sums (``summary.json``'s ``pair_terms``, refined steps and near sets included) and its
-   lower bound is serial / rate_serial + parallel / rate_parallel (+ the fast summation's near-field
-   terms at the parallel rate). Beside the wall time of ``Simulation.run`` it reports where the
-   time went: inside the direct kernels (timed at each launch), the fast summation's calls, the
-   loads of the recorded rows (``model.loads``), and the rest (host work of the steps: the
-   geometry, the balance, the gait, shedding, the RK stages, recording).
+   lower bound is serial / rate_serial + parallel / rate_parallel (+ the fast summation's
+   near-field terms at the parallel rate), at the rate measured before the run and again after
+   it. Beside the wall time of ``Simulation.run`` it reports where the time went: inside the
+   direct kernels (timed at each launch), the fast summation's calls, the loads of the recorded
+   rows (``model.loads``), and the rest (host work of the steps: the geometry, the balance, the
+   gait, shedding, the RK stages, recording).
 
    - ``fig4``: scenarios/source_seeking.toml as configured (20 s, 4 000 vortices, dt = 5e-3);
    - ``forward``: scenarios/forward.toml for 30 s at dt = 5e-3 (one shed per step: 6 000
@@ -159,13 +160,19 @@ def main(argv: list[str] | None = None) -> int:
     rows = {}
     for name in [r for r in args.runs.split(",") if r]:
         r = rows[name] = run(name, args.t_end, rates)
+        # the rate again after the run: on a shared machine the two bracket what it saw
+        after = pair_rate(args.rate_n, args.rate_reps)
+        r["pair_rate_after_per_s"] = after
+        r["bound_after_s"] = (r["pair_terms"]["serial"] / after["serial"]
+                              + (r["pair_terms"]["parallel"] + r["pair_terms"]["near"]) / after["parallel"])
         pt = r["pair_terms"]
         print(f"\n{name}: t_end {r['t_end']:g}, dt {r['dt']:g}, {r['summation']}, N = {r['n_vortices']}, "
               f"{r['n_refined_steps']} steps refined (load {r['load_start']:.1f} -> {r['load_end']:.1f})")
         print(f"  pair terms: direct {pt['direct']:.4g} (serial {pt['serial']:.3g}), fast near field "
               f"{pt['near']:.4g}, far-field cell pairs {pt['far']:.3g}")
-        print(f"  wall {r['wall_s']:.2f} s (cpu {r['cpu_s']:.2f} s); bound {r['bound_s']:.2f} s; "
-              f"wall / bound {r['wall_over_bound']:.2f}")
+        print(f"  wall {r['wall_s']:.2f} s (cpu {r['cpu_s']:.2f} s); bound {r['bound_s']:.2f} s "
+              f"({r['bound_after_s']:.2f} s at the rate measured after it); wall / bound "
+              f"{r['wall_over_bound']:.2f}")
         print(f"  inside the direct kernels {r['direct_kernels_s']:.2f} s, "
               f"fast sums {r['fast_sum_s']:.2f} s, loads {r['loads_s']:.2f} s, rest {r['rest_s']:.2f} s")
     if args.json:
