@@ -47,7 +47,9 @@ def _assert_same_run(a, b):
         x, y = np.load(p), np.load(q)
         assert all(np.array_equal(x[k], y[k]) for k in x.files), p.name
     summary_a, summary_b = (json.loads((d / "summary.json").read_text()) for d in (a, b))
-    for key in ("wall_time_s", "wall_s"):  # wall clock: the one field that may differ
+    # wall clock and the pair terms evaluated (the work done: a resumed run repeats the steps
+    # after its checkpoint): the fields that may differ
+    for key in ("wall_time_s", "wall_s", "pair_terms"):
         summary_a.pop(key), summary_b.pop(key)
     assert summary_a == summary_b
     assert not list(b.glob(".*tmp*")) and not list((b / "snapshots").glob(".*tmp*"))

@@ -18,6 +18,7 @@ import hashlib
 import io
 import json
 import os
+from dataclasses import astuple
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +29,7 @@ from ..base.atomic_io import atomic_path
 from ..base.errors import BadFileError, ConfigError
 from ..model.loads import SHED_COLUMNS
 from ..model.simulation import SimState, Simulation
+from ..vortex_sums.pair_terms import PairTerms
 
 #: Version of the layout below; 1 held every trajectory row (before issue 13).
 FORMAT = 2
@@ -41,6 +43,8 @@ _LAYOUT = {
     "refinement": ("i", 1), "extra_columns": ("U", 0), "dt": ("f", 0), "outputs": ("U", 0),
     "shed_pending": ("f", 1),
 }
+#: Keys read when present (in the checksum then too), absent from earlier checkpoints.
+_OPTIONAL = ("pair_terms",)
 
 
 def _digest(arrays: dict[str, np.ndarray]) -> str:
@@ -79,6 +83,9 @@ def save(path: str | os.PathLike, sim: Simulation, outputs: dict[str, Any] | Non
         "dt": np.asarray(sim.dt),
         "outputs": np.asarray(json.dumps(outputs if outputs is not None else {})),
         "shed_pending": _shed_pending(sim, late_rows),
+        # optional (a checkpoint without it resumes counting from zero): the vortex sums' pair
+        # terms so far, so that a resumed run's summary.json counts the whole run
+        "pair_terms": np.array(astuple(sim.dyn.pair_terms), dtype=np.int64),
     }
     buf = io.BytesIO()  # O(N): the state only
     np.savez_compressed(buf, magic=np.asarray(MAGIC), format=np.asarray(FORMAT, dtype=np.int64),
@@ -140,6 +147,9 @@ def load(path: str | os.PathLike) -> dict[str, Any]:
             if missing:
                 raise BadFileError(path, f"is missing {', '.join(missing)}: not a complete checkpoint")
             ckpt = {k: d[k] for k in _LAYOUT}
+            for k in _OPTIONAL:
+                if k in d.files:
+                    ckpt[k] = d[k]
             checksum = str(d["checksum"])
     except BadFileError:
         raise
@@ -192,6 +202,8 @@ def restore(sim: Simulation, ckpt: dict[str, Any]) -> dict[str, Any]:
     sim.last_row_t = sim.rows[-1][0] if sim.rows else outputs.get("last_row_t")
     sim.max_residual, sim.max_edge_velocity = (float(v) for v in ckpt["diagnostics"])
     sim.n_refined, sim.n_local, sim.n_merged = (int(v) for v in ckpt["refinement"])
+    if "pair_terms" in ckpt:
+        sim.dyn.pair_terms = PairTerms(*(int(v) for v in ckpt["pair_terms"]))
     sim.extra_columns = ckpt["extra_columns"]
     if sim.loads is not None:  # shed impulses not yet in a row, and those of a dropped final row
         sim.loads.pending = ckpt["shed_pending"].astype(np.float64)
