@@ -41,8 +41,8 @@ class Result:
     wall_time: float = 0.0
     extra_columns: list[str] = field(default_factory=list)
     status: str = "complete"
-    #: The pair terms of the run's vortex sums (``vortex_sums.pair_terms.PairTerms.as_dict``),
-    #: counted by this process (a resumed run counts from its resumption), or None.
+    #: The pair terms of the run's vortex sums (``vortex_sums.pair_terms.PairTerms.as_dict``;
+    #: a resumed run's include those before its checkpoint), or None.
     pair_terms: dict[str, int] | None = None
     #: A streamed run's row sums (``running.metrics.RowTotals``): summary.json takes the metrics
     #: and the load summary from them, since ``trajectory`` then holds only the last row.
