@@ -1,0 +1,96 @@
+"""The loads' two-kernel path (model.load_row) against the reference of model.loads, on recorded runs."""
+
+import numpy as np
+import pytest
+
+from taichi_fish.model import loads as ld
+from taichi_fish.model.basis import coefficient_rates
+from taichi_fish.model.load_row import shape_rate_product
+from taichi_fish.model.momentum import MomentumSystem
+from taichi_fish.model.shape import Shape
+from taichi_fish.running.runner import build
+
+
+def recorded_rows(cfg: dict, t_end: float) -> list[tuple]:
+    """The arguments of every LoadRecorder.loads call of a run (a copy of the mutable ones)."""
+    sim = build(cfg)
+    rows = []
+    inner = sim.loads.loads
+
+    def capture(gait, pose, ctrl, gamma, ev, external_rate=None):
+        rows.append((gait, pose, np.array(ctrl), np.array(gamma), ev, external_rate))
+        return inner(gait, pose, ctrl, gamma, ev, external_rate)
+
+    sim.loads.loads = capture
+    sim.run(t_end)
+    return rows
+
+
+def compare(rows: list[tuple]) -> tuple[int, float]:
+    """Rows with near poles, and the largest difference from the reference relative to the
+    largest magnitude of its column over the rows (force, torque, power, suction, dq)."""
+    rec = ld.LoadRecorder()
+    fast, ref = [], []
+    for row in rows:
+        fast.append(rec.loads(*row))
+        ref.append(ld.LoadRecorder.reference(*row))
+    worst = 0.0
+    for get in (lambda x: x.force, lambda x: x.torque, lambda x: x.power, lambda x: x.suction,
+                lambda x: x.dq):
+        a = np.array([get(x) for x in fast])
+        b = np.array([get(x) for x in ref])
+        worst = max(worst, float(np.abs(a - b).max() / np.abs(b).max()))
+    for a, b in zip(fast, ref, strict=True):
+        assert (a.n_nodes, a.n_poles) == (b.n_nodes, b.n_poles)
+    return sum(x.n_poles > 0 for x in ref), worst
+
+
+@pytest.mark.parametrize("gait,drag", [({"kind": "source_seeking", "a": 0.3, "omega": 20.0}, {}),
+                                       ({"kind": "turning", "a": 0.2, "omega": 15.0, "beta": 0.1}, {}),
+                                       ({"kind": "turning", "a": 0.2, "omega": 15.0, "beta": 0.1},
+                                        {"k_t": 0.3, "c_n": 0.5, "c_r": 0.4})])
+def test_fast_loads_match_the_reference_on_a_recorded_run(gait, drag):
+    """Both paths on every row; with drag the impulse's rate enters both the same way."""
+    cfg = {"gait": gait, "integrator": {"dt": 2e-3}, "shedding": {"interval": 4e-3},
+           "output": {"forces": True, "every": 0.0}, "drag": drag}
+    if gait["kind"] == "source_seeking":
+        cfg["field"] = {"kind": "quadratic", "q_r": 10.2, "target": [10.0, 10.0]}
+    rows = recorded_rows(cfg, 0.5)
+    assert all((row[5] is not None) == bool(drag) for row in rows)
+    _, worst = compare(rows)
+    # the reference itself is this far from a 2048-node quadrature (cancellation in the means)
+    assert worst < 1e-9
+
+
+def test_near_vortices_as_poles_match_the_reference():
+    """Vortices at 1.01-1.1 r_c need more nodes than the smooth rule: both paths take them as
+    poles (the series leaves them out) and agree to rounding, as without them."""
+    cfg = {"gait": {"a": 0.2}, "output": {"forces": True, "every": 0.0}}
+    rows = recorded_rows(cfg, 0.1)
+    gait, pose, ctrl, gamma, ev, _ = rows[-1]
+    from dataclasses import replace
+
+    near = np.array([1.01, 1.03, 1.1]) * ev.system.shape.r_c * np.exp(1j * np.array([2.0, -1.0, 0.4]))
+    ev2 = replace(ev, zeta=np.append(ev.zeta, near), dZ=np.append(ev.dZ, [0.1 + 0.2j, -0.3j, 0.2]))
+    row = (gait, pose, ctrl, np.append(gamma, [0.05, -0.02, 0.03]), ev2)
+    n_near, worst = compare([rows[-1], row])
+    assert n_near == 1 and ld.LoadRecorder().loads(*row).n_poles == 6
+    assert worst < 1e-9
+
+
+@pytest.mark.parametrize("zeta_y", [0.0, 0.2, -0.45])
+def test_shape_rate_product_is_the_matrix_product(zeta_y):
+    """dT/dzeta_y q in scalar arithmetic equals ShapeRates.total @ q (numpy, added_mass_rate)."""
+    system = MomentumSystem(Shape(zeta_y, 1.0, 0.74), 1.0, 1.3)
+    q = (0.7, -1.1, 0.4, 2.3)
+    ws = (system.w_Omega, system.w_U, system.w_V, system.w_s)
+    dc = coefficient_rates(system.shape, ws)
+    dv = tuple(sum(x * c[i] for x, c in zip(q, dc, strict=True)) for i in range(3))
+    body = system.body_potential(*q)
+    got = np.array(shape_rate_product(system, q, body, dc, dv))
+    rates = ld.ShapeRates(system)
+    want = rates.total @ np.array(q)
+    # to rounding of the largest products: C' G C^H holds the rates of w_s's coefficients,
+    # which grow like |zeta_c|^-4 and cancel in the sum
+    big = max(abs(c) for row in dc for c in row) * max(abs(c) for w in ws for c in (w.a, w.b, w.d))
+    assert np.abs(got - want).max() < 1e-14 * big * np.abs(q).sum()
