@@ -22,10 +22,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
-#: Guides that are linked to but still being written (the steering laws, missions, drag): a
-#: link to one of them may name a missing file until it lands; once it exists, its links and
-#: anchors are checked like any other. Remove a name when its guide has landed.
-PENDING = {"docs/steering.md", "docs/missions.md", "docs/drag.md"}
+#: Guides that are linked to but still being written: a link to one of them may name a missing
+#: file until it lands; once it exists, its links and anchors are checked like any other. Remove
+#: a name when its guide has landed.
+PENDING: set[str] = set()
 
 #: Modules whose docstring examples are part of the test suite (each example well under 1 s).
 DOCTEST_MODULES = [

@@ -514,7 +514,7 @@ class Simulation:
 
         The body pose agrees with full refinement down to a floor set by the far wake's
         coupling (1e-8 - 1e-7 at dt = 2.5e-3 - 5e-3, below an unrefined step's error)
-        and far vortices are as accurate as in an unrefined step (BENCHMARKS.md "Local
+        and far vortices are as accurate as in an unrefined step (docs/performance.md, "Local
         refinement"), for 3 full evaluations (k1 is kept from the rejected step) plus
         8 ``substeps`` - 2 near-set ones instead of 4 ``substeps`` - 1 full ones. Raises
         _Unresolved when C needs more substeps and _LocalFailed when R itself is unresolved or

@@ -185,8 +185,8 @@ class RowTotals:
 
 def run_metrics(trajectory: Mapping[str, np.ndarray], n_vortices: int, n_refined_steps: int,
                 wall_s: float, n_waypoints: int = 0) -> dict[str, Any]:
-    """The :data:`NAMES` metrics of a trajectory (definitions: this module's docstring and the
-    README's "Metrics"); ``n_waypoints``: see :meth:`RunningMetrics.metrics`."""
+    """The :data:`NAMES` metrics of a trajectory (definitions: this module's docstring and
+    docs/sweeps.md#metrics); ``n_waypoints``: see :meth:`RunningMetrics.metrics`."""
     acc = RunningMetrics()
     cols = [np.asarray(trajectory[c], dtype=float).tolist() for c in ("t", "x", "y")]
     n = len(cols[0])
