@@ -1,4 +1,4 @@
-"""Benchmark and study of the loads from the surface pressure (issue 12, docs/forces.md).
+"""Benchmark and study of the loads from the surface pressure (docs/forces.md).
 
 Cost in a real run (``--seeking-cost T0 WINDOW``): the Fig. 4 scenario from its state at T0 (N ~
 2000 at t = 8, vortices sliding along the body), a window with the loads off and on, alternated.

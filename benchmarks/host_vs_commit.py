@@ -1,4 +1,4 @@
-"""Host-path timings of this checkout against an earlier commit, in one run (issue 15).
+"""Host-path timings of this checkout against an earlier commit, in one run.
 
 Exports REV with ``git archive`` into a temporary folder (``kernels/`` linked in as
 ``taichi_fish/kernels``, as the package installs it), then alternates the two codes, one
@@ -137,7 +137,7 @@ if "seeking" in cases:
     cfg = config.load(root + "/scenarios/source_seeking.toml")
     cfg["run"]["t_end"] = 2.0
     cfg["integrator"]["dt"] = 1e-3
-    if "forces" in cfg["output"]:  # the loads (issue 12) are a diagnostic the old code lacks
+    if "forces" in cfg["output"]:  # the loads are a diagnostic the old code lacks
         cfg["output"]["forces"] = False
     sim = build(config.resolve(cfg))
     t0, c0 = time.perf_counter(), time.process_time()
@@ -198,7 +198,7 @@ if "near" in cases:
     out["near set N=4000"] = best(near_eval, 40)
     out["near targets"] = int(near.size)
 
-if "large" in cases:  # kernel-bound: issue 15's "no loss at large N"
+if "large" in cases:  # kernel-bound: no loss at large N
     make_cauchy_sum = mod("vortex_sums.summation").make_cauchy_sum
     for label, n, summed in (("direct N=10000", 10000, None),
                              ("fast N=20000", 20000, make_cauchy_sum("fast", 1e-10))):

@@ -101,7 +101,6 @@ def test_documents_name_no_work_items() -> None:
     assert not found, "numbered work items in the documents:\n" + "\n".join(found)
 
 
-@pytest.mark.xfail(strict=False, reason="code comments still being cleaned")
 def test_repository_names_no_work_items() -> None:
     """Every tracked text file: code, comments, docstrings, test names, scenario files and the
     keys of benchmarks/results.json (read as text, so keys and values alike)."""

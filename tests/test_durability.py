@@ -1,4 +1,4 @@
-"""Issue 13.1, 13.2 and 13.6: a run killed at any moment (SIGKILL: no handler runs) or stopped by
+"""A run killed at any moment (SIGKILL: no handler runs) or stopped by
 a full disk loses at most the steps since its last checkpoint, and ``resume`` then finishes it
 with files identical, byte for byte, to an uninterrupted run; memory does not grow with time.
 
@@ -190,7 +190,7 @@ def test_tables_are_streamed_and_memory_does_not_hold_rows(tmp_path):
 
 
 def test_rows_written_at_once_as_row_by_row(tmp_path):
-    """Table.write_rows (one write per drain, issue 15) writes the bytes, offsets, row counts and
+    """Table.write_rows (one write per drain) writes the bytes, offsets, row counts and
     the position before the last row that row-by-row writes give."""
     from taichi_fish.running.outputs import Table
 

@@ -77,7 +77,7 @@ class Evaluation:
 
 class BufferEvaluation(Evaluation):
     """An :class:`Evaluation` whose ``zeta`` and ``dZ`` stay in kernel buffers until read
-    (issue 15: off the CPU each read is a transfer, and most steps never read them).
+    (off the CPU each read is a transfer, and most steps never read them).
 
     The buffers are reused: whoever overwrites them first calls :meth:`materialize`
     (``WakeStepper`` does so before the next k1). The host arrays are those
@@ -162,7 +162,7 @@ class Dynamics:
         self.blob = float(blob)  # Krasny blob radius delta in the circle plane (0: point vortices)
         #: the pair terms of every vortex sum evaluated so far (refined and near-set ones too)
         self.pair_terms = PairTerms()
-        # Host-path state (issue 15): prepared launches, parameter buffers filled in place, wake
+        # Host-path state: prepared launches, parameter buffers filled in place, wake
         # buffers grown by doubling, and the shape-only systems of recent cambers.
         # One launcher per buffer slot (HOST: evaluate()'s numpy buffers; STAGE, FIRST: an RK
         # step's later stages and its k1 on the buffers of model.buffers, Taichi ndarrays off

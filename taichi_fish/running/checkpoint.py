@@ -31,7 +31,7 @@ from ..model.loads import SHED_COLUMNS
 from ..model.simulation import SimState, Simulation
 from ..vortex_sums.pair_terms import PairTerms
 
-#: Version of the layout below; 1 held every trajectory row (before issue 13).
+#: Version of the layout below; 1 held every trajectory row (before the tables were streamed).
 FORMAT = 2
 NAME = "checkpoint.npz"
 MAGIC = "taichi-fish checkpoint"
