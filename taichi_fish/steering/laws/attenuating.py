@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from ..law import SteeringLaw, positive
-from .shared import ES_PARAMS, clip, saturate, washout
+from .shared import ES_PARAMS, es_columns, project_beta, saturate, washout
 
 
 class AttenuatingLaw(SteeringLaw):
@@ -78,10 +78,8 @@ class AttenuatingLaw(SteeringLaw):
         return self.a + self.beta_max
 
     def project(self, t: float, zeta_y: float, state: np.ndarray) -> tuple[float, np.ndarray]:
-        new = np.array(state, dtype=np.float64)
-        new[2] = clip(new[2], -self.beta_max, self.beta_max)
-        return zeta_y + (new[2] - state[2]), new
+        return project_beta(zeta_y, state, self.beta_max)
 
     def outputs(self, t: float, state: np.ndarray, J: float) -> dict[str, float]:
-        return {"xi": washout(self.h, state[0], state[1], J)[1], "beta": float(state[2]),
-                "amplitude": self.amplitude(float(state[3])), "g": float(state[3])}
+        return {**es_columns(self.h, state, J), "amplitude": self.amplitude(float(state[3])),
+                "g": float(state[3])}

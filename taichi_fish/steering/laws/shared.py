@@ -8,6 +8,8 @@ choices gives the same numbers.
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..law import Param, positive
 
 #: c, h, beta_max, beta_rate_max: their defaults are the Fig. 4 scenario's
@@ -39,3 +41,16 @@ def saturate(value: float, rate: float, bound: float, rate_max: float) -> float:
 def clip(value: float, lo: float, hi: float) -> float:
     """``value`` clipped to ``[lo, hi]`` (the projection after a step)."""
     return min(max(value, lo), hi)
+
+
+def project_beta(zeta_y: float, state: np.ndarray, beta_max: float) -> tuple[float, np.ndarray]:
+    """The paper's projection after a step for a law whose beta is ``state[2]``: beta clipped to
+    ``[-beta_max, beta_max]`` (a copy of ``state``), zeta_y moved by the same amount."""
+    new = np.array(state, dtype=np.float64)
+    new[2] = clip(new[2], -beta_max, beta_max)
+    return zeta_y + (new[2] - state[2]), new
+
+
+def es_columns(h: float, state: np.ndarray, J: float) -> dict[str, float]:
+    """The trajectory columns every ES law with state ``(x1, x2, beta, ...)`` has: xi and beta."""
+    return {"xi": washout(h, state[0], state[1], J)[1], "beta": float(state[2])}

@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from ..law import Param, SteeringLaw, positive
-from .shared import ES_PARAMS, clip, saturate, washout
+from .shared import ES_PARAMS, clip, es_columns, saturate, washout
 
 
 class SpeedLaw(SteeringLaw):
@@ -76,5 +76,4 @@ class SpeedLaw(SteeringLaw):
         return zeta_y + shift, new
 
     def outputs(self, t: float, state: np.ndarray, J: float) -> dict[str, float]:
-        return {"xi": washout(self.h, state[0], state[1], J)[1], "beta": float(state[2]),
-                "amplitude": float(state[3])}
+        return {**es_columns(self.h, state, J), "amplitude": float(state[3])}
