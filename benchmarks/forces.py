@@ -49,7 +49,7 @@ def synthetic_state(sim, n: int) -> None:
 
 
 def cost(n: int, steps: int, repeat: int) -> dict:
-    from taichi_fish.model.loads import LoadRecorder
+    from taichi_fish.model.load_recorder import LoadRecorder
     from taichi_fish.running.runner import build
 
     walls: dict[bool, list[float]] = {False: [], True: []}
@@ -95,7 +95,7 @@ def seeking_cost(t0: float, window: float, repeat: int) -> dict:
     """The loads' cost in the Fig. 4 run, where vortices slide along the body: run with the loads
     off to ``t0`` (N ~ 2000 at t = 8), then from that state ``window`` seconds with the loads off
     and on, alternated ``repeat`` times (rows every 0.01 as the scenario records)."""
-    from taichi_fish.model.loads import LoadRecorder
+    from taichi_fish.model.load_recorder import LoadRecorder
     from taichi_fish.running import config
     from taichi_fish.running.runner import build
 

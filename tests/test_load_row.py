@@ -5,6 +5,7 @@ import pytest
 
 from taichi_fish.model import loads as ld
 from taichi_fish.model.basis import coefficient_rates
+from taichi_fish.model.load_recorder import LoadRecorder
 from taichi_fish.model.load_row import shape_rate_product
 from taichi_fish.model.momentum import MomentumSystem
 from taichi_fish.model.shape import Shape
@@ -29,11 +30,11 @@ def recorded_rows(cfg: dict, t_end: float) -> list[tuple]:
 def compare(rows: list[tuple]) -> tuple[int, float]:
     """Rows with near poles, and the largest difference from the reference relative to the
     largest magnitude of its column over the rows (force, torque, power, suction, dq)."""
-    rec = ld.LoadRecorder()
+    rec = LoadRecorder()
     fast, ref = [], []
     for row in rows:
         fast.append(rec.loads(*row))
-        ref.append(ld.LoadRecorder.reference(*row))
+        ref.append(LoadRecorder.reference(*row))
     worst = 0.0
     for get in (lambda x: x.force, lambda x: x.torque, lambda x: x.power, lambda x: x.suction,
                 lambda x: x.dq):
@@ -74,7 +75,7 @@ def test_near_vortices_as_poles_match_the_reference():
     ev2 = replace(ev, zeta=np.append(ev.zeta, near), dZ=np.append(ev.dZ, [0.1 + 0.2j, -0.3j, 0.2]))
     row = (gait, pose, ctrl, np.append(gamma, [0.05, -0.02, 0.03]), ev2)
     n_near, worst = compare([rows[-1], row])
-    assert n_near == 1 and ld.LoadRecorder().loads(*row).n_poles == 6
+    assert n_near == 1 and LoadRecorder().loads(*row).n_poles == 6
     assert worst < 1e-9
 
 

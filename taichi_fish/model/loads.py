@@ -32,9 +32,9 @@ the fluid's torque about the body's centroid z0 + e^{i theta} z_cm, counter-cloc
 :func:`impulse_loads` gives the same force and torque from the rate of the fluid impulse
 (MODEL.md section 4, Lamb and vortex impulse), the independent cross-check of the tests.
 
-A run's rows go through :class:`LoadRecorder`, which on the CPU computes them in two kernel passes
+A run's rows go through :class:`~.load_recorder.LoadRecorder`, which on the CPU computes them in two kernel passes
 (:mod:`taichi_fish.model.load_row`, the same quantities to rounding); the functions here are its
-step-by-step reference (:meth:`LoadRecorder.reference`, which ``tests/test_load_row.py`` compares
+step-by-step reference (:meth:`~.load_recorder.LoadRecorder.reference`, which ``tests/test_load_row.py`` compares
 with it on recorded runs). The run's summary (work, energy per distance) is in ``load_summary``.
 """
 
@@ -51,14 +51,12 @@ from ..base import backend
 from ..base.arrays import as_vec2, device_copy, device_zeros
 from .basis import Laurent, LaurentRate, added_mass_rate, basis_rates, combine_rates
 from .inputs import Gait, Pose
-from .load_row import RowLoads
 from .load_summary import LoadTotals, centroid, centroid_path, load_summary  # noqa: F401 (re-exported)
 from .momentum import MomentumSystem, vortex_impulse
 from .shape import Shape
 
 if TYPE_CHECKING:
-    from .dynamics import Evaluation
-    from .shedding import Shed
+    pass
 
 #: Trajectory columns of the loads (world-frame force, torque about the centroid, power).
 LOAD_COLUMNS = ("Fx", "Fy", "torque", "power")
@@ -222,7 +220,7 @@ def solve_acceleration(system: MomentumSystem, shape_part, dA: float, dP: comple
     """(Omega, U, V, Psi)' from the balance's own solve (I factored once per camber):
     I x = -(b Psi' + p), p = dT/dzeta_y Psi q (``shape_part``, rows A, P_x, P_y) + p_v'
     (``dA``, ``dP``), less the drag's impulse rate ``external_rate`` = (A_ext', P_ext') where
-    there is one (MODEL.md section 10); both paths of :class:`LoadRecorder` end here."""
+    there is one (MODEL.md section 10); both paths of :class:`~.load_recorder.LoadRecorder` end here."""
     p_A, p_P = shape_part[0] + dA, complex(shape_part[1] + dP.real, shape_part[2] + dP.imag)
     if external_rate is not None:
         p_A, p_P = p_A - external_rate[0], p_P - external_rate[1]
@@ -653,52 +651,3 @@ def input_rate(gait: Gait, pose: Pose, ctrl: np.ndarray, q) -> float:
     return float((up - down) / (2.0 * h))
 
 
-class LoadRecorder:
-    """What a :class:`~taichi_fish.model.simulation.Simulation` calls to record the loads.
-
-    :meth:`columns` gives the LOAD_COLUMNS of one recorded evaluation and the SHED_COLUMNS:
-    the impulse of the sheds since the previous row (``pending``; world frame, angular about
-    the centroid), which :meth:`on_shed` accumulates. The trajectory never depends on it.
-    """
-
-    def __init__(self) -> None:
-        self.pending = np.zeros(3)
-        self._row: RowLoads | None = None
-
-    def loads(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
-              ev: Evaluation, external_rate: tuple[float, complex] | None = None) -> Loads:
-        """Loads of one evaluation ``ev`` (:class:`~taichi_fish.model.dynamics.Evaluation` with
-        all vortices as targets) at ``pose`` with controller state ``ctrl`` (``external_rate``:
-        of the drag's impulse, :func:`solve_acceleration`): by
-        :class:`~taichi_fish.model.load_row.RowLoads` on the CPU, by :meth:`reference` off it; the same
-        values to rounding."""
-        if backend.ensure() in backend.CPU_ARCHS:
-            if self._row is None:
-                self._row = RowLoads(NODE_DIGITS, MIN_NODES, MAX_NODES)
-            return self._row.loads(gait, pose, ctrl, gamma, ev, external_rate)
-        return self.reference(gait, pose, ctrl, gamma, ev, external_rate)
-
-    @staticmethod
-    def reference(gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
-                  ev: Evaluation, external_rate: tuple[float, complex] | None = None) -> Loads:
-        """:meth:`loads` step by step: :func:`wake_rates`, :func:`body_acceleration`,
-        :func:`pressure_loads` (the readable form, and the one with the near poles)."""
-        system = ev.system
-        q = np.append(ev.q, ev.Psi)
-        wake = wake_rates(system.shape, pose.theta, q, ev.zeta, gamma, ev.dZ)
-        rates = ShapeRates(system)
-        dq = body_acceleration(system, rates, q, input_rate(gait, pose, ctrl, q), wake, external_rate)
-        return pressure_loads(system, pose.theta, q, dq, wake, rates)
-
-    def columns(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
-                ev: Evaluation, external_rate: tuple[float, complex] | None = None) -> dict[str, float]:
-        """LOAD_COLUMNS of ``ev`` and SHED_COLUMNS (the pending shed impulses, then reset)."""
-        out = self.loads(gait, pose, ctrl, gamma, ev, external_rate).columns()
-        out.update(zip(SHED_COLUMNS, (float(v) for v in self.pending), strict=True))
-        self.pending = np.zeros(3)
-        return out
-
-    def on_shed(self, system: MomentumSystem, theta: float, shed: Shed) -> None:
-        """Add the impulse of a shed (:class:`~taichi_fish.model.shedding.Shed`) to ``pending``."""
-        J, L = shed_impulse(system, theta, shed.q_before, shed.q, shed.gamma, shed.zeta)
-        self.pending = self.pending + np.array([J.real, J.imag, L])

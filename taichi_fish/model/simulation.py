@@ -21,7 +21,7 @@ from . import rk_state as rk
 from .drag import Drag, DragLaw, make_drag
 from .dynamics import Dynamics, Evaluation
 from .inputs import Gait, Pose
-from .loads import LoadRecorder
+from .load_recorder import LoadRecorder
 from .local_wake import LocalWake
 from .positions import HeldPositions
 from .shape import Shape
