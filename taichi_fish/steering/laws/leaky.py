@@ -4,8 +4,9 @@
 
 lambda = ``beta_leak``. beta follows the demodulated gradient with time constant 1/lambda
 instead of integrating it, which removes one integrator from the steering loop (beta -> turn
-rate -> heading), otherwise without damping. The arithmetic is
-:class:`~taichi_fish.steering.controller.ExtremumSeeking`'s with ``beta_leak``, so
+rate -> heading), otherwise without damping. The arithmetic is the paper's law's
+(:class:`~.washout.WashoutLaw`: :class:`~taichi_fish.steering.controller.ExtremumSeeking` with
+``beta_leak``), so
 ``law = "paper"`` with ``beta_leak = lambda`` (the key from before there was a ``law``) is the
 same law, bit for bit. State: ``(x1, x2, beta)``.
 """

@@ -4,8 +4,9 @@
     zeta_y = a sin(omega t) + beta,          xi = H(s)[J],  H(s) = (s/(s+h))^2
 
 with the saturation of the paper's section III-C (|beta_dot| <= beta_rate_max, beta held at
-+-beta_max). The arithmetic is :class:`~taichi_fish.steering.controller.ExtremumSeeking`'s, called
-as it is, so trajectories are those of the law before it had an interface, bit for bit.
++-beta_max). The arithmetic is :class:`~.washout.WashoutLaw`'s, shared with the leaky law, which
+calls :class:`~taichi_fish.steering.controller.ExtremumSeeking` as it is, so trajectories are those
+of the law before it had an interface, bit for bit.
 State: ``(x1, x2, beta)``.
 """
 

@@ -1,9 +1,10 @@
 """Pieces the extremum-seeking laws share: the parameters of the washout and the beta
 saturation, the washout's state form and the saturation itself (MODEL.md section 8).
 
-The paper's own law keeps its arithmetic in :class:`taichi_fish.steering.controller.ExtremumSeeking`;
-these functions repeat it operation for operation, so a law built from them with the paper's
-choices gives the same numbers.
+The paper's and the leaky law keep their arithmetic in
+:class:`taichi_fish.steering.controller.ExtremumSeeking` (through :mod:`.washout`); these functions
+repeat it operation for operation, so a law built from them with the paper's choices gives the
+same numbers.
 """
 
 from __future__ import annotations
