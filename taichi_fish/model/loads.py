@@ -32,10 +32,11 @@ the fluid's torque about the body's centroid z0 + e^{i theta} z_cm, counter-cloc
 :func:`impulse_loads` gives the same force and torque from the rate of the fluid impulse
 (MODEL.md section 4, Lamb and vortex impulse), the independent cross-check of the tests.
 
-A run's rows go through :class:`~.load_recorder.LoadRecorder`, which on the CPU computes them in two kernel passes
-(:mod:`taichi_fish.model.load_row`, the same quantities to rounding); the functions here are its
-step-by-step reference (:meth:`~.load_recorder.LoadRecorder.reference`, which ``tests/test_load_row.py`` compares
-with it on recorded runs). The run's summary (work, energy per distance) is in ``load_summary``.
+A run's rows go through :class:`~.load_recorder.LoadRecorder`, which on the CPU computes them in
+two kernel passes (:mod:`taichi_fish.model.load_row`, the same quantities to rounding); the
+functions here are its step-by-step reference (:meth:`~.load_recorder.LoadRecorder.reference`,
+which ``tests/test_load_row.py`` compares with it on recorded runs). The run's summary (work,
+energy per distance) is in ``load_summary``.
 """
 
 from __future__ import annotations
