@@ -99,8 +99,8 @@ def test_a_streamed_run_and_an_in_memory_run_write_the_same_summary(tmp_path):
     assert execute(build(cfg), tmp_path / "o", progress=False, plot=False) == 0
     streamed = json.loads((tmp_path / "o" / "summary.json").read_text())
     in_memory = json.loads(json.dumps(taichi_fish.run(cfg).summary()))
-    for s in (streamed, in_memory):
-        s.pop("wall_time_s"), s.pop("wall_s")
+    for s in (streamed, in_memory):  # the cost, not the result: snapshots add evaluations
+        s.pop("wall_time_s"), s.pop("wall_s"), s.pop("pair_terms")
     assert streamed == in_memory
     assert streamed["reached"] == 1 and 0 < streamed["work_to_arrival"] < streamed["work"]
     assert set(NAMES) - {"wall_s"} <= set(streamed) and len(streamed["waypoint_arrival_times"]) == 2
