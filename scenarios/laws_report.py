@@ -5,9 +5,11 @@ Run the sweeps first (each writes a sweep directory), then this script on their 
     for f in scenarios/sweeps/laws_*.toml; do
         taichi-fish sweep "$f" --out "out/$(basename "$f" .toml)" --workers 2
     done
-    python scenarios/laws_report.py out/laws_* --out docs/ensembles
+    python scenarios/laws_report.py out/laws_quadratic out/laws_plume out/laws_bounds \
+        out/laws_robust out/laws_robust_long --out docs/ensembles
 
-It groups the runs by law (with its saturation bounds), field and model (ideal fluid, or with the
+It groups the runs by law (with the parameters it sets and its saturation bounds), field and
+target, run length and model (ideal fluid, or with the
 drag of MODEL.md section 10), each group one ensemble of starting headings x noise realizations,
 and writes
 
@@ -43,8 +45,9 @@ METRICS = ("t_first_within_2", "frac_within_2_after_arrival", "frac_within_4_aft
 
 
 def _law_label(cfg: dict) -> tuple[str, bool]:
-    """(label, reads_motion) of a run's law: its name, with the saturation bounds."""
-    from taichi_fish.steering.law import resolve_law
+    """(label, reads_motion) of a run's law: its name, the parameters it sets away from the law's
+    defaults, and the saturation bounds."""
+    from taichi_fish.steering.law import law_params, resolve_law
 
     c = cfg["controller"]
     law = c.get("law", "paper")
@@ -53,10 +56,14 @@ def _law_label(cfg: dict) -> tuple[str, bool]:
     try:
         cls = resolve_law(law)
         reads = bool(getattr(cls, "reads_motion", False))
+        params = law_params(cls)
     except Exception:  # a law not importable here still gets its row
-        reads = False
-    bounds = f"beta_max {c.get('beta_max', '?')}, beta_rate_max {c.get('beta_rate_max', '?')}"
-    return f"{law} ({bounds})", reads
+        reads, params = False, {}
+    bounds = ("beta_max", "beta_rate_max")
+    changed = [f"{k} {c[k]:g}" for k, p in params.items()
+               if k not in bounds and k in c and c[k] != p.default]
+    shown = ", ".join(changed + [f"{k} {c.get(k, '?')}" for k in bounds])
+    return f"{law} ({shown})", reads
 
 
 def _model(cfg: dict) -> str:
@@ -81,7 +88,9 @@ def collect(dirs: list[Path]):
             labels.append({"sweep": d.name, "law": law, "reads_motion": reads,
                            "field": "plume" if field == "gaussian" else field,
                            "model": _model(cfg), "target_x": cfg["field"]["target"][0],
-                           "target_y": cfg["field"]["target"][1]})
+                           "target_y": cfg["field"]["target"][1],
+                           "target": "({:g}, {:g})".format(*cfg["field"]["target"]),
+                           "t_end": cfg["run"]["t_end"]})
         frames.append(pd.concat([pd.DataFrame(labels), table], axis=1))
     return pd.concat(frames, ignore_index=True)
 
@@ -96,16 +105,16 @@ def _mean_std(values) -> str:
 
 
 def table_md(runs) -> str:
-    """The markdown table: one row per (model, field, law)."""
-    head = ("| model | field | law | reached | first within 2 (s) | within 2 after arrival | "
-            "within 4 after arrival | work to arrival | mean speed |")
-    lines = [head, "|" + "---|" * 9]
-    groups = runs.groupby(["model", "field", "law"], sort=True)
-    for (model, field, law), g in groups:
+    """The markdown table: one row per (model, field and target, run length, law)."""
+    head = ("| model | field, target | run (s) | law | reached | first within 2 (s) | "
+            "within 2 after arrival | within 4 after arrival | work to arrival | mean speed |")
+    lines = [head, "|" + "---|" * 10]
+    groups = runs.groupby(["model", "field", "target", "t_end", "law"], sort=True)
+    for (model, field, target, t_end, law), g in groups:
         done = g[g["status"] == "complete"]
         arrived = done[done["reached"].astype(float) > 0]
         mark = " (reads own motion)" if bool(g["reads_motion"].iloc[0]) else ""
-        cells = [model, field, law + mark, f"{len(arrived)} of {len(g)}"]
+        cells = [model, f"{field} {target}", f"{t_end:g}", law + mark, f"{len(arrived)} of {len(g)}"]
         cells += [_mean_std(arrived[m]) for m in METRICS]
         cells.append(_mean_std(done["mean_speed"]))
         lines.append("| " + " | ".join(cells) + " |")
