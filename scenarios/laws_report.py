@@ -13,10 +13,10 @@ target, run length and model (ideal fluid, or with the
 drag of MODEL.md section 10), each group one ensemble of starting headings x noise realizations,
 and writes
 
-- ``laws.md``: per group, ``reached`` (nose within 2 at some time) as n of N, and mean +- std of
-  ``t_first_within_2``, ``frac_within_2_after_arrival``, ``frac_within_4_after_arrival`` and
-  ``work_to_arrival`` over the runs that arrived, with ``mean_speed`` over all; a law that reads
-  the swimmer's own motion is marked;
+- ``laws.md``: per group, ``reached`` (nose within 2 at some time) as n of N, the latest arrival,
+  and mean +- std of ``t_first_within_2``, ``frac_within_2_after_arrival``,
+  ``frac_within_4_after_arrival`` and ``work_to_arrival`` over the runs that arrived, with
+  ``mean_speed`` over all; a law that reads the swimmer's own motion is marked;
 - ``laws_runs.csv``: every run's row (the sweeps' runs.csv rows with the group's labels);
 - ``laws_trajectories.png`` (next to ``--figures``): one panel per law and model, every run's
   path on the quadratic source.
@@ -106,9 +106,9 @@ def _mean_std(values) -> str:
 
 def table_md(runs) -> str:
     """The markdown table: one row per (model, field and target, run length, law)."""
-    head = ("| model | field, target | run (s) | law | reached | first within 2 (s) | "
+    head = ("| model | field, target | run (s) | law | reached | first within 2 (s) | latest arrival (s) | "
             "within 2 after arrival | within 4 after arrival | work to arrival | mean speed |")
-    lines = [head, "|" + "---|" * 10]
+    lines = [head, "|" + "---|" * 11]
     groups = runs.groupby(["model", "field", "target", "t_end", "law"], sort=True)
     for (model, field, target, t_end, law), g in groups:
         done = g[g["status"] == "complete"]
@@ -116,6 +116,8 @@ def table_md(runs) -> str:
         mark = " (reads own motion)" if bool(g["reads_motion"].iloc[0]) else ""
         cells = [model, f"{field} {target}", f"{t_end:g}", law + mark, f"{len(arrived)} of {len(g)}"]
         cells += [_mean_std(arrived[m]) for m in METRICS]
+        latest = arrived["t_first_within_2"].astype(float).max() if len(arrived) else math.nan
+        cells.insert(6, "-" if math.isnan(latest) else f"{latest:.2f}")
         cells.append(_mean_std(done["mean_speed"]))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -52,6 +52,7 @@ def test_groups_count_arrivals_and_average_over_the_arrived_runs(tmp_path):
     ideal = rows["ideal / paper (beta_max 0.25, beta_rate_max 0.5)"]
     # two of three arrived; times and fractions over those two, speed over all three
     assert "2 of 3" in ideal and "2.00 ± 1.41" in ideal and "0.60 ± 0.14" in ideal
+    assert ideal.split(" | ")[6] == "3.00"  # the latest arrival
     assert "14.00 ± 5.29" in ideal
     assert "1 of 1" in rows["drag c_t 0.2 / paper (beta_max 0.25, beta_rate_max 0.5)"]
     assert "0 of 1" in rows["ideal / phase (phi -0.8, beta_max 0.25, beta_rate_max 0.5)"]
