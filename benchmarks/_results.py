@@ -13,10 +13,23 @@ from typing import Any
 DEFAULT = Path(__file__).resolve().parent / "results.json"
 
 
+def cpu_model() -> str:
+    """The CPU's model name (Linux: /proc/cpuinfo), else what ``platform`` knows: the figures of
+    one machine do not carry to another, so every record names its CPU."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def machine() -> dict[str, Any]:
     return {"platform": platform.platform(), "python": platform.python_version(),
-            "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
-            "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+            "processor": platform.processor() or platform.machine(), "cpu_model": cpu_model(),
+            "cpus": os.cpu_count(), "date": time.strftime("%Y-%m-%d %H:%M:%S")}
 
 
 def merge(key: str, data: dict[str, Any], path: str | os.PathLike = DEFAULT) -> None:
