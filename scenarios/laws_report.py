@@ -160,7 +160,7 @@ def figure(runs, dirs: dict[str, Path], path: Path) -> None:
         ax.axis("off")
     fig.tight_layout()
     tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp, dpi=110)
+    fig.savefig(tmp, dpi=72)
     tmp.replace(path)
     plt.close(fig)
 
