@@ -29,6 +29,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+from _results import cpu_model  # noqa: E402 (benchmarks/ on the path first)
 
 
 def make_cases(n: int) -> dict:
@@ -61,19 +62,6 @@ def make_cases(n: int) -> dict:
     return {"off": sim(None), "zero law, forced": sim(None, forced=True), "on": sim(law)}
 
 
-def cpu_name() -> str:
-    """The processor's model name (/proc/cpuinfo), else the platform's machine type."""
-    import platform
-
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
-
-
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--n", type=int, default=400, help="vortices in the wake (default 400)")
@@ -95,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
             cpu = (time.process_time() - c0) / args.steps
             best[name] = [min(best[name][0], wall), min(best[name][1], cpu)]
     print(f"drag cost per RK4 step, N = {args.n} vortices, best of {args.rounds} x {args.steps} steps "
-          f"({cpu_name()}, {os.cpu_count()} CPUs)")
+          f"({cpu_model()}, {os.cpu_count()} CPUs)")
     print(f"{'case':<20} {'wall ms':>9} {'cpu ms':>9} {'wall/off':>9} {'cpu/off':>9}")
     w0, c0 = best["off"]
     rows = []

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -37,16 +36,8 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+sys.path.insert(0, str(HERE))
+from _results import cpu_model  # noqa: E402 (benchmarks/ on the path first)
 
 
 class _Timed:
@@ -176,7 +167,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  inside the direct kernels {r['direct_kernels_s']:.2f} s, "
               f"fast sums {r['fast_sum_s']:.2f} s, loads {r['loads_s']:.2f} s, rest {r['rest_s']:.2f} s")
     if args.json:
-        sys.path.insert(0, str(HERE))
         from _results import merge
 
         merge("throughput" if args.t_end is None else "throughput_short",
