@@ -55,9 +55,9 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 SCENARIOS = ("forward", "turning", "source_seeking", "source_seeking_slow", "path_following")
 
-WORKER = r"""
-import importlib, json, os, sys, time
-import numpy as np
+#: What both subprocess scripts (WORKER, CLI) begin with: the package's code only, and ``mod``.
+PRELUDE = r"""
+import importlib, os, sys
 # an editable install's finder would fill in a module that the exported tree lacks from the
 # checkout (a mixed code): with the tree on PYTHONPATH only the tree is imported
 if os.environ.get("PYTHONPATH"):
@@ -71,6 +71,11 @@ def mod(name):
         return importlib.import_module("taichi_fish." + name)
     except ModuleNotFoundError:
         return importlib.import_module("taichi_fish." + name.rsplit(".", 1)[-1])
+"""
+
+WORKER = PRELUDE + r"""
+import json, time
+import numpy as np
 
 
 backend = mod("base.backend")
@@ -248,18 +253,7 @@ def run_code(pythonpath: str | None, cases: list[str]) -> dict:
 
 #: The CLI, optionally with the body inertia I_cm of every shape moved by one rounding unit: the
 #: yardstick of how far rounding alone carries these runs apart.
-CLI = """import importlib, os, sys
-if os.environ.get("PYTHONPATH"):  # the exported tree only (see WORKER)
-    sys.meta_path[:] = [f for f in sys.meta_path
-                        if not getattr(f, "__module__", "").startswith("__editable__")]
-
-
-def mod(name):
-    try:
-        return importlib.import_module("taichi_fish." + name)
-    except ModuleNotFoundError:
-        return importlib.import_module("taichi_fish." + name.rsplit(".", 1)[-1])
-
+CLI = PRELUDE + """
 
 if PERTURB:
     shape = mod("model.shape")
