@@ -16,3 +16,20 @@ def taichi_cpu():
 def rng():
     return np.random.default_rng(12345)
 
+
+
+@pytest.fixture
+def stop_at():
+    """``stop_at(sim, n)``: ``sim`` requests a stop (as on SIGINT) after its step ``n``."""
+
+    def stop(sim, n: int) -> None:
+        orig = sim.step
+
+        def step():
+            orig()
+            if sim.state.step == n:
+                sim.stop_requested = True
+
+        sim.step = step
+
+    return stop

@@ -241,7 +241,7 @@ DRAG_CFG = {"gait": {"a": 0.2}, "drag": {"k_t": 0.4, "k_n": 3.0, "c_t": 0.3, "k_
             "output": {"every": 0.005, "checkpoint_every": 0.03, "snapshot_every": 0.0}}
 
 
-def test_resume_with_drag_is_bit_for_bit(tmp_path):
+def test_resume_with_drag_is_bit_for_bit(tmp_path, stop_at):
     """A run with drag stopped mid-way and resumed writes the same trajectory (drag columns
     included) and drag_work as an uninterrupted one."""
     import json
@@ -251,14 +251,7 @@ def test_resume_with_drag_is_bit_for_bit(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     assert execute(build(DRAG_CFG), a, progress=False, plot=False) == 0
     sim = build(DRAG_CFG)
-    orig = sim.step
-
-    def step():
-        orig()
-        if sim.state.step == 47:
-            sim.stop_requested = True
-
-    sim.step = step
+    stop_at(sim, 47)
     assert execute(sim, b, progress=False, plot=False) == 130
     again = resume(b)
     assert again.state.Pi != 0

@@ -21,22 +21,11 @@ SEEK = {"gait": {"kind": "source_seeking", "a": 0.3, "omega": 20.0},
         "run": {"t_end": 0.12}}
 
 
-def _stop_at(sim, n):
-    orig = sim.step
-
-    def step():
-        orig()
-        if sim.state.step == n:
-            sim.stop_requested = True
-
-    sim.step = step
-
-
-def test_resume_is_bit_identical(tmp_path):
+def test_resume_is_bit_identical(tmp_path, stop_at):
     a, b = tmp_path / "a", tmp_path / "b"
     assert execute(build(SEEK), a, progress=False, plot=False) == 0
     sim = build(SEEK)
-    _stop_at(sim, 53)  # between checkpoints: resume restarts from the final one at step 53
+    stop_at(sim, 53)  # between checkpoints: resume restarts from the final one at step 53
     assert execute(sim, b, progress=False, plot=False) == 130
     meta = json.loads((b / "meta.json").read_text())
     assert meta["status"] == "interrupted" and meta["step"] == 53
