@@ -18,9 +18,9 @@ def recorded_rows(cfg: dict, t_end: float) -> list[tuple]:
     rows = []
     inner = sim.loads.loads
 
-    def capture(gait, pose, ctrl, gamma, ev, external_rate=None):
-        rows.append((gait, pose, np.array(ctrl), np.array(gamma), ev, external_rate))
-        return inner(gait, pose, ctrl, gamma, ev, external_rate)
+    def capture(gait, pose, ctrl, gamma, ev, external_rate=None, dctrl=None):
+        rows.append((gait, pose, np.array(ctrl), np.array(gamma), ev, external_rate, dctrl))
+        return inner(gait, pose, ctrl, gamma, ev, external_rate, dctrl)
 
     sim.loads.loads = capture
     sim.run(t_end)
@@ -35,6 +35,11 @@ def compare(rows: list[tuple]) -> tuple[int, float]:
     for row in rows:
         fast.append(rec.loads(*row))
         ref.append(LoadRecorder.reference(*row))
+        # the step's k1 hands its controller rate to Psi' (input_rate): the same bits as
+        # Psi' from the gait's own three calls
+        alone = rec.loads(*row[:6])
+        assert (alone.force, alone.torque, alone.power) == (fast[-1].force, fast[-1].torque, fast[-1].power)
+        assert np.array_equal(alone.dq, fast[-1].dq)
     worst = 0.0
     for get in (lambda x: x.force, lambda x: x.torque, lambda x: x.power, lambda x: x.suction,
                 lambda x: x.dq):
@@ -68,7 +73,7 @@ def test_near_vortices_as_poles_match_the_reference():
     poles (the series leaves them out) and agree to rounding, as without them."""
     cfg = {"gait": {"a": 0.2}, "output": {"forces": True, "every": 0.0}}
     rows = recorded_rows(cfg, 0.1)
-    gait, pose, ctrl, gamma, ev, _ = rows[-1]
+    gait, pose, ctrl, gamma, ev, _, _ = rows[-1]
     from dataclasses import replace
 
     near = np.array([1.01, 1.03, 1.1]) * ev.system.shape.r_c * np.exp(1j * np.array([2.0, -1.0, 0.4]))

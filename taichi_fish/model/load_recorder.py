@@ -48,34 +48,39 @@ class LoadRecorder:
         self._row: RowLoads | None = None
 
     def loads(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
-              ev: Evaluation, external_rate: tuple[float, complex] | None = None) -> Loads:
+              ev: Evaluation, external_rate: tuple[float, complex] | None = None,
+              dctrl: np.ndarray | None = None) -> Loads:
         """Loads of one evaluation ``ev`` (:class:`~taichi_fish.model.dynamics.Evaluation` with
         all vortices as targets) at ``pose`` with controller state ``ctrl`` (``external_rate``:
-        of the drag's impulse, :func:`solve_acceleration`): by
+        of the drag's impulse, :func:`solve_acceleration`; ``dctrl``: the controller state's rate at
+        ``pose``, where the caller has it, :func:`input_rate`): by
         :class:`~taichi_fish.model.load_row.RowLoads` on the CPU, by :meth:`reference` off it; the same
         values to rounding."""
         if backend.ensure() in backend.CPU_ARCHS:
             if self._row is None:
                 self._row = RowLoads(NODE_DIGITS, MIN_NODES, MAX_NODES)
-            return self._row.loads(gait, pose, ctrl, gamma, ev, external_rate)
-        return self.reference(gait, pose, ctrl, gamma, ev, external_rate)
+            return self._row.loads(gait, pose, ctrl, gamma, ev, external_rate, dctrl)
+        return self.reference(gait, pose, ctrl, gamma, ev, external_rate, dctrl)
 
     @staticmethod
     def reference(gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
-                  ev: Evaluation, external_rate: tuple[float, complex] | None = None) -> Loads:
+                  ev: Evaluation, external_rate: tuple[float, complex] | None = None,
+                  dctrl: np.ndarray | None = None) -> Loads:
         """:meth:`loads` step by step: :func:`wake_rates`, :func:`body_acceleration`,
         :func:`pressure_loads` (the readable form, and the one with the near poles)."""
         system = ev.system
         q = np.append(ev.q, ev.Psi)
         wake = wake_rates(system.shape, pose.theta, q, ev.zeta, gamma, ev.dZ)
         rates = ShapeRates(system)
-        dq = body_acceleration(system, rates, q, input_rate(gait, pose, ctrl, q), wake, external_rate)
+        dq = body_acceleration(system, rates, q, input_rate(gait, pose, ctrl, q, dctrl), wake,
+                                external_rate)
         return pressure_loads(system, pose.theta, q, dq, wake, rates)
 
     def columns(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray,
-                ev: Evaluation, external_rate: tuple[float, complex] | None = None) -> dict[str, float]:
+                ev: Evaluation, external_rate: tuple[float, complex] | None = None,
+                dctrl: np.ndarray | None = None) -> dict[str, float]:
         """LOAD_COLUMNS of ``ev`` and SHED_COLUMNS (the pending shed impulses, then reset)."""
-        out = self.loads(gait, pose, ctrl, gamma, ev, external_rate).columns()
+        out = self.loads(gait, pose, ctrl, gamma, ev, external_rate, dctrl).columns()
         out.update(zip(SHED_COLUMNS, (float(v) for v in self.pending), strict=True))
         self.pending = np.zeros(3)
         return out

@@ -117,9 +117,9 @@ class RowLoads:
         return out
 
     def loads(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray, ev: Evaluation,
-              external_rate: tuple[float, complex] | None = None):
+              external_rate: tuple[float, complex] | None = None, dctrl: np.ndarray | None = None):
         """:class:`~taichi_fish.model.loads.Loads` of ``ev`` as ``LoadRecorder.reference`` gives
-        them (to rounding)."""
+        them (to rounding); ``dctrl`` as :func:`~taichi_fish.model.loads.input_rate` takes it."""
         k, par, ref = self.k, self.par, self._ref
         system = ev.system
         sh = system.shape
@@ -142,7 +142,7 @@ class RowLoads:
          near, K, edge, edge_y) = self.sums.tolist()
         q = (Om, U, V, Psi)
         ws = (system.w_Omega, system.w_U, system.w_V, system.w_s)
-        dPsi = ref.input_rate(gait, pose, ctrl, q)
+        dPsi = ref.input_rate(gait, pose, ctrl, q, dctrl)
         dc = coefficient_rates(sh, ws)
         # sum_j q_j of each coefficient rate; then the shape rate of the body potential
         # (basis_rates combined: a', b' + d zeta_c', -b zeta_c', d', const') and of w_Omega

@@ -637,12 +637,15 @@ def shed_impulse(system: MomentumSystem, theta: float, q_before: np.ndarray, q_a
 GAIT_STEP = 1e-6
 
 
-def input_rate(gait: Gait, pose: Pose, ctrl: np.ndarray, q) -> float:
+def input_rate(gait: Gait, pose: Pose, ctrl: np.ndarray, q, dctrl: np.ndarray | None = None) -> float:
     """Psi' = dPsi/dt along the motion: a central difference of ``gait.rates`` in time with the
     pose, camber and controller state moved by their own rates (a gait that reads the pose, e.g.
-    extremum seeking, changes Psi through them). Nothing of the gait is modified."""
+    extremum seeking, changes Psi through them). Nothing of the gait is modified. ``dctrl``: the
+    controller state's rate ``gait.rates(pose, ctrl)`` gives, where the caller has it (the
+    step's k1), so that only the two shifted calls are made."""
     Omega, U, V, Psi = (float(x) for x in q)
-    _, dctrl = gait.rates(pose, ctrl)
+    if dctrl is None:
+        _, dctrl = gait.rates(pose, ctrl)
     dctrl = np.asarray(dctrl, dtype=np.float64)
     dz0 = cmath.exp(1j * pose.theta) * complex(U, V)
     h = GAIT_STEP

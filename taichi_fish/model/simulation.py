@@ -487,7 +487,7 @@ class Simulation:
         if not ev.residual <= RESIDUAL_TOLERANCE:
             raise SimulationFault("momentum-balance residual", t, f"{ev.residual:.3g}")
         if record:
-            self._record(pose, ev)
+            self._record(pose, ev, k1[3])
         return k1, ev
 
     def _project(self, y: tuple, t: float) -> tuple:
@@ -696,7 +696,7 @@ class Simulation:
             s.n_removed += int((~keep).sum())
             s.Z, s.gamma, s.t_shed = s.Z[keep], s.gamma[keep], s.t_shed[keep]
 
-    def _record(self, pose: Pose, ev: Evaluation) -> None:
+    def _record(self, pose: Pose, ev: Evaluation, dctrl: np.ndarray | None = None) -> None:
         s = self.state
         extra = self.gait.outputs(pose, s.ctrl)
         drag = self.drag
@@ -704,7 +704,7 @@ class Simulation:
             # with drag the balance's right-hand side has a rate (MODEL.md section 10)
             rate = None if drag is None else drag.external_rate(
                 ev.system, pose.theta, pose.z0, (s.Pi, s.Lam), ev.q, ev.Psi)
-            extra.update(self.loads.columns(self.gait, pose, s.ctrl, s.gamma, ev, rate))
+            extra.update(self.loads.columns(self.gait, pose, s.ctrl, s.gamma, ev, rate, dctrl))
         if drag is not None:
             extra.update(drag.columns(ev.system, pose.theta, ev.q, ev.Psi))
         if self.extra_columns is None:

@@ -1,0 +1,131 @@
+"""What one recorded row costs, with and without the loads, in a real source-seeking run.
+
+The Fig. 4 scenario (``scenarios/source_seeking.toml``) at dt = 1e-3 with a row every step (the
+defaults otherwise: loads on) is run to the time at which it holds ``--n`` vortices (one shed
+per 5 ms); from that state, one evaluation of all vortices (as a step's k1) is recorded over and
+over, alternating in rounds so that every case sees the same load on a shared machine:
+
+- ``row, loads``: ``Simulation._record`` as a step calls it (the gait's outputs, the loads by
+  ``model.load_row.RowLoads`` with the k1's controller rate, the columns);
+- ``loads``: ``LoadRecorder.loads`` alone, as the row calls it;
+- ``loads, Psi' of three gait calls``: the same without the k1's controller rate (``input_rate``
+  then calls ``gait.rates`` three times instead of two, as a row without a step's k1 does);
+- ``row, no loads``: ``Simulation._record`` with ``[output] forces = false`` (the gait's outputs
+  and the row itself): the host work a row costs without loads;
+- the loads' two kernels alone (``vortex pass``, ``node pass``), with the buffers of the last row.
+
+Prints per case the best and the median process CPU time per call (``--rounds`` rounds of
+``--calls`` calls), in microseconds. The targets (docs/performance.md): loads at most 100 us per
+row at N <= 500, a row without loads at most 30 us.
+
+    python benchmarks/row_cost.py [--n 100 400] [--calls 200] [--rounds 7] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+from _results import cpu_model  # noqa: E402 (benchmarks/ on the path first)
+
+SHED_INTERVAL = 5e-3  # the scenario's: one vortex per 5 ms
+
+
+def cases(n: int) -> dict:
+    """The timed callables at a state of the Fig. 4 run holding about ``n`` vortices."""
+    from taichi_fish.running import config
+    from taichi_fish.running.runner import build
+
+    cfg = config.load(ROOT / "scenarios" / "source_seeking.toml")
+    cfg["integrator"]["dt"] = 1e-3
+    cfg["output"]["every"] = 0.0
+    sim = build(config.resolve(cfg))
+    sim.run(max(n * SHED_INTERVAL, 2e-3))
+    s = sim.state
+    pose, ev = sim.evaluate_now()
+    _, dctrl = sim.gait.rates(pose, s.ctrl)
+    rec = sim.loads
+
+    def row() -> None:
+        sim._record(pose, ev, dctrl)
+        sim.rows.pop()
+
+    def row_no_loads() -> None:  # the row's columns as a run with forces = false has them
+        columns, sim.loads, sim.extra_columns = sim.extra_columns, None, None
+        try:
+            sim._record(pose, ev, dctrl)
+        finally:
+            sim.loads, sim.extra_columns = rec, columns
+        sim.rows.pop()
+
+    row()  # the first row compiles the kernels
+    rl = rec._row
+    n_nodes = int(rl.par[rl.k.P_NODES])
+    series, _, W_f, _, vals_f = rl._buffers(ev.zeta.size, n_nodes)
+    return {
+        "N": int(s.Z.size),
+        "calls": {
+            "row, loads": row,
+            "loads": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev, None, dctrl),
+            "loads, Psi' of three gait calls": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev),
+            "row, no loads": row_no_loads,
+            "vortex pass": lambda: rl._sums_kernel(rl.wake, ev.zeta.size, rl.par, rl.sums, series, W_f),
+            "node pass": lambda: rl._pressure_kernel(vals_f, rl.par, rl.means),
+        },
+    }
+
+
+def measure(calls: dict, n_calls: int, rounds: int) -> dict[str, dict[str, float]]:
+    times: dict[str, list[float]] = {name: [] for name in calls}
+    for _ in range(rounds):
+        for name, f in calls.items():
+            c0 = time.process_time()
+            for _ in range(n_calls):
+                f()
+            times[name].append((time.process_time() - c0) / n_calls)
+    return {name: {"best_us": 1e6 * min(t), "median_us": 1e6 * statistics.median(t)}
+            for name, t in times.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--n", type=int, nargs="+", default=[100, 400], help="vortices (default 100 400)")
+    p.add_argument("--calls", type=int, default=200, help="calls per case and round (default 200)")
+    p.add_argument("--rounds", type=int, default=7, help="alternating rounds (default 7)")
+    p.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None,
+                   help="merge results into this JSON file")
+    args = p.parse_args(argv)
+    if min(args.n) < 0 or args.calls < 1 or args.rounds < 1:
+        p.error("--n must be >= 0, --calls and --rounds >= 1")
+    print(f"one recorded row of the Fig. 4 run, dt = 1e-3, process CPU time per call, best / median "
+          f"of {args.rounds} x {args.calls} ({cpu_model()}, {os.cpu_count()} CPUs)")
+    print(f"{'N':>5} {'case':<34} {'best us':>9} {'median us':>10}")
+    out = []
+    for n in args.n:
+        c = cases(n)
+        res = measure(c["calls"], args.calls, args.rounds)
+        for name, r in res.items():
+            print(f"{c['N']:>5} {name:<34} {r['best_us']:>9.1f} {r['median_us']:>10.1f}")
+        out.append({"N": c["N"], "cases": res})
+    try:
+        load = os.getloadavg()[0]
+    except OSError:
+        load = float("nan")
+    print(f"load average at the end: {load:.2f}")
+    if args.json:
+        from _results import merge
+
+        merge("row_cost", {"calls": args.calls, "rounds": args.rounds, "load_at_end": load, "rows": out},
+              args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
