@@ -5,8 +5,8 @@ Run the sweeps first (each writes a sweep directory), then this script on their 
     for f in scenarios/sweeps/laws_*.toml; do
         taichi-fish sweep "$f" --out "out/$(basename "$f" .toml)" --workers 2
     done
-    python scenarios/laws_report.py out/laws_quadratic out/laws_plume out/laws_bounds \
-        out/laws_robust out/laws_robust_long --out docs/ensembles
+    python scenarios/laws_report.py out/laws_quadratic out/laws_plume out/laws_bounds out/laws_robust \
+        out/laws_quadratic_6s out/laws_plume_6s out/laws_bounds_6s out/laws_robust_6s --out docs/ensembles
 
 It groups the runs by law (with the parameters it sets and its saturation bounds), field and
 target, run length and model (ideal fluid, or with the
@@ -19,7 +19,7 @@ and writes
   ``mean_speed`` over all; a law that reads the swimmer's own motion is marked;
 - ``laws_runs.csv``: every run's row (the sweeps' runs.csv rows with the group's labels);
 - ``laws_trajectories.png`` (next to ``--figures``): one panel per law and model, every run's
-  path on the quadratic source.
+  path on the quadratic source (the longest runs of each).
 
 Each run's group comes from its own ``config.toml``, so the table says what ran.
 """
@@ -105,12 +105,13 @@ def _mean_std(values) -> str:
 
 
 def table_md(runs) -> str:
-    """The markdown table: one row per (model, field and target, run length, law)."""
+    """The markdown table: one row per (model, field and target, run length, law), the longest
+    runs first (the benchmark's horizon, then the shorter ensembles)."""
     head = ("| model | field, target | run (s) | law | reached | first within 2 (s) | latest arrival (s) | "
             "within 2 after arrival | within 4 after arrival | work to arrival | mean speed |")
     lines = [head, "|" + "---|" * 11]
-    groups = runs.groupby(["model", "field", "target", "t_end", "law"], sort=True)
-    for (model, field, target, t_end, law), g in groups:
+    groups = runs.groupby(["t_end", "model", "field", "target", "law"], sort=True)
+    for (t_end, model, field, target, law), g in sorted(groups, key=lambda kg: (-kg[0][0], kg[0][1:])):
         done = g[g["status"] == "complete"]
         arrived = done[done["reached"].astype(float) > 0]
         mark = " (reads own motion)" if bool(g["reads_motion"].iloc[0]) else ""
@@ -124,13 +125,16 @@ def table_md(runs) -> str:
 
 
 def figure(runs, dirs: dict[str, Path], path: Path) -> None:
-    """One panel per (law, model): every run's sensor path on the quadratic source."""
+    """One panel per (law, model): every run's sensor path on the quadratic source, of the
+    longest runs that (law, model) has."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     quad = runs[runs["field"] == "quadratic"]
+    longest = quad.groupby(["law", "model"])["t_end"].transform("max")
+    quad = quad[quad["t_end"] == longest]
     keys = sorted(set(zip(quad["law"], quad["model"], strict=True)))
     if not keys:
         return
@@ -154,8 +158,8 @@ def figure(runs, dirs: dict[str, Path], path: Path) -> None:
         ax.plot([tx], [ty], "k*", ms=10)
         ax.plot([0], [0], "ko", ms=4)
         ax.set_aspect("equal")
-        ax.set_title(f"{law}\n{model}: {int(g['reached'].astype(float).sum())} of {len(g)} reach",
-                     fontsize=8)
+        ax.set_title(f"{law}\n{model}, {g['t_end'].iloc[0]:g} s: "
+                     f"{int(g['reached'].astype(float).sum())} of {len(g)} reach", fontsize=8)
     for ax in list(axes.flat)[len(keys):]:
         ax.axis("off")
     fig.tight_layout()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from taichi_fish.running import config
@@ -61,3 +62,33 @@ def test_groups_count_arrivals_and_average_over_the_arrived_runs(tmp_path):
 def test_a_directory_without_runs_csv_is_exit_2(tmp_path, capsys):
     assert _report().main([str(tmp_path), "--out", str(tmp_path / "o")]) == 2
     assert "no runs.csv" in capsys.readouterr().err
+
+
+def test_the_longest_runs_come_first_and_the_figure_draws_them(tmp_path):
+    seek = {"gait": {"kind": "source_seeking", "a": 0.3, "omega": 20.0}}
+    short, long_ = ({**seek, "run": {"t_end": t}} for t in (6.0, 15.0))
+    m = {"reached": 1, "t_first_within_2": 1.0, "frac_within_2_after_arrival": 0.2,
+         "frac_within_4_after_arrival": 0.5, "work_to_arrival": 100.0, "mean_speed": 10.0}
+    d = _sweep_dir(tmp_path, "s", [(short, m), (long_, m), (short, m)])
+    for run, x in (("r0000", 1.0), ("r0001", 2.0), ("r0002", 1.0)):  # each run's sensor path
+        (d / "runs" / run / "trajectory.csv").write_text(f"t,sensor_x,sensor_y\n0,0,0\n1,{x},1\n")
+    rep = _report()
+    runs = rep.collect([d])
+    lengths = [line.split(" | ")[2] for line in rep.table_md(runs).splitlines()[2:]]
+    assert lengths == ["15", "6"]
+    drawn = []
+    import matplotlib.axes
+
+    plot = matplotlib.axes.Axes.plot
+
+    def spy(ax, *args, **kw):
+        drawn.append(np.asarray(args[0]).tolist() if args else None)
+        return plot(ax, *args, **kw)
+
+    matplotlib.axes.Axes.plot = spy
+    try:
+        rep.figure(runs, {"s": d}, tmp_path / "f.png")
+    finally:
+        matplotlib.axes.Axes.plot = plot
+    assert (tmp_path / "f.png").is_file()
+    assert [0.0, 2.0] in drawn and [0.0, 1.0] not in drawn  # the 15 s run's path only
