@@ -9,9 +9,11 @@
    lower bound is serial / rate_serial + parallel / rate_parallel (+ the fast summation's
    near-field terms at the parallel rate), at the rate measured before the run and again after
    it. Beside the wall time of ``Simulation.run`` it reports where the time went: inside the
-   direct kernels (timed at each launch), the fast summation's calls, the loads of the recorded
-   rows (``model.loads``), and the rest (host work of the steps: the geometry, the balance, the
-   gait, shedding, the RK stages, recording).
+   direct kernels (timed at each launch), the fast summation's calls (split into the tree and
+   its lists built on the host, the far field, and the evaluation at the targets, whose
+   near-field pairs are set against their bound at the parallel direct rate), the loads of the
+   recorded rows (``model.loads``), and the rest (host work of the steps: the geometry, the
+   balance, the gait, shedding, the RK stages, recording).
 
    - ``fig4``: scenarios/source_seeking.toml as configured (20 s, 4 000 vortices, dt = 5e-3);
    - ``forward``: scenarios/forward.toml for 30 s at dt = 5e-3 (one shed per step: 6 000
@@ -51,6 +53,27 @@ class _Timed:
         t0 = time.perf_counter()
         out = self.inner(*args)
         self.spent[0] += time.perf_counter() - t0
+        return out
+
+
+#: The fast summation's stages (``vortex_sums.summation._fast``'s ``timings``) by part: the tree
+#: and its lists built on the host, the far field (multipoles up, M2L, locals down) and the
+#: evaluation at the targets (the near-field pairs and the local expansions, one kernel).
+FAST_PARTS = {"host": ("tree", "traverse", "prepare"), "far": ("upward", "m2l", "downward"),
+              "eval": ("eval",)}
+
+
+class _StageTimes:
+    """Wraps ``summation._fast`` so that every call adds its stage times to ``total``."""
+
+    def __init__(self, inner, total: dict[str, float]):
+        self.inner, self.total = inner, total
+
+    def __call__(self, *args, **kw):
+        times: dict[str, float] = {}
+        out = self.inner(*args, timings=times, **kw)
+        for k, v in times.items():
+            self.total[k] = self.total.get(k, 0.0) + v
         return out
 
 
@@ -117,10 +140,19 @@ def run(name: str, t_end: float | None, rates: dict[str, float]) -> dict:
         dyn.cauchy_sum = _Timed(dyn.cauchy_sum, fast)
     if sim.loads is not None:
         sim.loads.loads = _Timed(sim.loads.loads, loads)
+    from taichi_fish.vortex_sums import summation
+
+    stages: dict[str, float] = {}
+    inner_fast = summation._fast
+    summation._fast = _StageTimes(inner_fast, stages)
     load0 = os.getloadavg()[0]
     t0, c0 = time.perf_counter(), time.process_time()
-    sim.run(cfg["run"]["t_end"])
+    try:
+        sim.run(cfg["run"]["t_end"])
+    finally:
+        summation._fast = inner_fast
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    parts = {part: sum(stages.get(k, 0.0) for k in keys) for part, keys in FAST_PARTS.items()}
     pt = dyn.pair_terms.as_dict()
     bound = pt["serial"] / rates["serial"] + (pt["parallel"] + pt["near"]) / rates["parallel"]
     rest = wall - direct[0] - fast[0] - loads[0]
@@ -129,7 +161,8 @@ def run(name: str, t_end: float | None, rates: dict[str, float]) -> dict:
             "n_refined_steps": sim.n_refined, "wall_s": wall, "cpu_s": cpu, "pair_terms": pt,
             "bound_s": bound, "wall_over_bound": wall / bound if bound else float("nan"),
             "direct_kernels_s": direct[0], "fast_sum_s": fast[0], "loads_s": loads[0],
-            "rest_s": rest, "load_start": load0, "load_end": os.getloadavg()[0]}
+            "rest_s": rest, "fast_stages_s": stages, "fast_parts_s": parts,
+            "load_start": load0, "load_end": os.getloadavg()[0]}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -166,6 +199,12 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['wall_over_bound']:.2f}")
         print(f"  inside the direct kernels {r['direct_kernels_s']:.2f} s, "
               f"fast sums {r['fast_sum_s']:.2f} s, loads {r['loads_s']:.2f} s, rest {r['rest_s']:.2f} s")
+        if r["fast_sum_s"] > 0:
+            fp = r["fast_parts_s"]
+            near_bound = pt["near"] / r["pair_rate_after_per_s"]["parallel"]
+            print(f"  fast sums: tree and lists (host) {fp['host']:.2f} s, far field {fp['far']:.2f} s "
+                  f"({fp['far'] / r['fast_sum_s']:.0%} of the fast sums), evaluation (near pairs and "
+                  f"locals) {fp['eval']:.2f} s against the near pairs' bound {near_bound:.2f} s")
     if args.json:
         from _results import merge
 
