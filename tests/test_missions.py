@@ -254,6 +254,19 @@ def test_a_waypoint_checkpoint_without_its_mission_state_is_refused(tmp_path):
         checkpoint.restore(build(DURABLE), ck)  # ... but not of this waypoint run
 
 
+def test_a_checkpoint_whose_row_totals_lack_a_sum_is_refused(tmp_path):
+    """An older release's checkpoint had no after-arrival counters: resuming it would count
+    from zero and write a wrong summary, so it is refused, naming what is missing."""
+    out = tmp_path / "o"
+    assert execute(build(DURABLE), out, progress=False, plot=False) == 0
+    ck = checkpoint.load(out / checkpoint.NAME)
+    checkpoint.restore(build(DURABLE), ck)  # as written: accepted
+    for key in ("n_after", "n_close_after", "work_to_arrival"):
+        del ck["outputs"]["totals"]["metrics"][key]
+    with pytest.raises(BadFileError, match="without n_after, n_close_after, work_to_arrival"):
+        checkpoint.restore(build(DURABLE), ck)
+
+
 def test_the_trajectory_figure_draws_the_waypoints_and_the_field_of_the_last_active_one(tmp_path,
                                                                                       monkeypatch):
     from taichi_fish.flow import plotting

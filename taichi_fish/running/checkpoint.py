@@ -205,6 +205,22 @@ def _impulse(sim: Simulation, ckpt: dict[str, Any], where) -> tuple[complex, flo
     return complex(re, im), lam
 
 
+def _check_totals(totals: dict[str, Any] | None, where) -> None:
+    """Refuse row totals (summary.json's sums, ``running.metrics.RowTotals.state``) that lack a
+    sum this version keeps: a checkpoint of an older release would resume with it at zero and
+    its summary would be wrong without a word."""
+    from .metrics import RunningMetrics
+
+    have = (totals or {}).get("metrics")
+    if have is None:
+        return
+    missing = sorted(set(vars(RunningMetrics())) - set(have))
+    if missing:
+        raise BadFileError(where, f"holds row totals without {', '.join(missing)} (written by an "
+                                  "older taichi-fish): finish the run with the version that wrote "
+                                  "it (meta.json names it) or start it again")
+
+
 def restore(sim: Simulation, ckpt: dict[str, Any]) -> dict[str, Any]:
     """Put a loaded checkpoint into a freshly built simulation of the same config.
 
@@ -236,6 +252,7 @@ def restore(sim: Simulation, ckpt: dict[str, Any]) -> dict[str, Any]:
     t_now = sim.state.step * sim.dt
     sim.rows = [list(r) for r in ckpt["rows"] if r[0] < t_now - 0.5 * sim.dt]
     outputs = dict(ckpt["outputs"])
+    _check_totals(outputs.get("totals"), where)
     sim.last_row_t = sim.rows[-1][0] if sim.rows else outputs.get("last_row_t")
     sim.max_residual, sim.max_edge_velocity = (float(v) for v in ckpt["diagnostics"])
     sim.n_refined, sim.n_local, sim.n_merged = (int(v) for v in ckpt["refinement"])
