@@ -279,3 +279,24 @@ def test_the_trajectory_figure_draws_the_waypoints_and_the_field_of_the_last_act
     mission = drawn["mission"]
     assert mission.points == [2.5 - 0.3j, 3.0 + 0j] and mission.reached == 1  # from the waypoint column
     assert mission.field_at(0.4).target == 3.0 + 0j
+
+
+def test_snapshot_images_draw_the_field_the_run_read_at_their_time(tmp_path, monkeypatch):
+    """A moving source's J panel is centred where the source was at each snapshot; a waypoint
+    run's on the waypoint active then (the trajectory's column)."""
+    from taichi_fish.flow import render
+
+    drawn = []
+    monkeypatch.setattr(render, "draw_field_panel",
+                        lambda ax, snap, sig, *a: drawn.append((snap.t, sig.target)))
+    moving = resolve({**SEEK, "mission": {"kind": "moving", "velocity": [-3.0, 2.0]},
+                      "output": {"snapshot_every": 0.1}, "run": {"t_end": 0.2}})
+    waypoints = resolve({**WAYPOINTS, "output": {"snapshot_every": 0.1}, "run": {"t_end": 0.4}})
+    for name, cfg in (("moving", moving), ("waypoints", waypoints)):
+        assert execute(build(cfg), tmp_path / name, progress=False, plot=False) == 0
+    render.render_run(tmp_path / "moving", tmp_path / "m.png", times=[0.1, 0.2])
+    assert drawn == [(pytest.approx(0.1), complex(10.0 - 0.3, 10.0 + 0.2)),
+                     (pytest.approx(0.2), complex(10.0 - 0.6, 10.0 + 0.4))]
+    drawn.clear()
+    render.render_run(tmp_path / "waypoints", tmp_path / "w.png", times=[0.1, 0.4])
+    assert drawn == [(pytest.approx(0.1), 2.5 - 0.3j), (pytest.approx(0.4), 3.0 + 0j)]

@@ -198,6 +198,25 @@ class RunInfo:
                   file=sys.stderr)
             return None
 
+    def signal_field_at(self, sig, t: float):
+        """The field J the run read at time ``t``: ``sig`` (:meth:`signal_field`) for a static
+        source, else its ``[mission]``'s (steering.missions): the moving source where it was
+        at ``t``, the waypoint active at ``t`` (the trajectory's ``waypoint`` column)."""
+        kind = self.config.get("mission", {}).get("kind", "static")
+        if sig is None or kind == "static":
+            return sig
+        from ..steering.missions import make_mission
+
+        try:
+            mission = make_mission(self.config["mission"], sig)
+        except (KeyError, ValueError):
+            return sig
+        tr = self.trajectory
+        if mission is not None and tr is not None and "waypoint" in tr and len(tr["t"]):
+            i = max(int(np.searchsorted(tr["t"], t, side="right")) - 1, 0)
+            mission.restore({"reached": int(tr["waypoint"][i])})
+        return sig if mission is None else mission.field_at(t)
+
     def select(self, times: Sequence[float]) -> list[Path]:
         """Snapshot files nearest ``times``; ConfigError for a time outside the run."""
         t = self.times
@@ -433,8 +452,9 @@ def _draw_rows(fig, axes, snaps: Sequence[Snapshot], info: RunInfo | None, sig,
         v = vmax if vmax is not None else robust_vmax(psi)
         draw_psi_panel(axes[r][0], snap, psi, ext, v, info, opts.cmap)
         if sig is not None and lay.cols > 1:
-            fe = fext or field_extent(info, [snap], sig, lay.panel_aspect / 0.8, [ext])
-            draw_field_panel(axes[r][1], snap, sig, fe, info, opts.field_n, ext)
+            sig_t = sig if info is None else info.signal_field_at(sig, snap.t)  # a mission's target moves
+            fe = fext or field_extent(info, [snap], sig_t, lay.panel_aspect / 0.8, [ext])
+            draw_field_panel(axes[r][1], snap, sig_t, fe, info, opts.field_n, ext)
 
 
 def _check_out(out: str | os.PathLike, allowed: Sequence[str] | None = None) -> Path:
