@@ -16,7 +16,8 @@ and writes
 - ``laws.md``: per group, ``reached`` (nose within 2 at some time) as n of N, the latest arrival,
   and mean +- std of ``t_first_within_2``, ``frac_within_2_after_arrival``,
   ``frac_within_4_after_arrival`` and ``work_to_arrival`` over the runs that arrived, with
-  ``mean_speed`` over all; a law that reads the swimmer's own motion is marked;
+  ``mean_speed`` over all, and the runs that arrived by 4 s (the goal's time); a law that reads
+  the swimmer's own motion is marked;
 - ``laws_runs.csv``: every run's row (the sweeps' runs.csv rows with the group's labels);
 - ``laws_trajectories.png`` (next to ``--figures``): one panel per law and model, every run's
   path on the quadratic source (the longest runs of each).
@@ -39,6 +40,9 @@ except ModuleNotFoundError:  # pragma: no cover
     import tomli as tomllib
 
 from taichi_fish.running import sweep as sweep_mod
+
+#: The benchmark's goal for arrival (docs/steering.md): within 2 units by this time.
+GOAL_TIME = 4.0
 
 METRICS = ("t_first_within_2", "frac_within_2_after_arrival", "frac_within_4_after_arrival",
            "work_to_arrival")
@@ -108,8 +112,9 @@ def table_md(runs) -> str:
     """The markdown table: one row per (model, field and target, run length, law), the longest
     runs first (the benchmark's horizon, then the shorter ensembles)."""
     head = ("| model | field, target | run (s) | law | reached | first within 2 (s) | latest arrival (s) | "
-            "within 2 after arrival | within 4 after arrival | work to arrival | mean speed |")
-    lines = [head, "|" + "---|" * 11]
+            "within 2 after arrival | within 4 after arrival | work to arrival | mean speed | "
+            f"reached by {GOAL_TIME:g} s |")
+    lines = [head, "|" + "---|" * 12]
     groups = runs.groupby(["t_end", "model", "field", "target", "law"], sort=True)
     for (t_end, model, field, target, law), g in sorted(groups, key=lambda kg: (-kg[0][0], kg[0][1:])):
         done = g[g["status"] == "complete"]
@@ -120,6 +125,8 @@ def table_md(runs) -> str:
         latest = arrived["t_first_within_2"].astype(float).max() if len(arrived) else math.nan
         cells.insert(6, "-" if math.isnan(latest) else f"{latest:.2f}")
         cells.append(_mean_std(done["mean_speed"]))
+        early = int((arrived["t_first_within_2"].astype(float) <= GOAL_TIME).sum())
+        cells.append(f"{early} of {len(g)}")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

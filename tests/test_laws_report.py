@@ -55,6 +55,7 @@ def test_groups_count_arrivals_and_average_over_the_arrived_runs(tmp_path):
     assert "2 of 3" in ideal and "2.00 ± 1.41" in ideal and "0.60 ± 0.14" in ideal
     assert ideal.split(" | ")[6] == "3.00"  # the latest arrival
     assert "14.00 ± 5.29" in ideal
+    assert ideal.rstrip(" |").split(" | ")[-1] == "2 of 3"  # both arrivals by 4 s (1.0 and 3.0)
     assert "1 of 1" in rows["drag c_t 0.2 / paper (beta_max 0.25, beta_rate_max 0.5)"]
     assert "0 of 1" in rows["ideal / phase (phi -0.8, beta_max 0.25, beta_rate_max 0.5)"]
 
@@ -92,3 +93,14 @@ def test_the_longest_runs_come_first_and_the_figure_draws_them(tmp_path):
         matplotlib.axes.Axes.plot = plot
     assert (tmp_path / "f.png").is_file()
     assert [0.0, 2.0] in drawn and [0.0, 1.0] not in drawn  # the 15 s run's path only
+
+
+def test_arrivals_after_the_goal_time_count_as_reached_but_not_by_it(tmp_path):
+    seek = {"gait": {"kind": "source_seeking", "a": 0.3, "omega": 20.0}}
+    m = {"reached": 1, "frac_within_2_after_arrival": 0.2, "frac_within_4_after_arrival": 0.5,
+         "work_to_arrival": 100.0, "mean_speed": 10.0}
+    d = _sweep_dir(tmp_path, "s", [(seek, {**m, "t_first_within_2": 1.0}),
+                                   (seek, {**m, "t_first_within_2": 5.0})])
+    rep = _report()
+    row = rep.table_md(rep.collect([d])).splitlines()[2].rstrip(" |").split(" | ")
+    assert row[4] == "2 of 2" and row[-1] == "1 of 2"
