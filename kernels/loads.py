@@ -18,6 +18,9 @@ terms in source order, bit for bit the same at every call.
 
 import taichi as ti
 
+from .complex_ops import cmul as _c
+from .complex_ops import vec2
+
 F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 I1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
 V4 = ti.types.vector(4, ti.f64)
@@ -90,17 +93,12 @@ S_G, S_KINETIC, S_NEAR, S_TERMS, S_EDGE = 12, 13, 14, 15, 16
 N_SUMS = 18
 
 F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
-vec2 = ti.math.vec2
-
-
-@ti.func
-def _c(a: vec2, b: vec2) -> vec2:
-    return vec2(a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0])
 
 
 @ti.func
 def _inv(a: vec2) -> vec2:
-    t = 1.0 / (a[0] * a[0] + a[1] * a[1])  # one division
+    # one division and two products (complex_ops.cinv divides twice: other roundings)
+    t = 1.0 / (a[0] * a[0] + a[1] * a[1])
     return vec2(a[0] * t, -a[1] * t)
 
 

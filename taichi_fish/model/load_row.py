@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..base import backend
-from .basis import Laurent, coefficient_rates
+from .basis import Laurent, coefficient_rates, gram_factors
 from .inputs import Gait, Pose
 from .momentum import MomentumSystem
 
@@ -55,13 +55,8 @@ def shape_rate_product(system: MomentumSystem, q: tuple[float, float, float, flo
     sh = system.shape
     r2 = sh.r_c**2
     Om, U, V, Psi = q
-    qq, dqq = -sh.zeta_c, -sh.dzeta_c
+    qq, dqq, x, dx, g, dg, L = gram_factors(sh)
     qc, dqc = qq.conjugate(), dqq.conjugate()
-    x = (qq.real**2 + qq.imag**2) / r2
-    dx = 2.0 * (qq.real * dqq.real + qq.imag * dqq.imag) / r2
-    g = 1.0 / (1.0 - x)
-    dg = g * g * dx
-    L = -r2 * math.log1p(-x)
     ca, cb, cd = body.a.conjugate(), body.b.conjugate(), complex(body.d).conjugate()
     ea, eb, ed = (complex(v).conjugate() for v in dv)
     # G conj(v), G' conj(v) + G conj(dv) (G, G' of added_mass_rate)
