@@ -68,7 +68,7 @@ def cases(n: int) -> dict:
     row()  # the first row compiles the kernels
     rl = rec._row
     n_nodes = int(rl.par[rl.k.P_NODES])
-    series, _, W_f, _, vals_f = rl._buffers(ev.zeta.size, n_nodes)
+    series, _, W_f, _, vals_f, unit = rl._buffers(ev.zeta.size, n_nodes)
     return {
         "N": int(s.Z.size),
         "calls": {
@@ -77,7 +77,7 @@ def cases(n: int) -> dict:
             "loads, Psi' of three gait calls": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev),
             "row, no loads": row_no_loads,
             "vortex pass": lambda: rl._sums_kernel(rl.wake, ev.zeta.size, rl.par, rl.sums, series, W_f),
-            "node pass": lambda: rl._pressure_kernel(vals_f, rl.par, rl.means),
+            "node pass": lambda: rl._loads_kernel(vals_f, unit, rl.par, rl.sums, rl.out),
         },
     }
 

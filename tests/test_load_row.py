@@ -3,12 +3,7 @@
 import numpy as np
 import pytest
 
-from taichi_fish.model import loads as ld
-from taichi_fish.model.basis import coefficient_rates
 from taichi_fish.model.load_recorder import LoadRecorder
-from taichi_fish.model.load_row import shape_rate_product
-from taichi_fish.model.momentum import MomentumSystem
-from taichi_fish.model.shape import Shape
 from taichi_fish.running.runner import build
 
 
@@ -84,19 +79,19 @@ def test_near_vortices_as_poles_match_the_reference():
     assert worst < 1e-9
 
 
-@pytest.mark.parametrize("zeta_y", [0.0, 0.2, -0.45])
-def test_shape_rate_product_is_the_matrix_product(zeta_y):
-    """dT/dzeta_y q in scalar arithmetic equals ShapeRates.total @ q (numpy, added_mass_rate)."""
-    system = MomentumSystem(Shape(zeta_y, 1.0, 0.74), 1.0, 1.3)
-    q = (0.7, -1.1, 0.4, 2.3)
-    ws = (system.w_Omega, system.w_U, system.w_V, system.w_s)
-    dc = coefficient_rates(system.shape, ws)
-    dv = tuple(sum(x * c[i] for x, c in zip(q, dc, strict=True)) for i in range(3))
-    body = system.body_potential(*q)
-    got = np.array(shape_rate_product(system, q, body, dc, dv))
-    rates = ld.ShapeRates(system)
-    want = rates.total @ np.array(q)
-    # to rounding of the largest products: C' G C^H holds the rates of w_s's coefficients,
-    # which grow like |zeta_c|^-4 and cancel in the sum
-    big = max(abs(c) for row in dc for c in row) * max(abs(c) for w in ws for c in (w.a, w.b, w.d))
-    assert np.abs(got - want).max() < 1e-14 * big * np.abs(q).sum()
+def test_kernel_balance_accelerations_match_the_reference():
+    """The node pass solves the differentiated balance itself (kernels.balance_rate: the
+    coefficient rates, dT/dzeta_y q and the factored solve); its (Omega, U, V)' match the
+    reference's numpy path (added_mass_rate, MomentumSystem.solve) to rounding on every row of
+    a run that sweeps the camber over -0.35..0.55."""
+    cfg = {"gait": {"kind": "turning", "a": 0.45, "omega": 15.0, "beta": 0.1},
+           "integrator": {"dt": 2e-3}, "shedding": {"interval": 4e-3},
+           "output": {"forces": True, "every": 0.0}}
+    rows = recorded_rows(cfg, 0.5)
+    assert max(r[1].zeta_y for r in rows) > 0.5 and min(r[1].zeta_y for r in rows) < -0.3
+    rec = LoadRecorder()
+    got = np.array([rec.loads(*r).dq for r in rows])
+    want = np.array([LoadRecorder.reference(*r).dq for r in rows])
+    assert np.array_equal(got[:, 3], want[:, 3])  # Psi' is the gait's, the same call
+    err = np.abs(got - want).max(axis=0)[:3] / np.abs(want).max(axis=0)[:3]
+    assert err.max() < 1e-11

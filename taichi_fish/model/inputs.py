@@ -7,15 +7,15 @@ interface here so that it never imports the steering layer, which implements it
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
 
-@dataclass(frozen=True)
-class Pose:
-    """What a gait may read at one RK stage: time, world pose and camber."""
+class Pose(NamedTuple):
+    """What a gait may read at one RK stage: time, world pose and camber. An immutable named
+    tuple: several are made per step (each RK stage, the projection, a recorded row's Psi'), and
+    a tuple is built several times faster than a frozen dataclass."""
 
     t: float
     theta: float

@@ -56,10 +56,13 @@ class LoadRecorder:
         ``pose``, where the caller has it, :func:`input_rate`): by
         :class:`~taichi_fish.model.load_row.RowLoads` on the CPU, by :meth:`reference` off it; the same
         values to rounding."""
-        if backend.ensure() in backend.CPU_ARCHS:
-            if self._row is None:
-                self._row = RowLoads(NODE_DIGITS, MIN_NODES, MAX_NODES)
-            return self._row.loads(gait, pose, ctrl, gamma, ev, external_rate, dctrl)
+        row = self._row
+        if row is None and backend.ensure() in backend.CPU_ARCHS:  # the arch is fixed per process
+            row = self._row = RowLoads(NODE_DIGITS, MIN_NODES, MAX_NODES)
+        # the row's kernels solve with the balance's factors (a system without them, never seen,
+        # takes the reference's pivoted solve)
+        if row is not None and ev.system._factors is not None:
+            return row.loads(gait, pose, ctrl, gamma, ev, external_rate, dctrl)
         return self.reference(gait, pose, ctrl, gamma, ev, external_rate, dctrl)
 
     @staticmethod
@@ -81,7 +84,7 @@ class LoadRecorder:
                 dctrl: np.ndarray | None = None) -> dict[str, float]:
         """LOAD_COLUMNS of ``ev`` and SHED_COLUMNS (the pending shed impulses, then reset)."""
         out = self.loads(gait, pose, ctrl, gamma, ev, external_rate, dctrl).columns()
-        out.update(zip(SHED_COLUMNS, (float(v) for v in self.pending), strict=True))
+        out.update(zip(SHED_COLUMNS, self.pending.tolist(), strict=True))
         self.pending = np.zeros(3)
         return out
 

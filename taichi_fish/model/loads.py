@@ -44,7 +44,7 @@ from __future__ import annotations
 import cmath
 import functools
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -73,12 +73,12 @@ MIN_NODES = 64
 MAX_NODES = 16384
 
 
-@dataclass(frozen=True)
-class Loads:
+class Loads(NamedTuple):
     """Loads at one instant. ``force``: world frame, fluid on body; ``torque``: about the
     centroid, CCW positive; ``power``: body on fluid; ``suction``: the edge-suction part of
     ``force`` (world frame, already included); ``dq``: (Omega, U, V, Psi)' used; ``n_nodes``: the
-    quadrature nodes; ``n_poles``: near vortices and images integrated as poles."""
+    quadrature nodes; ``n_poles``: near vortices and images integrated as poles. An immutable
+    named tuple (one per recorded row: built faster than a frozen dataclass)."""
 
     force: complex
     torque: float
@@ -643,15 +643,15 @@ def input_rate(gait: Gait, pose: Pose, ctrl: np.ndarray, q, dctrl: np.ndarray | 
     extremum seeking, changes Psi through them). Nothing of the gait is modified. ``dctrl``: the
     controller state's rate ``gait.rates(pose, ctrl)`` gives, where the caller has it (the
     step's k1), so that only the two shifted calls are made."""
-    Omega, U, V, Psi = (float(x) for x in q)
+    Omega, U, V, Psi = q.tolist() if type(q) is np.ndarray else (float(x) for x in q)
     if dctrl is None:
         _, dctrl = gait.rates(pose, ctrl)
-    dctrl = np.asarray(dctrl, dtype=np.float64)
-    dz0 = cmath.exp(1j * pose.theta) * complex(U, V)
     h = GAIT_STEP
-    t, theta, z0, zeta_y = pose.t, pose.theta, pose.z0, pose.zeta_y
-    up = gait.rates(Pose(t + h, theta + h * Omega, z0 + h * dz0, zeta_y + h * Psi), ctrl + h * dctrl)[0]
-    down = gait.rates(Pose(t - h, theta - h * Omega, z0 - h * dz0, zeta_y - h * Psi), ctrl - h * dctrl)[0]
+    step = h * np.asarray(dctrl, dtype=np.float64)
+    dz0 = cmath.exp(1j * pose.theta) * complex(U, V)
+    t, theta, z0, zeta_y = pose
+    up = gait.rates(Pose(t + h, theta + h * Omega, z0 + h * dz0, zeta_y + h * Psi), ctrl + step)[0]
+    down = gait.rates(Pose(t - h, theta - h * Omega, z0 - h * dz0, zeta_y - h * Psi), ctrl - step)[0]
     return float((up - down) / (2.0 * h))
 
 
