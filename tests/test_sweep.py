@@ -350,3 +350,23 @@ def test_metrics_of_a_known_trajectory():
     assert (m["n_vortices"], m["n_refined_steps"], m["wall_s"]) == (7, 2, 1.5)
     open_loop = run_metrics({"t": t, "x": x, "y": y}, 0, 0, 0.0)
     assert open_loop["final_distance"] is None and open_loop["t_first_within_2"] is None
+
+
+def test_interrupt_keeps_a_run_written_before_its_row(tmp_path, monkeypatch):
+    """Ctrl-C that lands after a run's files are on disk but before the client kept its row:
+    runs.csv still lists it (the interrupt's table takes every finished run directory)."""
+    from taichi_fish.running import sweep as sweep_mod
+    from taichi_fish.running.sweep_worker import run_on_worker
+
+    sweep = load_sweep(_write(tmp_path / "s.toml", SMALL))
+
+    def interrupted(todo, out, rows, *args):
+        first = todo[0]
+        sweep_mod._save_run(out / "runs" / first.run, first, run_on_worker(first.config, False))
+        raise KeyboardInterrupt  # before rows[first.run] is set
+
+    monkeypatch.setattr(sweep_mod, "_run_all", interrupted)
+    code = run_sweep(sweep, tmp_path / "out", progress=False)
+    assert code == sweep_mod.EXIT_SIGINT
+    table = taichi_fish.sweep.load(tmp_path / "out")
+    assert list(table["run"]) == [sweep.runs[0].run] and list(table["status"]) == ["complete"]

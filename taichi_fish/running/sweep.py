@@ -354,6 +354,10 @@ def run_sweep(sweep: Sweep, out: str | os.PathLike, *, workers: int | None = Non
             _run_all(todo, out, rows, workers, scheduler, progress, everything, taichi_threads)
     except KeyboardInterrupt:
         code = EXIT_SIGINT
+        for run in todo:  # written to disk as the interrupt came, before its row was kept
+            run_dir = out / "runs" / run.run
+            if run.run not in rows and _run_finished(run_dir, config_mod.dumps(run.config)):
+                rows[run.run] = _row(run, json.loads((run_dir / "summary.json").read_text()))
         import sys
 
         print(f"taichi-fish: interrupted; the {len(rows)} of {len(sweep.runs)} runs that finished "
