@@ -16,10 +16,12 @@ shared machine the CPU time is the steadier one (all these cases run their kerne
   checks;
 - ``seeking 2 s``: the Fig. 4 source-seeking scenario, 2 s simulated at dt = 1e-3 (400 vortices
   at the end), wall time of ``Simulation.run``, with ``[output] forces = false`` where the code
-  has the loads (their cost is ``benchmarks/forces.py``'s);
+  has the loads (their cost is ``benchmarks/forces.py``'s); the clock starts at t = 0.011, after
+  the first two sheds, when every kernel of a step with vortices has been compiled (in both
+  codes: Taichi compiles a kernel at its first launch, ~0.4 s in a new process);
 - ``seeking 2 s, loads`` (``--cases seeking_loads``): the same run with the defaults, a row every
   step and the loads on where the code has them (a code before them records the rows without);
-  the first 2 steps (the kernels' compilation) before the clock starts;
+  the clock starts at t = 0.011 as above;
 - ``direct N=10000``, ``fast N=20000``, ``step N=2000`` (``--cases ...,large``): kernel-bound
   evaluations (direct, parallel; the treecode) and whole unrefined RK4 steps at N = 2 000
   (a Vogel-spiral wake, direct sums, per RK stage), best of 3;
@@ -137,6 +139,11 @@ if "step" in cases:
     out["step N=100"] = best(lambda i=0: sim.step(), 50)
     out["step N=100"] = [v / 4 for v in out["step N=100"]]  # per RK stage
 
+# The seeking runs start the clock after the first two sheds (at 5 and 10 ms): the kernels of a
+# step with vortices are compiled at their first launch, i.e. at the first shed, ~0.4 s of Taichi's
+# Python-side AST pass in a new process that is not stepping time (in either code).
+WARM_T = 0.011
+
 if "seeking" in cases:
     config, build = mod("running.config"), mod("running.runner").build
     cfg = config.load(root + "/scenarios/source_seeking.toml")
@@ -145,6 +152,7 @@ if "seeking" in cases:
     if "forces" in cfg["output"]:  # the loads are a diagnostic the old code lacks
         cfg["output"]["forces"] = False
     sim = build(config.resolve(cfg))
+    sim.run(WARM_T)  # compile every kernel of a step with vortices (both codes) before the clock
     t0, c0 = time.perf_counter(), time.process_time()
     sim.run(2.0)
     out["seeking 2 s"] = [time.perf_counter() - t0, time.process_time() - c0]
@@ -158,7 +166,7 @@ if "seeking_loads" in cases:  # the same 2 s with the defaults: loads on where t
     cfg["integrator"]["dt"] = 1e-3
     cfg["output"]["every"] = 0.0
     sim = build(config.resolve(cfg))
-    sim.run(0.002)  # compile (the old code's kernels too) before the clock starts
+    sim.run(WARM_T)  # compile (the old code's kernels too) before the clock starts
     t0, c0 = time.perf_counter(), time.process_time()
     sim.run(2.0)
     out["seeking 2 s, loads"] = [time.perf_counter() - t0, time.process_time() - c0]

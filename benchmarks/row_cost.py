@@ -18,7 +18,14 @@ Prints per case the best and the median process CPU time per call (``--rounds`` 
 ``--calls`` calls), in microseconds. The targets (docs/performance.md): loads at most 100 us per
 row at N <= 500, a row without loads at most 30 us.
 
-    python benchmarks/row_cost.py [--n 100 400] [--calls 200] [--rounds 7] [--json]
+The same evaluation recorded over and over runs hot in the caches; ``--in-run T`` measures what
+the loads cost inside a run instead: the seeking run above (a row every step) from t = 0.011
+(every kernel compiled) to T, with the loads and with ``[output] forces = false``, alternated in
+``--rounds`` rounds; the loads' cost per row is the difference of the best process CPU times over
+the rows (at dt = 1e-3, T = 2 ends at N = 400). A step's k1 leaves its vortices in kernel buffers,
+which the loads read in place there (the evaluation above is a host one).
+
+    python benchmarks/row_cost.py [--n 100 400] [--calls 200] [--rounds 7] [--in-run T] [--json]
 """
 
 from __future__ import annotations
@@ -68,7 +75,8 @@ def cases(n: int) -> dict:
     row()  # the first row compiles the kernels
     rl = rec._row
     n_nodes = int(rl.par[rl.k.P_NODES])
-    series, _, W_f, _, vals_f, unit = rl._buffers(ev.zeta.size, n_nodes)
+    m, wake, dZ = rl._packed(ev, s.gamma)
+    series, _, W_f, _, vals_f, unit = rl._buffers(m, n_nodes)
     return {
         "N": int(s.Z.size),
         "calls": {
@@ -76,10 +84,43 @@ def cases(n: int) -> dict:
             "loads": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev, None, dctrl),
             "loads, Psi' of three gait calls": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev),
             "row, no loads": row_no_loads,
-            "vortex pass": lambda: rl._sums_kernel(rl.wake, ev.zeta.size, rl.par, rl.sums, series, W_f),
+            "vortex pass": lambda: rl._sums_kernel(wake, dZ, rl.scratch, m, rl.par, rl.sums, series, W_f),
             "node pass": lambda: rl._loads_kernel(vals_f, unit, rl.par, rl.sums, rl.out),
         },
     }
+
+
+#: the in-run clock starts after the first two sheds (5 and 10 ms): every kernel compiled
+WARM_T = 0.011
+
+
+def in_run(t_end: float, rounds: int) -> dict[str, float]:
+    """Process CPU time of the seeking run from WARM_T to ``t_end`` with and without the loads,
+    best of ``rounds`` alternated rounds, and the loads' cost per recorded row: the difference
+    of the bests, and each round's own difference (the pair ran back to back)."""
+    from taichi_fish.running import config
+    from taichi_fish.running.runner import build
+
+    times: dict[bool, list[float]] = {True: [], False: []}
+    rows = 0
+    for _ in range(rounds):
+        for forces in (True, False):
+            cfg = config.load(ROOT / "scenarios" / "source_seeking.toml")
+            cfg["integrator"]["dt"] = 1e-3
+            cfg["output"]["every"] = 0.0
+            cfg["output"]["forces"] = forces
+            sim = build(config.resolve(cfg))
+            sim.run(WARM_T)
+            n0 = len(sim.rows)
+            c0 = time.process_time()
+            sim.run(t_end)
+            times[forces].append(time.process_time() - c0)
+            rows = len(sim.rows) - n0
+    on, off = min(times[True]), min(times[False])
+    paired = sorted(1e6 * (a - b) / rows for a, b in zip(times[True], times[False], strict=True))
+    return {"t_end": t_end, "rows": rows, "N_end": int(sim.state.Z.size), "loads_s": on, "no_loads_s": off,
+            "loads_us_per_row": 1e6 * (on - off) / rows, "paired_us_per_row": paired,
+            "median_paired_us_per_row": statistics.median(paired)}
 
 
 def measure(calls: dict, n_calls: int, rounds: int) -> dict[str, dict[str, float]]:
@@ -101,9 +142,28 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rounds", type=int, default=7, help="alternating rounds (default 7)")
     p.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None,
                    help="merge results into this JSON file")
+    p.add_argument("--in-run", type=float, default=None, metavar="T",
+                   help="instead: the loads' cost per row inside the seeking run to t = T (> 0.011)")
     args = p.parse_args(argv)
     if min(args.n) < 0 or args.calls < 1 or args.rounds < 1:
         p.error("--n must be >= 0, --calls and --rounds >= 1")
+    if args.in_run is not None:
+        if not args.in_run > WARM_T:
+            p.error(f"--in-run must be > {WARM_T}")
+        r = in_run(args.in_run, args.rounds)
+        print(f"the seeking run, dt = 1e-3, a row every step, t = {WARM_T} to {r['t_end']} "
+              f"({r['rows']} rows, N = {r['N_end']} at the end), process CPU, best of {args.rounds} "
+              f"alternated rounds "
+              f"({cpu_model()}, {os.cpu_count()} CPUs):")
+        print(f"  with the loads {r['loads_s']:.3f} s, without {r['no_loads_s']:.3f} s (bests): the loads "
+              f"{r['loads_us_per_row']:.1f} us per row; per round "
+              f"{', '.join(f'{v:.0f}' for v in r['paired_us_per_row'])} us (median "
+              f"{r['median_paired_us_per_row']:.1f})")
+        if args.json:
+            from _results import merge
+
+            merge(f"row_cost_in_run_t{args.in_run:g}", r, args.json)
+        return 0
     print(f"one recorded row of the Fig. 4 run, dt = 1e-3, process CPU time per call, best / median "
           f"of {args.rounds} x {args.calls} ({cpu_model()}, {os.cpu_count()} CPUs)")
     print(f"{'N':>5} {'case':<34} {'best us':>9} {'median us':>10}")

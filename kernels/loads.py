@@ -21,6 +21,7 @@ import taichi as ti
 from . import balance_rate as br
 from .complex_ops import cconj, vec2
 from .complex_ops import cmul as _c
+from .wake import GAMMA, WAKE_ROWS, ZETA_IM, ZETA_RE  # noqa: F401 (WAKE_ROWS: load_row's layout)
 
 F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
 I1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
@@ -114,12 +115,12 @@ def _inv(a: vec2) -> vec2:
 
 
 @ti.func
-def _series_start(wake: ti.template(), j: ti.i32, m: ti.i32):
+def _series_start(scratch: ti.template(), j: ti.i32, m: ti.i32):
     """Vortex j's series start p, ratio x and weights (g, Re h, Im h); zero past the end."""
     p, x, w = vec2(0.0, 0.0), vec2(0.0, 0.0), ti.math.vec3(0.0, 0.0, 0.0)
     if j < m:
-        p, x = vec2(wake[j, 5], wake[j, 6]), vec2(wake[j, 7], wake[j, 8])
-        w = ti.math.vec3(wake[j, 9], wake[j, 10], wake[j, 11])
+        p, x = vec2(scratch[j, 0], scratch[j, 1]), vec2(scratch[j, 2], scratch[j, 3])
+        w = ti.math.vec3(scratch[j, 4], scratch[j, 5], scratch[j, 6])
     return p, x, w
 
 
@@ -130,9 +131,12 @@ def _series_term(p: vec2, w: ti.math.vec3) -> V4:
 
 
 @ti.kernel
-def wake_load_sums(wake: F2, m: ti.i32, par: F1, sums: F1, series: F2, waves: F2):
-    """Per vortex j < m of ``wake`` (rows: zeta (re, im), world-frame dZ (re, im), gamma, then
-    eight scratch columns for the series): the
+def wake_load_sums(wake: F2, dZ: F2, scratch: F2, m: ti.i32, par: F1, sums: F1, series: F2,
+                   waves: F2):
+    """Per vortex j < m of the packed ``wake`` (``kernels.wake`` rows: zeta at rows ZETA_RE,
+    ZETA_IM and gamma at GAMMA, column j; a step's k1 leaves it in ``WakeStepper.wake1``) with
+    its world-frame velocity ``dZ`` (row j as re, im: ``WakeStepper.K1``), ``scratch`` (>= m, 8)
+    holding each vortex's series start, ratio, weights and length: the
     circle-plane velocity zeta' = (z' - dF/dzeta_y Psi)/F', z' = e^{-i theta} dZ - (U + iV) -
     i Omega z (MODEL.md 5), the sums of the vortex impulse's rate (``sums``, S_*), the vortices'
     w' at the trailing edge and, for each vortex that the nodes resolve (2 NODE_DIGITS /
@@ -148,12 +152,13 @@ def wake_load_sums(wake: F2, m: ti.i32, par: F1, sums: F1, series: F2, waves: F2
     dw/dt -i H~_k at k >= 0 and i conj(H~_(m+1)) at -(m+1). Serial: every sum in vortex order."""
     ti.loop_config(serialize=True)
     for _ in range(1):  # one serial task: the loops inside run in order
-        _wake_load_sums(wake, m, par, sums, series, waves)
+        _wake_load_sums(wake, dZ, scratch, m, par, sums, series, waves)
 
 
 @ti.func
-def _wake_load_sums(wake: ti.template(), m: ti.i32, par: ti.template(), sums: ti.template(),
-                    series: ti.template(), waves: ti.template()):
+def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template(), m: ti.i32,
+                    par: ti.template(), sums: ti.template(), series: ti.template(),
+                    waves: ti.template()):
     th = par[P_THETA]
     rot = vec2(ti.cos(th), -ti.sin(th))
     uv = vec2(par[P_U], par[P_V])
@@ -172,14 +177,14 @@ def _wake_load_sums(wake: ti.template(), m: ti.i32, par: ti.template(), sums: ti
     s_giz, s_ginv, s_ginv2, s_edge = vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0)
     s_g, s_kin, near, longest, s_g_series = 0.0, 0.0, 0.0, 0, 0.0
     for j in range(m):
-        zeta = vec2(wake[j, 0], wake[j, 1])
-        g = wake[j, 4]
+        zeta = vec2(wake[ZETA_RE, j], wake[ZETA_IM, j])
+        g = wake[GAMMA, j]
         inv = _inv(zeta + zc)
         a2inv = al * al * inv
         dF = vec2(1.0, 0.0) - _c(a2inv, inv)
         z = zeta + zc + a2inv
         dFy = _c(dF, dzc) + 2.0 * al * dal * inv
-        z_dot = _c(rot, vec2(wake[j, 2], wake[j, 3])) - uv - om * vec2(-z[1], z[0])
+        z_dot = _c(rot, vec2(dZ[j, 0], dZ[j, 1])) - uv - om * vec2(-z[1], z[0])
         zd = _c(z_dot - psi * dFy, _inv(dF))
         iz = _inv(zeta)
         gzd = g * zd
@@ -210,8 +215,8 @@ def _wake_load_sums(wake: ti.template(), m: ti.i32, par: ti.template(), sums: ti
             terms = ti.min(ti.cast(ti.ceil(0.5 * need), ti.i32) + 1, half)
             longest = ti.max(longest, terms)
             s_g_series += g
-        wake[j, 5], wake[j, 6], wake[j, 7], wake[j, 8] = -iz[0], -iz[1], x[0], x[1]
-        wake[j, 9], wake[j, 10], wake[j, 11], wake[j, 12] = g, gzd[0], gzd[1], ti.cast(terms, ti.f64)
+        scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3] = -iz[0], -iz[1], x[0], x[1]
+        scratch[j, 4], scratch[j, 5], scratch[j, 6], scratch[j, 7] = g, gzd[0], gzd[1], ti.cast(terms, ti.f64)
     # four vortices at a time (as circle_series: four independent running powers per term, the
     # group's longest series), each term of G and H summed in vortex order
     for grp in range((m + 3) // 4):
@@ -219,11 +224,11 @@ def _wake_load_sums(wake: ti.template(), m: ti.i32, par: ti.template(), sums: ti
         n_k = 0
         for i in ti.static(range(4)):
             if j + i < m:
-                n_k = ti.max(n_k, ti.cast(wake[j + i, 12], ti.i32))
-        p0, x0, w0 = _series_start(wake, j, m)
-        p1, x1, w1 = _series_start(wake, j + 1, m)
-        p2, x2, w2 = _series_start(wake, j + 2, m)
-        p3, x3, w3 = _series_start(wake, j + 3, m)
+                n_k = ti.max(n_k, ti.cast(scratch[j + i, 7], ti.i32))
+        p0, x0, w0 = _series_start(scratch, j, m)
+        p1, x1, w1 = _series_start(scratch, j + 1, m)
+        p2, x2, w2 = _series_start(scratch, j + 2, m)
+        p3, x3, w3 = _series_start(scratch, j + 3, m)
         for kk in range(n_k):
             t = ((_series_term(p0, w0) + _series_term(p1, w1))
                  + (_series_term(p2, w2) + _series_term(p3, w3)))

@@ -6,16 +6,21 @@ import pytest
 from taichi_fish.model.load_recorder import LoadRecorder
 from taichi_fish.running.runner import build
 
+IN_RUN: dict[int, object] = {}  # id(ev) -> the Loads the run computed (its k1 buffers in place)
+
 
 def recorded_rows(cfg: dict, t_end: float) -> list[tuple]:
-    """The arguments of every LoadRecorder.loads call of a run (a copy of the mutable ones)."""
+    """The arguments of every LoadRecorder.loads call of a run (a copy of the mutable ones);
+    the run's own result of each is kept in IN_RUN."""
     sim = build(cfg)
     rows = []
     inner = sim.loads.loads
+    IN_RUN.clear()
 
     def capture(gait, pose, ctrl, gamma, ev, external_rate=None, dctrl=None):
         rows.append((gait, pose, np.array(ctrl), np.array(gamma), ev, external_rate, dctrl))
-        return inner(gait, pose, ctrl, gamma, ev, external_rate, dctrl)
+        out = IN_RUN[id(ev)] = inner(gait, pose, ctrl, gamma, ev, external_rate, dctrl)
+        return out
 
     sim.loads.loads = capture
     sim.run(t_end)
@@ -30,6 +35,12 @@ def compare(rows: list[tuple]) -> tuple[int, float]:
     for row in rows:
         fast.append(rec.loads(*row))
         ref.append(LoadRecorder.reference(*row))
+        # in the run the first pass read the step's k1 buffers in place; here (the buffers long
+        # since reused) the evaluation's arrays: the same inputs, the same bits
+        run = IN_RUN.get(id(row[4]))
+        if run is not None:
+            assert (run.force, run.torque, run.power) == (fast[-1].force, fast[-1].torque, fast[-1].power)
+            assert np.array_equal(run.dq, fast[-1].dq)
         # the step's k1 hands its controller rate to Psi' (input_rate): the same bits as
         # Psi' from the gait's own three calls
         alone = rec.loads(*row[:6])

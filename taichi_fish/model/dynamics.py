@@ -113,6 +113,17 @@ class BufferEvaluation(Evaluation):
     zeta = property(_get_zeta, _set_zeta)
     dZ = property(_get_dZ, _set_dZ)
 
+    def host_buffers(self) -> tuple[int, np.ndarray, np.ndarray] | None:
+        """(n, packed wake, dZ rows) while the buffers still hold this evaluation (nothing read
+        from them yet, so :meth:`materialize` has not run: no later k1 took them) and are numpy
+        arrays with a velocity row per vortex; else None. A recorded row's loads
+        (``model.load_row``) read them in place."""
+        n, wake, dZ, rows = self._source
+        if (self._zeta is None and self._dZ is None and rows == n and type(wake) is np.ndarray
+                and type(dZ) is np.ndarray):
+            return n, wake, dZ
+        return None
+
     def materialize(self) -> None:
         """Read both arrays now (their buffers are about to be overwritten)."""
         self._get_zeta()

@@ -62,14 +62,33 @@ class RowLoads:
         self.par = np.zeros(kl.N_PAR)
         self.sums = np.zeros(kl.N_SUMS)
         self.out = np.zeros(kl.N_OUT)
-        self.wake = np.zeros((64, 13))
+        self.scratch = np.zeros((64, 8))
+        self._wake = self._dZ = None  # a packed wake and velocity rows of an evaluation's arrays
         self._waves: dict[int, tuple[np.ndarray, ...]] = {}
+
+    def _packed(self, ev: Evaluation, gamma: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+        """The evaluation's vortices as the first kernel reads them: a step's k1 buffers in
+        place (``BufferEvaluation.host_buffers``), else ``ev.zeta``, ``gamma`` and ``ev.dZ``
+        copied into this object's packed wake and velocity rows (the same layout)."""
+        get = getattr(ev, "host_buffers", None)
+        src = get() if get is not None else None
+        if src is not None:
+            return src
+        zeta, dZ = ev.zeta, ev.dZ
+        m = zeta.size
+        if self._wake is None or self._wake.shape[1] < m:
+            cap = max(m, 64, 0 if self._wake is None else 2 * self._wake.shape[1])
+            self._wake, self._dZ = np.zeros((self.k.WAKE_ROWS, cap)), np.zeros((cap, 2))
+        w, v, k = self._wake, self._dZ, self.k
+        w[k.ZETA_RE, :m], w[k.ZETA_IM, :m], w[k.GAMMA, :m] = zeta.real, zeta.imag, gamma
+        v[:m, 0], v[:m, 1] = dZ.real, dZ.imag
+        return m, w, v
 
     def _buffers(self, m: int, n: int) -> tuple[np.ndarray, ...]:
         """The series (n/2 rows), waves W (3, n), node values, each complex one with its float
         view (the kernels'), and the nodes' unit vectors e^{2 pi i j / n} (n, 2), for n nodes."""
-        if self.wake.shape[0] < m:
-            self.wake = np.zeros((max(m, 2 * self.wake.shape[0]), 13))
+        if self.scratch.shape[0] < m:
+            self.scratch = np.zeros((max(m, 2 * self.scratch.shape[0]), 8))
         out = self._waves.get(n)
         if out is None:
             W, vals = (np.zeros((3, n), dtype=np.complex128) for _ in range(2))
@@ -91,11 +110,8 @@ class RowLoads:
         n = smooth_node_count(zc, al, r_c, *self.rule)
         Om, U, V = ev.q.tolist()
         Psi = float(ev.Psi)
-        zeta, dZ = ev.zeta, ev.dZ
-        m = zeta.size
+        m, wake, dZ = self._packed(ev, gamma)
         series, W, W_f, vals, vals_f, unit = self._buffers(m, n)
-        w = self.wake
-        w[:m, 0], w[:m, 1], w[:m, 2], w[:m, 3], w[:m, 4] = zeta.real, zeta.imag, dZ.real, dZ.imag, gamma
         zeta_te = sh.zeta_te
         th0 = math.atan2(zeta_te.imag, zeta_te.real)
         phi0 = th0 + math.pi / n  # the first node's angle: the nodes are symmetric about th0
@@ -110,7 +126,7 @@ class RowLoads:
                   wO.const.real, wO.const.imag, ws.a.real, ws.a.imag, ws.b.real, ws.b.imag,
                   ws.d.real, ws.d.imag, rows[0][3], rows[1][3], rows[2][3], *system._factors,
                   dPsi, ext_A, ext_P.real, ext_P.imag)
-        self._sums_kernel(w, m, par, self.sums, series, W_f)
+        self._sums_kernel(wake, dZ, self.scratch, m, par, self.sums, series, W_f)
         # the vortices' values on the nodes: one inverse FFT of the kernel's waves
         np.fft.ifft(W, axis=-1, norm="forward", out=vals)
         self._loads_kernel(vals_f, unit, par, self.sums, self.out)
@@ -120,8 +136,8 @@ class RowLoads:
         near = self.sums[k.S_NEAR]
         if near:  # the near vortices and their images as poles, as pressure_loads takes them
             body = system.body_potential(Om, U, V, Psi)
-            pole = self._near_poles(sh, pose.theta, (Om, U, V, Psi), zeta, dZ, gamma, body, vals[0], n,
-                                    th0, z_cm, system.rho)
+            pole = self._near_poles(sh, pose.theta, (Om, U, V, Psi), ev.zeta, ev.dZ, gamma, body, vals[0],
+                                    n, th0, z_cm, system.rho)
             force, torque, power = force + pole[0], torque + pole[1], power + pole[2]
             n_poles = 2 * int(near)
         rot = complex(math.cos(pose.theta), math.sin(pose.theta))
@@ -136,7 +152,7 @@ class RowLoads:
         and the smooth factors in numpy. The near vortices are those the first kernel left out
         of the series (no terms)."""
         ref = self._ref
-        idx = np.flatnonzero(self.wake[:zeta.size, 12] == 0.0)
+        idx = np.flatnonzero(self.scratch[:zeta.size, 7] == 0.0)
         Om, U, V, Psi = q
         wake = ref.wake_rates(sh, theta, np.array(q), zeta[idx], gamma[idx], dZ[idx])
         sources, wa, wb = ref.wake_sources(wake.zeta, wake.gamma, wake.zeta_dot, sh.r_c)
