@@ -7,8 +7,10 @@
 2. Runs (``taichi-fish``'s own runner, in this process): each run counts the pair terms of its
    vortex sums (``summary.json``'s ``pair_terms``, refined steps and near sets included) and its
    lower bound is serial / rate_serial + parallel / rate_parallel (+ the fast summation's
-   near-field terms at the parallel rate), at the rate measured before the run and again after
-   it. Beside the wall time of ``Simulation.run`` it reports where the time went: inside the
+   near-field terms at the parallel rate), at the median of the rates sampled before the run,
+   every ``--rate-every`` seconds of wall time during it (that time taken out of the run's) and
+   after it (a shared machine's rate moves by 2x within minutes), with the range over the
+   samples. Beside the wall time of ``Simulation.run`` it reports where the time went: inside the
    direct kernels (timed at each launch), the fast summation's calls (split into the tree and
    its lists built on the host, the far field, and the evaluation at the targets, whose
    near-field pairs are set against their bound at the parallel direct rate), the loads of the
@@ -23,7 +25,7 @@
 ``--t-end T`` shortens every run (a quick check: ``--t-end 2``). The full runs take minutes each
 on a 2-core machine; the load average is printed beside each.
 
-    python benchmarks/throughput.py --runs fig4,forward,forward_fast [--t-end 2] [--json]
+    python benchmarks/throughput.py --runs fig4,forward,forward_fast [--t-end 2] [--rate-every 10] [--json]
 """
 
 from __future__ import annotations
@@ -77,36 +79,52 @@ class _StageTimes:
         return out
 
 
-def pair_rate(n: int, reps: int) -> dict[str, float]:
-    """Pair terms per second of the direct kernel, serial and parallel, at n vortices."""
-    from taichi_fish.model import dynamics as dm
-    from taichi_fish.model.dynamics import Dynamics
+class PairRate:
+    """Pair terms per second of the direct kernel, serial and parallel, at n vortices (a wake of
+    its own, prepared once): :meth:`sample` times both again (best of ``reps``) and keeps the
+    result, so that a run can be bracketed by samples taken during it."""
 
-    dyn = Dynamics()
-    rng = np.random.default_rng(0)
-    zeta = rng.uniform(1.5, 30.0, n) * np.exp(1j * rng.uniform(0, 2 * np.pi, n))
-    Z = dyn.system(0.1).shape.F(zeta)
-    gamma = rng.normal(0, 0.01, n)
-    launch = dyn._launch_direct[dm.HOST]
-    captured = []
+    def __init__(self, n: int, reps: int):
+        from taichi_fish.model import dynamics as dm
+        from taichi_fish.model.dynamics import Dynamics
 
-    def capture(*args):
-        captured.append(args)
-        return launch(*args)
+        dyn = Dynamics()
+        rng = np.random.default_rng(0)
+        zeta = rng.uniform(1.5, 30.0, n) * np.exp(1j * rng.uniform(0, 2 * np.pi, n))
+        Z = dyn.system(0.1).shape.F(zeta)
+        gamma = rng.normal(0, 0.01, n)
+        launch = dyn._launch_direct[dm.HOST]
+        captured = []
 
-    dyn._launch_direct = (capture,) + tuple(dyn._launch_direct[1:])
-    dyn.evaluate(0.2, 0j, 0.1, 0.5, Z, gamma)
-    wake, vel, dZ, m, _, blob = captured[-1]
-    out = {}
-    for label, serial in (("serial", True), ("parallel", False)):
-        launch(wake, vel, dZ, m, serial, blob)  # compile
-        best = float("inf")
-        for _ in range(reps):
-            t0 = time.perf_counter()
-            launch(wake, vel, dZ, m, serial, blob)
-            best = min(best, time.perf_counter() - t0)
-        out[label] = 2.0 * m * m / best
-    return out
+        def capture(*args):
+            captured.append(args)
+            return launch(*args)
+
+        dyn._launch_direct = (capture,) + tuple(dyn._launch_direct[1:])
+        dyn.evaluate(0.2, 0j, 0.1, 0.5, Z, gamma)
+        self._dyn, self._launch, self._args, self.reps = dyn, launch, captured[-1], reps
+        self.samples: list[dict[str, float]] = []
+
+    def sample(self) -> dict[str, float]:
+        wake, vel, dZ, m, _, blob = self._args
+        out = {}
+        for label, serial in (("serial", True), ("parallel", False)):
+            self._launch(wake, vel, dZ, m, serial, blob)  # compiled at the first sample
+            best = float("inf")
+            for _ in range(self.reps):
+                t0 = time.perf_counter()
+                self._launch(wake, vel, dZ, m, serial, blob)
+                best = min(best, time.perf_counter() - t0)
+            out[label] = 2.0 * m * m / best
+        self.samples.append(out)
+        return out
+
+
+def bound(pair_terms: dict, rates: dict[str, float]) -> float:
+    """The pair terms' lower bound at ``rates``: serial at the serial rate, the parallel direct
+    terms and the fast summation's near field at the parallel rate."""
+    pt = pair_terms
+    return pt["serial"] / rates["serial"] + (pt["parallel"] + pt["near"]) / rates["parallel"]
 
 
 def scenario_config(name: str, t_end: float | None) -> dict:
@@ -126,42 +144,107 @@ def scenario_config(name: str, t_end: float | None) -> dict:
     return config.resolve(cfg)
 
 
-def run(name: str, t_end: float | None, rates: dict[str, float]) -> dict:
-    """One run in this process, its wall time, pair terms, bound and time split."""
+def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
+    """One run in this process, its wall time, pair terms, bound and time split. The pair rate
+    is sampled before the run, every ``every_s`` seconds of wall time during it (the sampling's
+    time taken out of the run's wall and CPU time) and after it; the bound is given at the
+    median of those samples and at their slowest and fastest."""
     from taichi_fish.running.runner import build
 
     cfg = scenario_config(name, t_end)
     sim = build(cfg)
     dyn = sim.dyn
     direct, fast, loads = [0.0], [0.0], [0.0]
+    # every prepared launch of the run (base.launch.Launcher), outside the loads' and the fast
+    # sums' own: the kernels beyond the direct sums (geometry, stages, edge sums, local
+    # refinement's buffers), a kernel's compilation at its first launch included
+    from taichi_fish.base import launch as launch_mod
+
+    all_kernels, untimed = [0.0], [False]
+    plain_call = launch_mod.Launcher.__call__
+
+    def timed_call(self, *args):
+        if untimed[0]:  # the loads' own kernels, the rate samples'
+            return plain_call(self, *args)
+        t0 = time.perf_counter()
+        try:
+            return plain_call(self, *args)
+        finally:
+            all_kernels[0] += time.perf_counter() - t0
+
+    launch_mod.Launcher.__call__ = timed_call
     dyn._launch_direct = tuple(_Timed(f, direct) for f in dyn._launch_direct)
     dyn._launch_subset = tuple(_Timed(f, direct) for f in dyn._launch_subset)
     if dyn.cauchy_sum is not None:
-        dyn.cauchy_sum = _Timed(dyn.cauchy_sum, fast)
+        timed_fast = _Timed(dyn.cauchy_sum, fast)
+
+        def fast_call(*args, **kw):  # its kernels are the fast sums' time, not the others'
+            untimed[0] = True
+            try:
+                return timed_fast(*args, **kw)
+            finally:
+                untimed[0] = False
+
+        dyn.cauchy_sum = fast_call
     if sim.loads is not None:
-        sim.loads.loads = _Timed(sim.loads.loads, loads)
+        timed_loads = _Timed(sim.loads.loads, loads)
+
+        def loads_call(*args):
+            untimed[0] = True
+            try:
+                return timed_loads(*args)
+            finally:
+                untimed[0] = False
+
+        sim.loads.loads = loads_call
     from taichi_fish.vortex_sums import summation
 
     stages: dict[str, float] = {}
     inner_fast = summation._fast
     summation._fast = _StageTimes(inner_fast, stages)
     load0 = os.getloadavg()[0]
+    first = len(rate.samples)
+    rate.sample()
+    paused = [0.0, 0.0]  # wall and CPU time of the samples taken during the run
+    next_sample = [time.perf_counter() + every_s]
+
+    def sample_now(_sim) -> None:
+        if time.perf_counter() >= next_sample[0]:
+            w, c = time.perf_counter(), time.process_time()
+            untimed[0] = True
+            rate.sample()
+            untimed[0] = False
+            paused[0] += time.perf_counter() - w
+            paused[1] += time.process_time() - c
+            next_sample[0] = time.perf_counter() + every_s
+
     t0, c0 = time.perf_counter(), time.process_time()
     try:
-        sim.run(cfg["run"]["t_end"])
+        sim.run(cfg["run"]["t_end"], callback=sample_now)
     finally:
         summation._fast = inner_fast
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        launch_mod.Launcher.__call__ = plain_call
+    wall = time.perf_counter() - t0 - paused[0]
+    cpu = time.process_time() - c0 - paused[1]
+    rate.sample()
+    samples = rate.samples[first:]
+    median = {k: float(np.median([r[k] for r in samples])) for k in ("serial", "parallel")}
     parts = {part: sum(stages.get(k, 0.0) for k in keys) for part, keys in FAST_PARTS.items()}
     pt = dyn.pair_terms.as_dict()
-    bound = pt["serial"] / rates["serial"] + (pt["parallel"] + pt["near"]) / rates["parallel"]
-    rest = wall - direct[0] - fast[0] - loads[0]
+    bounds = sorted(bound(pt, r) for r in samples)
+    b = bound(pt, median)
+    other_kernels = max(all_kernels[0] - direct[0], 0.0)  # the direct launches are in both
+    rest = wall - direct[0] - fast[0] - loads[0] - other_kernels
     return {"t_end": cfg["run"]["t_end"], "dt": cfg["integrator"]["dt"],
             "summation": cfg["solver"]["summation"], "n_vortices": int(sim.state.Z.size),
             "n_refined_steps": sim.n_refined, "wall_s": wall, "cpu_s": cpu, "pair_terms": pt,
-            "bound_s": bound, "wall_over_bound": wall / bound if bound else float("nan"),
+            "pair_rate_samples_per_s": samples, "pair_rate_median_per_s": median,
+            "bound_s": b, "bound_range_s": [bounds[0], bounds[-1]],
+            "wall_over_bound": wall / b if b else float("nan"),
+            "direct_kernels_over_bound": direct[0] / b if b else float("nan"),
             "direct_kernels_s": direct[0], "fast_sum_s": fast[0], "loads_s": loads[0],
-            "rest_s": rest, "fast_stages_s": stages, "fast_parts_s": parts,
+            "other_kernels_s": other_kernels, "rest_s": rest, "fast_stages_s": stages,
+            "fast_parts_s": parts,
             "load_start": load0, "load_end": os.getloadavg()[0]}
 
 
@@ -171,37 +254,41 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t-end", type=float, default=None, help="shorten every run to T (a quick check)")
     ap.add_argument("--rate-n", type=int, default=3000, help="vortices of the pair-rate measurement")
     ap.add_argument("--rate-reps", type=int, default=5)
+    ap.add_argument("--rate-every", type=float, default=10.0, metavar="S",
+                    help="sample the pair rate every S seconds of wall time during a run (default 10)")
     ap.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None, metavar="PATH",
                     help="merge into PATH under 'throughput' (the full runs) or 'throughput_short'")
     args = ap.parse_args(argv)
+    if args.rate_n < 100 or args.rate_reps < 1 or not args.rate_every > 0:
+        ap.error("--rate-n must be >= 100, --rate-reps >= 1 and --rate-every > 0")
     from taichi_fish.base import backend
 
     backend.init("cpu")
-    rates = pair_rate(args.rate_n, args.rate_reps)
+    rate = PairRate(args.rate_n, args.rate_reps)
+    rates = rate.sample()
     print(f"{cpu_model()}, {os.cpu_count()} CPUs; load average {os.getloadavg()[0]:.1f}")
     print(f"direct pair rate at N = {args.rate_n}: serial {rates['serial']:.3g}/s, "
           f"parallel {rates['parallel']:.3g}/s ({rates['parallel'] / rates['serial']:.2f}x)")
     rows = {}
     for name in [r for r in args.runs.split(",") if r]:
-        r = rows[name] = run(name, args.t_end, rates)
-        # the rate again after the run: on a shared machine the two bracket what it saw
-        after = pair_rate(args.rate_n, args.rate_reps)
-        r["pair_rate_after_per_s"] = after
-        r["bound_after_s"] = (r["pair_terms"]["serial"] / after["serial"]
-                              + (r["pair_terms"]["parallel"] + r["pair_terms"]["near"]) / after["parallel"])
-        pt = r["pair_terms"]
+        r = rows[name] = run(name, args.t_end, rate, args.rate_every)
+        pt, med = r["pair_terms"], r["pair_rate_median_per_s"]
         print(f"\n{name}: t_end {r['t_end']:g}, dt {r['dt']:g}, {r['summation']}, N = {r['n_vortices']}, "
               f"{r['n_refined_steps']} steps refined (load {r['load_start']:.1f} -> {r['load_end']:.1f})")
         print(f"  pair terms: direct {pt['direct']:.4g} (serial {pt['serial']:.3g}), fast near field "
               f"{pt['near']:.4g}, far-field cell pairs {pt['far']:.3g}")
-        print(f"  wall {r['wall_s']:.2f} s (cpu {r['cpu_s']:.2f} s); bound {r['bound_s']:.2f} s "
-              f"({r['bound_after_s']:.2f} s at the rate measured after it); wall / bound "
-              f"{r['wall_over_bound']:.2f}")
-        print(f"  inside the direct kernels {r['direct_kernels_s']:.2f} s, "
-              f"fast sums {r['fast_sum_s']:.2f} s, loads {r['loads_s']:.2f} s, rest {r['rest_s']:.2f} s")
+        print(f"  pair rate over {len(r['pair_rate_samples_per_s'])} samples: median serial "
+              f"{med['serial']:.3g}/s, parallel {med['parallel']:.3g}/s")
+        print(f"  wall {r['wall_s']:.2f} s (cpu {r['cpu_s']:.2f} s); bound {r['bound_s']:.2f} s at the "
+              f"median rate ({r['bound_range_s'][0]:.2f}-{r['bound_range_s'][1]:.2f} s over the samples); "
+              f"wall / bound {r['wall_over_bound']:.2f}")
+        print(f"  inside the direct kernels {r['direct_kernels_s']:.2f} s "
+              f"({r['direct_kernels_over_bound']:.2f}x the bound), other kernels "
+              f"{r['other_kernels_s']:.2f} s, fast sums {r['fast_sum_s']:.2f} s, loads "
+              f"{r['loads_s']:.2f} s, rest (host) {r['rest_s']:.2f} s")
         if r["fast_sum_s"] > 0:
             fp = r["fast_parts_s"]
-            near_bound = pt["near"] / r["pair_rate_after_per_s"]["parallel"]
+            near_bound = pt["near"] / med["parallel"]
             print(f"  fast sums: tree and lists (host) {fp['host']:.2f} s, far field {fp['far']:.2f} s "
                   f"({fp['far'] / r['fast_sum_s']:.0%} of the fast sums), evaluation (near pairs and "
                   f"locals) {fp['eval']:.2f} s against the near pairs' bound {near_bound:.2f} s")
@@ -210,7 +297,7 @@ def main(argv: list[str] | None = None) -> int:
 
         merge("throughput" if args.t_end is None else "throughput_short",
               {"cpu_model": cpu_model(), "cpus": os.cpu_count(), "rate_n": args.rate_n,
-               "pair_rate_per_s": rates, "runs": rows}, args.json)
+               "pair_rate_per_s": rates, "rate_every_s": args.rate_every, "runs": rows}, args.json)
     return 0
 
 
