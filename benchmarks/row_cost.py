@@ -19,11 +19,11 @@ Prints per case the best and the median process CPU time per call (``--rounds`` 
 row at N <= 500, a row without loads at most 30 us.
 
 The same evaluation recorded over and over runs hot in the caches; ``--in-run T`` measures what
-the loads cost inside a run instead: the seeking run above (a row every step) from t = 0.011
-(every kernel compiled) to T, with the loads and with ``[output] forces = false``, alternated in
-``--rounds`` rounds; the loads' cost per row is the difference of the best process CPU times over
-the rows (at dt = 1e-3, T = 2 ends at N = 400). A step's k1 leaves its vortices in kernel buffers,
-which the loads read in place there (the evaluation above is a host one).
+the loads cost inside a run instead: every ``LoadRecorder.loads`` call of the seeking run above
+(a row every step) from t = 0.011 (every kernel compiled) to T, timed as the step makes it, in
+``--rounds`` runs, the mean per row over N <= 100, 100 < N <= 400 and N > 400 (at dt = 1e-3,
+T = 2 ends at N = 400). A step's k1 leaves its vortices in kernel buffers, which the loads read in
+place there (the evaluation above is a host one).
 
     python benchmarks/row_cost.py [--n 100 400] [--calls 200] [--rounds 7] [--in-run T] [--json]
 """
@@ -94,33 +94,41 @@ def cases(n: int) -> dict:
 WARM_T = 0.011
 
 
-def in_run(t_end: float, rounds: int) -> dict[str, float]:
-    """Process CPU time of the seeking run from WARM_T to ``t_end`` with and without the loads,
-    best of ``rounds`` alternated rounds, and the loads' cost per recorded row: the difference
-    of the bests, and each round's own difference (the pair ran back to back)."""
+def in_run(t_end: float, rounds: int) -> dict:
+    """Each recorded row's loads inside the seeking run from WARM_T to ``t_end`` (process CPU
+    time of every ``LoadRecorder.loads`` call, as a step makes it), in ``rounds`` runs: per run
+    the mean over the rows at N <= 100, 100 < N <= 400 and N > 400, and the best run's."""
     from taichi_fish.running import config
     from taichi_fish.running.runner import build
 
-    times: dict[bool, list[float]] = {True: [], False: []}
-    rows = 0
+    bins = ((0, 100), (100, 400), (400, 10**9))
+    per_run: list[dict[str, float]] = []
     for _ in range(rounds):
-        for forces in (True, False):
-            cfg = config.load(ROOT / "scenarios" / "source_seeking.toml")
-            cfg["integrator"]["dt"] = 1e-3
-            cfg["output"]["every"] = 0.0
-            cfg["output"]["forces"] = forces
-            sim = build(config.resolve(cfg))
-            sim.run(WARM_T)
-            n0 = len(sim.rows)
+        cfg = config.load(ROOT / "scenarios" / "source_seeking.toml")
+        cfg["integrator"]["dt"] = 1e-3
+        cfg["output"]["every"] = 0.0
+        sim = build(config.resolve(cfg))
+        sim.run(WARM_T)
+        inner, spent = sim.loads.loads, []
+
+        def timed(*args, inner=inner, spent=spent):
             c0 = time.process_time()
-            sim.run(t_end)
-            times[forces].append(time.process_time() - c0)
-            rows = len(sim.rows) - n0
-    on, off = min(times[True]), min(times[False])
-    paired = sorted(1e6 * (a - b) / rows for a, b in zip(times[True], times[False], strict=True))
-    return {"t_end": t_end, "rows": rows, "N_end": int(sim.state.Z.size), "loads_s": on, "no_loads_s": off,
-            "loads_us_per_row": 1e6 * (on - off) / rows, "paired_us_per_row": paired,
-            "median_paired_us_per_row": statistics.median(paired)}
+            out = inner(*args)
+            spent.append((args[3].size, time.process_time() - c0))  # gamma: N
+            return out
+
+        sim.loads.loads = timed
+        sim.run(t_end)
+        row = {}
+        for lo, hi in bins:
+            t = [dt for n, dt in spent if lo < n <= hi or (lo == 0 and n == 0)]
+            if t:
+                row[f"N {lo}-{hi}" if hi < 10**9 else f"N > {lo}"] = 1e6 * statistics.fmean(t)
+        per_run.append(row)
+    keys = list(per_run[0])
+    return {"t_end": t_end, "rows": len(spent), "N_end": int(sim.state.Z.size),
+            "mean_us_per_row": {k: [r[k] for r in per_run] for k in keys},
+            "best_us_per_row": {k: min(r[k] for r in per_run) for k in keys}}
 
 
 def measure(calls: dict, n_calls: int, rounds: int) -> dict[str, dict[str, float]]:
@@ -151,14 +159,11 @@ def main(argv: list[str] | None = None) -> int:
         if not args.in_run > WARM_T:
             p.error(f"--in-run must be > {WARM_T}")
         r = in_run(args.in_run, args.rounds)
-        print(f"the seeking run, dt = 1e-3, a row every step, t = {WARM_T} to {r['t_end']} "
-              f"({r['rows']} rows, N = {r['N_end']} at the end), process CPU, best of {args.rounds} "
-              f"alternated rounds "
-              f"({cpu_model()}, {os.cpu_count()} CPUs):")
-        print(f"  with the loads {r['loads_s']:.3f} s, without {r['no_loads_s']:.3f} s (bests): the loads "
-              f"{r['loads_us_per_row']:.1f} us per row; per round "
-              f"{', '.join(f'{v:.0f}' for v in r['paired_us_per_row'])} us (median "
-              f"{r['median_paired_us_per_row']:.1f})")
+        print(f"the loads of each recorded row inside the seeking run (dt = 1e-3, a row every step, "
+              f"t = {WARM_T} to {r['t_end']}: {r['rows']} rows, N = {r['N_end']} at the end), process "
+              f"CPU per call, mean over the rows; {args.rounds} runs ({cpu_model()}, {os.cpu_count()} CPUs)")
+        for k, v in r["mean_us_per_row"].items():
+            print(f"  {k:<12} best run {min(v):7.1f} us   runs {', '.join(f'{x:.0f}' for x in v)}")
         if args.json:
             from _results import merge
 
