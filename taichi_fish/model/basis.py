@@ -165,8 +165,9 @@ def basis_rates(shape: Shape, ws: tuple[Laurent, ...] | None = None
 
 def gram_factors(shape: Shape) -> tuple[complex, complex, float, float, float, float, float]:
     """The scalars of the Gram matrix G of :func:`added_mass` and of its zeta_y-rate G'
-    (:func:`added_mass_rate`, ``load_row.shape_rate_product``): q = -zeta_c and q', x = |q|^2/r_c^2
-    and x', g = 1/(1 - x) and g' = g^2 x', and L = -r_c^2 log(1 - x)."""
+    (:func:`added_mass_rate`; the kernels' ``balance_rate.shape_rate_product`` forms the same):
+    q = -zeta_c and q', x = |q|^2/r_c^2 and x', g = 1/(1 - x) and g' = g^2 x', and
+    L = -r_c^2 log(1 - x)."""
     r2 = shape.r_c**2
     q, dq = -shape.zeta_c, -shape.dzeta_c
     x = (q.real**2 + q.imag**2) / r2
