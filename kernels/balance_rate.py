@@ -2,7 +2,7 @@
 
 ``ti.func`` forms, in complex scalar arithmetic on ``vec2``, of the host functions the reference
 path of the loads uses (``taichi_fish.model.loads.body_acceleration``), so that the node pass of a
-recorded row (``kernels.loads.circle_loads``) needs no host algebra between its inputs and the
+recorded row (``kernels.load_row.circle_loads``) needs no host algebra between its inputs and the
 nodes (MODEL.md section 4, docs/forces.md section 2):
 
 - :func:`coefficient_rates`: d/dzeta_y of the basis coefficients (``model.basis.coefficient_rates``);

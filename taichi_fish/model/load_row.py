@@ -4,12 +4,12 @@ The same quantities as :func:`~taichi_fish.model.loads.pressure_loads` with
 :func:`~taichi_fish.model.loads.body_acceleration` (the reference, which the tests compare against
 to rounding), in another order of operations and with no numpy call per term:
 
-1. ``kernels.loads.wake_load_sums``, one serial pass over the vortices: their circle-plane
+1. ``kernels.load_row.wake_load_sums``, one serial pass over the vortices: their circle-plane
    velocities (MODEL.md 5), the sums of the vortex impulse's rate, their w' at the trailing edge
    and the series G_k, H_k of :func:`~taichi_fish.model.loads.circle_node_sums`;
 2. host: Psi' from the gait (:func:`~taichi_fish.model.loads.input_rate`) and one inverse FFT of
    the vortices' series onto the nodes;
-3. ``kernels.loads.circle_loads``, one serial pass: the body accelerations from the differentiated
+3. ``kernels.load_row.circle_loads``, one serial pass: the body accelerations from the differentiated
    balance (MODEL.md 4, ``kernels.balance_rate``: dT/dzeta_y q in closed form), the body
    potentials of the velocities and the accelerations, then over the nodes the body's w' and
    dw/dt in closed form (no spectrum), the pressure and its three means, and the edge suction.
@@ -52,11 +52,11 @@ class RowLoads:
         from . import loads
 
         backend.ensure()  # a library call before any run starts Taichi on the CPU
-        from ..kernels import loads as kl
+        from ..kernels import load_row as kl
 
         self.k = kl
         self.rule = (digits, lo, hi)  # loads.NODE_DIGITS, MIN_NODES, MAX_NODES
-        self._ref = loads  # Loads, input_rate, solve_acceleration (loads imports this module)
+        self._ref = loads  # Loads, input_rate, the near poles' pieces (loads imports this module)
         self._sums_kernel = Launcher(kl.wake_load_sums)
         self._loads_kernel = Launcher(kl.circle_loads)
         self.par = np.zeros(kl.N_PAR)
@@ -102,7 +102,8 @@ class RowLoads:
               external_rate: tuple[float, complex] | None = None, dctrl: np.ndarray | None = None):
         """:class:`~taichi_fish.model.loads.Loads` of ``ev`` as ``LoadRecorder.reference`` gives
         them (to rounding); ``dctrl`` as :func:`~taichi_fish.model.loads.input_rate` takes it.
-        The momentum system's 3x3 matrix must be factored (``MomentumSystem.factored``)."""
+        The momentum system's 3x3 matrix must be factored (its ``_factors``; ``LoadRecorder`` takes
+        the reference's pivoted solve otherwise)."""
         k, par, ref = self.k, self.par, self._ref
         system = ev.system
         sh = system.shape

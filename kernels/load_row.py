@@ -1,0 +1,353 @@
+"""The loads of one recorded row in two serial passes (``taichi_fish.model.load_row``).
+
+1. :func:`wake_load_sums`, over the vortices: their circle-plane velocities, the sums of the
+   vortex impulse's rate and of w' at the trailing edge, and the series of the wake on the body
+   circle (as ``kernels.loads.circle_series``, four vortices at a time) turned into the waves of
+   an inverse FFT onto the nodes;
+2. :func:`circle_loads`, after the host's FFT: the body's accelerations from the differentiated
+   balance (``kernels.balance_rate``), then over the nodes the pressure and its three means, and
+   the edge suction (MODEL.md sections 3-5, docs/forces.md).
+
+Both read one parameter block ``par`` (P_* below) and run serially, so every sum is taken in
+one order, bit for bit the same at every call.
+"""
+
+import taichi as ti
+
+from . import balance_rate as br
+from .complex_ops import cconj, vec2
+from .complex_ops import cmul as _c
+from .wake import GAMMA, WAKE_ROWS, ZETA_IM, ZETA_RE  # noqa: F401 (WAKE_ROWS: load_row's layout)
+
+F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+V4 = ti.types.vector(4, ti.f64)
+
+# Parameters ``par`` (F1) of both kernels, by index: the pose angle theta, the body velocities, the
+# shape (zeta_c, alpha and their zeta_y-rates, r_c), the node count n, the first node's angle and
+# the quadrature's NODE_DIGITS (a vortex at radius ratio R needs 2 NODE_DIGITS / ln R nodes)
+P_THETA, P_U, P_V, P_OMEGA, P_PSI, P_ZCX, P_ZCY, P_ALPHA, P_DZCX, P_DZCY, P_DALPHA, P_RC = range(12)
+P_NODES, P_PHI0, P_DIGITS = 12, 13, 14
+#: the second pass's inputs from index P_SYSTEM on: mu, zeta_c'' and alpha'' (real), the fluid
+#: density, the body's mass, centroid and its rate (complex as re, im), w_Omega's a, b and
+#: constant and w_s's a, b, d (complex), the balance's Psi column (rows A, P_x, P_y) and the
+#: nine factors of its 3x3 matrix (``MomentumSystem.solve``), Psi' and the drag's impulse rate
+#: (A_ext', P_ext' as re, im; zero without drag)
+P_SYSTEM = 15
+P_MU, P_D2ZC, P_D2AL, P_RHO, P_MB = range(P_SYSTEM, P_SYSTEM + 5)
+P_ZCM, P_DZCM, P_WO, P_WS = P_SYSTEM + 5, P_SYSTEM + 7, P_SYSTEM + 9, P_SYSTEM + 15
+P_BCOL, P_FACTORS = P_SYSTEM + 21, P_SYSTEM + 24
+P_DPSI, P_EXT = P_SYSTEM + 33, P_SYSTEM + 34
+N_PAR = P_SYSTEM + 37
+#: ``out`` of the second pass: the pressure's (force re, im, torque, power) and the edge
+#: suction's (force re, im, torque, power), body frame, then the accelerations (Omega', U', V')
+O_FORCE, O_TORQUE, O_POWER, O_SUCTION, O_S_TORQUE, O_S_POWER, O_ACC = 0, 2, 3, 4, 6, 7, 8
+N_OUT = 11
+#: ``sums`` of the first pass: complex sums over the vortices (re, im) of gamma zeta',
+#: gamma zeta'/zeta^2, gamma zeta'/s^2, gamma/zeta, gamma/s, gamma/s^2, then the real sums of
+#: gamma and gamma Re(conj(z) z'), the number of near vortices and the series' length, then the
+#: vortices' w' (with their images) at the trailing edge zeta_te = alpha - zeta_c (re, im)
+S_GZD, S_GZD_IZ2, S_GZD_INV2, S_G_IZ, S_G_INV, S_G_INV2 = 0, 2, 4, 6, 8, 10
+S_G, S_KINETIC, S_NEAR, S_TERMS, S_EDGE = 12, 13, 14, 15, 16
+N_SUMS = 18
+
+
+
+@ti.func
+def _inv(a: vec2) -> vec2:
+    # one division and two products (complex_ops.cinv divides twice: other roundings)
+    t = 1.0 / (a[0] * a[0] + a[1] * a[1])
+    return vec2(a[0] * t, -a[1] * t)
+
+
+@ti.func
+def _series_start(scratch: ti.template(), j: ti.i32, m: ti.i32):
+    """Vortex j's series start p, ratio x and weights (g, Re h, Im h); zero past the end."""
+    p, x, w = vec2(0.0, 0.0), vec2(0.0, 0.0), ti.math.vec3(0.0, 0.0, 0.0)
+    if j < m:
+        p, x = vec2(scratch[j, 0], scratch[j, 1]), vec2(scratch[j, 2], scratch[j, 3])
+        w = ti.math.vec3(scratch[j, 4], scratch[j, 5], scratch[j, 6])
+    return p, x, w
+
+
+@ti.func
+def _series_term(p: vec2, w: ti.math.vec3) -> V4:
+    """(g p, h p) as (re, im, re, im)."""
+    return V4(w[0] * p[0], w[0] * p[1], w[1] * p[0] - w[2] * p[1], w[1] * p[1] + w[2] * p[0])
+
+
+@ti.kernel
+def wake_load_sums(wake: F2, dZ: F2, scratch: F2, m: ti.i32, par: F1, sums: F1, series: F2,
+                   waves: F2):
+    """Per vortex j < m of the packed ``wake`` (``kernels.wake`` rows: zeta at rows ZETA_RE,
+    ZETA_IM and gamma at GAMMA, column j; a step's k1 leaves it in ``WakeStepper.wake1``) with
+    its world-frame velocity ``dZ`` (row j as re, im: ``WakeStepper.K1``), ``scratch`` (>= m, 8)
+    holding each vortex's series start, ratio, weights and length: the
+    circle-plane velocity zeta' = (z' - dF/dzeta_y Psi)/F', z' = e^{-i theta} dZ - (U + iV) -
+    i Omega z (MODEL.md 5), the sums of the vortex impulse's rate (``sums``, S_*), the vortices'
+    w' at the trailing edge and, for each vortex that the nodes resolve (2 NODE_DIGITS /
+    ln(|zeta|/r_c) <= P_NODES, NODE_DIGITS = P_DIGITS; the others are counted in S_NEAR), its
+    terms of the series of ``circle_series`` turned by the first node's angle phi0,
+    G_k e^{i k phi0} (weight gamma) and H_k e^{i k phi0} (gamma zeta'), ceil(need/2) + 1 of them
+    (at most n/2), into ``series`` (n/2 rows, zeroed here); then the waves of ``circle_node_sums``
+    on the nodes, turned by phi0, into ``waves`` (3, n complex as re, im: w', dw/dt and
+    log(s/zeta) of the body's dw/dt; wave m at m mod n), whose inverse FFT (no 1/n) is the
+    vortices' values on the nodes (and the log's): with the series'
+    G~_k = G_k e^{i k phi0}, w' has i G~_k at k >= 0, i conj(G~_(m-1)) e^{-2 i phi0} at -(m+1)
+    and i conj(G_-1) e^{-i phi0} at -1 (G_-1 = -sum gamma / r_c over the series' vortices),
+    dw/dt -i H~_k at k >= 0 and i conj(H~_(m+1)) at -(m+1). Serial: every sum in vortex order."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):  # one serial task: the loops inside run in order
+        _wake_load_sums(wake, dZ, scratch, m, par, sums, series, waves)
+
+
+@ti.func
+def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template(), m: ti.i32,
+                    par: ti.template(), sums: ti.template(), series: ti.template(),
+                    waves: ti.template()):
+    th = par[P_THETA]
+    rot = vec2(ti.cos(th), -ti.sin(th))
+    uv = vec2(par[P_U], par[P_V])
+    om, psi = par[P_OMEGA], par[P_PSI]
+    zc = vec2(par[P_ZCX], par[P_ZCY])
+    dzc = vec2(par[P_DZCX], par[P_DZCY])
+    al, dal, r = par[P_ALPHA], par[P_DALPHA], par[P_RC]
+    n_nodes = par[P_NODES]
+    turn = r * vec2(ti.cos(par[P_PHI0]), ti.sin(par[P_PHI0]))
+    half = ti.cast(n_nodes, ti.i32) // 2
+    for k in range(half):
+        for c in ti.static(range(4)):
+            series[k, c] = 0.0
+    te = vec2(al - zc[0], -zc[1])
+    s_gzd, s_iz2, s_inv2 = vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0)
+    s_giz, s_ginv, s_ginv2, s_edge = vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0)
+    s_g, s_kin, near, longest, s_g_series = 0.0, 0.0, 0.0, 0, 0.0
+    for j in range(m):
+        zeta = vec2(wake[ZETA_RE, j], wake[ZETA_IM, j])
+        g = wake[GAMMA, j]
+        inv = _inv(zeta + zc)
+        a2inv = al * al * inv
+        dF = vec2(1.0, 0.0) - _c(a2inv, inv)
+        z = zeta + zc + a2inv
+        dFy = _c(dF, dzc) + 2.0 * al * dal * inv
+        z_dot = _c(rot, vec2(dZ[j, 0], dZ[j, 1])) - uv - om * vec2(-z[1], z[0])
+        zd = _c(z_dot - psi * dFy, _inv(dF))
+        iz = _inv(zeta)
+        gzd = g * zd
+        inv2 = _c(inv, inv)
+        s_gzd += gzd
+        s_iz2 += _c(gzd, _c(iz, iz))
+        s_inv2 += _c(gzd, inv2)
+        s_giz += g * iz
+        s_ginv += g * inv
+        s_ginv2 += g * inv2
+        s_g += g
+        s_kin += g * (z[0] * z_dot[0] + z[1] * z_dot[1])
+        # i gamma [1/(te - zeta) - 1/(te - r_c^2/conj(zeta))]
+        e1, e2 = te - zeta, te - r * r * vec2(iz[0], -iz[1])
+        edge = _c(e2 - e1, _inv(_c(e1, e2)))  # 1/e1 - 1/e2 with one division
+        s_edge += g * vec2(-edge[1], edge[0])
+        ratio2 = (zeta[0] * zeta[0] + zeta[1] * zeta[1]) / (r * r)
+        need = 4.0 * par[P_DIGITS] / ti.max(ti.log(ratio2), 1e-300)
+        # the series' start (p = -1/s, ratio x = r e^{i phi0}/s), weights and length in the
+        # scratch columns; a near vortex gets none (weights and length zero)
+        x = _c(turn, iz)
+        terms = 0
+        if need > n_nodes:
+            near += 1.0
+            g = 0.0
+            gzd = vec2(0.0, 0.0)
+        else:
+            terms = ti.min(ti.cast(ti.ceil(0.5 * need), ti.i32) + 1, half)
+            longest = ti.max(longest, terms)
+            s_g_series += g
+        scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3] = -iz[0], -iz[1], x[0], x[1]
+        scratch[j, 4], scratch[j, 5], scratch[j, 6], scratch[j, 7] = g, gzd[0], gzd[1], ti.cast(terms, ti.f64)
+    # four vortices at a time (as circle_series: four independent running powers per term, the
+    # group's longest series), each term of G and H summed in vortex order
+    for grp in range((m + 3) // 4):
+        j = 4 * grp
+        n_k = 0
+        for i in ti.static(range(4)):
+            if j + i < m:
+                n_k = ti.max(n_k, ti.cast(scratch[j + i, 7], ti.i32))
+        p0, x0, w0 = _series_start(scratch, j, m)
+        p1, x1, w1 = _series_start(scratch, j + 1, m)
+        p2, x2, w2 = _series_start(scratch, j + 2, m)
+        p3, x3, w3 = _series_start(scratch, j + 3, m)
+        for kk in range(n_k):
+            t = ((_series_term(p0, w0) + _series_term(p1, w1))
+                 + (_series_term(p2, w2) + _series_term(p3, w3)))
+            for c in ti.static(range(4)):
+                series[kk, c] += t[c]
+            p0, p1, p2, p3 = _c(p0, x0), _c(p1, x1), _c(p2, x2), _c(p3, x3)
+    for c in ti.static(range(2)):
+        sums[S_GZD + c] = s_gzd[c]
+        sums[S_GZD_IZ2 + c] = s_iz2[c]
+        sums[S_GZD_INV2 + c] = s_inv2[c]
+        sums[S_G_IZ + c] = s_giz[c]
+        sums[S_G_INV + c] = s_ginv[c]
+        sums[S_G_INV2 + c] = s_ginv2[c]
+        sums[S_EDGE + c] = s_edge[c]
+    sums[S_G] = s_g
+    sums[S_KINETIC] = s_kin
+    sums[S_NEAR] = near
+    sums[S_TERMS] = ti.cast(longest, ti.f64)
+    # the waves (all n of the three rows written: the rest zero)
+    n = ti.cast(n_nodes, ti.i32)
+    for i in range(n):
+        for row in ti.static(range(3)):
+            waves[row, 2 * i] = 0.0
+            waves[row, 2 * i + 1] = 0.0
+    e1 = vec2(ti.cos(par[P_PHI0]), -ti.sin(par[P_PHI0]))  # e^{-i phi0}
+    # the third row: log(s/zeta) = log(1 + zeta_c/zeta) = sum_k (-1)^(k+1) (zeta_c/zeta)^k / k on
+    # the nodes (|zeta_c| < r_c: zeta_c/zeta = (zeta_c e^{-i phi0}/r_c) e^{-i 2 pi j/n} at wave -k),
+    # to terms below 1e-18, for the body's dw/dt in the node pass (no log per node)
+    zr = _c(zc, e1) / r
+    pk = zr
+    k = 1
+    sign = 1.0
+    while k < n and pk[0] * pk[0] + pk[1] * pk[1] > 1e-36 * k * k:
+        waves[2, 2 * (n - k)], waves[2, 2 * (n - k) + 1] = sign * pk[0] / k, sign * pk[1] / k
+        pk = _c(pk, zr)
+        k += 1
+        sign = -sign
+    e2 = _c(e1, e1)
+    if longest > 0:
+        # i conj(G_-1) e^{-i phi0}, G_-1 = -sum gamma / r_c over the series' vortices (real)
+        waves[0, 2 * (n - 1)] = s_g_series / r * e1[1]
+        waves[0, 2 * (n - 1) + 1] = -s_g_series / r * e1[0]
+    neg = ti.min(longest + 1, half)
+    for kk in range(longest):
+        G = vec2(series[kk, 0], series[kk, 1])
+        H = vec2(series[kk, 2], series[kk, 3])
+        waves[0, 2 * kk], waves[0, 2 * kk + 1] = -G[1], G[0]  # i G
+        waves[1, 2 * kk], waves[1, 2 * kk + 1] = H[1], -H[0]  # -i H
+        if kk + 1 < neg:  # wave -(kk + 2): i e^{-2 i phi0} conj(G_kk)
+            t = _c(e2, vec2(G[0], -G[1]))
+            waves[0, 2 * (n - 2 - kk)], waves[0, 2 * (n - 2 - kk) + 1] = -t[1], t[0]
+        if kk >= 1:  # wave -kk: i conj(H_kk)
+            waves[1, 2 * (n - kk)], waves[1, 2 * (n - kk) + 1] = H[1], H[0]
+
+
+@ti.func
+def _pc(par: ti.template(), i: ti.i32) -> vec2:
+    return vec2(par[i], par[i + 1])
+
+
+@ti.kernel
+def circle_loads(vals: F2, unit: F2, par: F1, sums: F1, out: F1):
+    """The loads of a recorded row from the first pass's ``sums`` and the vortices' values on the
+    n = P_NODES nodes (``vals``: rows w', dw/dt, log(s/zeta); node j at columns 2j, 2j + 1 as re, im):
+
+    1. the body's accelerations from the differentiated balance (MODEL.md 4, ``balance_rate``):
+       I (Omega, U, V)' = -(dT/dzeta_y q Psi + b Psi' + p_v' - ext'), with the vortex impulse's
+       rate p_v' from ``sums`` (``model.loads.vortex_impulse_rate``);
+    2. the body potentials of the velocities (w') and of the accelerations with the shape's
+       rate (dw/dt at fixed zeta: A/zeta + B/s + E/s^2 + D log(s/zeta) + K);
+    3. over the nodes zeta_j = r_c e^{i phi0} ``unit[j]`` (``unit``: e^{2 pi i j / n} as re, im),
+       the means of p/rho times the three output kernels (force i dz, torque
+       Re(conj(z - z_cm) dz), power Im(conj(u_s) dz)), p/rho = -Re(dw/dt) + Re(W' u_s) - |W'|^2/2,
+       W' = w'/F' (MODEL.md 3-5, docs/forces.md);
+    4. the edge suction, the half residue at the cusp acting at z_te (docs/forces.md).
+
+    ``out``: O_*, body frame, the means times 2 pi rho. Serial: the sums in node order."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):  # one serial task: the loops inside run in order
+        _circle_loads(vals, unit, par, sums, out)
+
+
+@ti.func
+def _circle_loads(vals: ti.template(), unit: ti.template(), par: ti.template(), sums: ti.template(),
+                  out: ti.template()):
+    n = ti.cast(par[P_NODES], ti.i32)
+    uv = vec2(par[P_U], par[P_V])
+    om, psi = par[P_OMEGA], par[P_PSI]
+    zc = vec2(par[P_ZCX], par[P_ZCY])
+    dzc = vec2(par[P_DZCX], par[P_DZCY])
+    al, dal, r = par[P_ALPHA], par[P_DALPHA], par[P_RC]
+    mu, d2zc, rho = par[P_MU], par[P_D2ZC], par[P_RHO]
+    r2, a2 = r * r, al * al
+    z_cm, dz_cm = _pc(par, P_ZCM), _pc(par, P_DZCM)
+    wO_a, wO_b, wO_k = _pc(par, P_WO), _pc(par, P_WO + 2), _pc(par, P_WO + 4)
+    ws_a, ws_b, ws_d = _pc(par, P_WS), _pc(par, P_WS + 2), _pc(par, P_WS + 4)
+    # the body potential sum_j q_j w_j (w_U = (-r2, a2, 0), w_V = -i w_U; MomentumSystem)
+    ba = om * wO_a + vec2(-uv[0] * r2, -uv[1] * r2) + psi * ws_a
+    bb = om * wO_b + vec2(uv[0] * a2, -uv[1] * a2) + psi * ws_b
+    bd = psi * ws_d
+    # the coefficients' rates and their sums over q (dv, dk), then the body potential's rate
+    da_O, db_O, dk_O, da2, dA1, dA2, dA3 = br.coefficient_rates(r2, al, zc, mu, dzc, dal, d2zc,
+                                                                par[P_D2AL])
+    dv_a = om * da_O + psi * dA1
+    dv_b = om * db_O + vec2(uv[0] * da2, -uv[1] * da2) + psi * dA2
+    dv_d = psi * dA3
+    # d/dt of the vortex impulse (model.loads.vortex_impulse_rate) from the first pass's sums
+    tau = 2.0 * 3.141592653589793 * rho
+    g_zd_iz2 = _pc(sums, S_GZD_IZ2)
+    dP = tau * br.mul_i(_pc(sums, S_GZD) + r2 * cconj(g_zd_iz2))
+    flow = -_c(wO_a, g_zd_iz2) - _c(wO_b, _pc(sums, S_GZD_INV2))
+    rO_e = -_c(wO_b, dzc)
+    shape = (_c(da_O, _pc(sums, S_G_IZ)) + _c(db_O, _pc(sums, S_G_INV)) + _c(rO_e, _pc(sums, S_G_INV2))
+             + sums[S_G] * dk_O)
+    dA = tau * ((flow + psi * shape)[1] + sums[S_KINETIC])
+    sp0, sp1, sp2 = br.shape_rate_product(r2, rho, zc, dzc, mu, d2zc, ti.math.vec4(om, uv[0], uv[1], psi),
+                                          ba, bb, bd, dv_a, dv_b, dv_d, wO_a, wO_b, a2, da_O, db_O, da2,
+                                          par[P_MB], z_cm, dz_cm)
+    dpsi = par[P_DPSI]
+    p_A = sp0 * psi + dA - par[P_EXT]
+    p_x = sp1 * psi + dP[0] - par[P_EXT + 1]
+    p_y = sp2 * psi + dP[1] - par[P_EXT + 2]
+    x0, x1, x2 = br.solve3(par, P_FACTORS, -(par[P_BCOL] * dpsi + p_A), -(par[P_BCOL + 1] * dpsi + p_x),
+                           -(par[P_BCOL + 2] * dpsi + p_y))
+    # dw/dt at fixed zeta: the body potential of the accelerations and Psi times its shape rate
+    # (a', b' + d zeta_c', -b zeta_c', d', const'; model.basis.LaurentRate)
+    tA = x0 * wO_a + vec2(-x1 * r2, -x2 * r2) + dpsi * ws_a + psi * dv_a
+    tB = x0 * wO_b + vec2(x1 * a2, -x2 * a2) + dpsi * ws_b + psi * (dv_b + _c(bd, dzc))
+    tE = -psi * _c(bb, dzc)
+    tD = dpsi * ws_d + psi * dv_d
+    tK = x0 * wO_k + psi * (om * dk_O)
+    rot0 = r * vec2(ti.cos(par[P_PHI0]), ti.sin(par[P_PHI0]))
+    f_x, f_y, tq, pw = 0.0, 0.0, 0.0, 0.0
+    for j in range(n):
+        zeta = _c(rot0, vec2(unit[j, 0], unit[j, 1]))
+        s = zeta + zc
+        inv = _inv(s)
+        iz = vec2(zeta[0], -zeta[1]) / r2
+        a2inv = a2 * inv
+        dF = vec2(1.0, 0.0) - _c(a2inv, inv)
+        z = s + a2inv
+        dFy = _c(dF, dzc) + 2.0 * al * dal * inv
+        inv2, iz2 = _c(inv, inv), _c(iz, iz)
+        wp = vec2(vals[0, 2 * j], vals[0, 2 * j + 1]) + _c(bd, inv - iz) - _c(ba, iz2) - _c(bb, inv2)
+        # only Re(dw/dt) enters the pressure; log(s/zeta) is the third row of vals
+        wt = (vals[1, 2 * j] + br.re_mul(tA, iz) + br.re_mul(tB, inv) + br.re_mul(tE, inv2)
+              + br.re_mul(tD, vec2(vals[2, 2 * j], vals[2, 2 * j + 1])) + tK[0])
+        u_s = uv + om * vec2(-z[1], z[0]) + psi * dFy
+        C = 1.0 / (dF[0] * dF[0] + dF[1] * dF[1])
+        A = C * _c(u_s, vec2(dF[0], -dF[1]))  # u_s / F'
+        dz = _c(vec2(-zeta[1], zeta[0]), dF)  # i zeta F'
+        f = -wt + (wp[0] * A[0] - wp[1] * A[1]) - 0.5 * (wp[0] * wp[0] + wp[1] * wp[1]) * C
+        zr = z - z_cm
+        f_x += -dz[1] * f  # i dz
+        f_y += dz[0] * f
+        tq += (zr[0] * dz[0] + zr[1] * dz[1]) * f
+        pw += (u_s[0] * dz[1] - u_s[1] * dz[0]) * f  # Im(conj(u_s) dz)
+    scale = tau / n
+    out[O_FORCE], out[O_FORCE + 1] = f_x * scale, f_y * scale
+    out[O_TORQUE], out[O_POWER] = tq * scale, pw * scale
+    # the edge suction -rho pi conj(w_te^2 / F''(zeta_te)) / 2 at z_te = 2 alpha, with w_te the
+    # body's w' there plus the vortices' (the first pass's S_EDGE)
+    te = vec2(al - zc[0], -zc[1])
+    s = te + zc
+    inv = _inv(s)
+    ite = _inv(te)
+    wte = (-_c(ba, _c(ite, ite)) - _c(bb, _c(inv, inv)) + _c(bd, inv - ite)) + _pc(sums, S_EDGE)
+    d2F = 2.0 * a2 * _c(inv, _c(inv, inv))
+    suction = -0.5 * rho * 3.141592653589793 * cconj(_c(_c(wte, wte), _inv(d2F)))
+    dF_te = vec2(1.0, 0.0) - a2 * _c(inv, inv)
+    u_te = uv + om * vec2(0.0, 2.0 * al) + psi * (_c(dF_te, dzc) + 2.0 * al * dal * inv)
+    zr = vec2(2.0 * al, 0.0) - z_cm
+    out[O_SUCTION], out[O_SUCTION + 1] = suction[0], suction[1]
+    out[O_S_TORQUE] = zr[0] * suction[1] - zr[1] * suction[0]  # Im(conj(z_te - z_cm) suction)
+    out[O_S_POWER] = -(suction[0] * u_te[0] + suction[1] * u_te[1])  # -Re(suction conj(u_te))
+    out[O_ACC], out[O_ACC + 1], out[O_ACC + 2] = x0, x1, x2
