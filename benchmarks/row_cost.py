@@ -12,7 +12,9 @@ over, alternating in rounds so that every case sees the same load on a shared ma
   then calls ``gait.rates`` three times instead of two, as a row without a step's k1 does);
 - ``row, no loads``: ``Simulation._record`` with ``[output] forces = false`` (the gait's outputs
   and the row itself): the host work a row costs without loads;
-- the loads' two kernels alone (``vortex pass``, ``node pass``), with the buffers of the last row.
+- the loads' two kernels alone (``vortex pass``, ``node pass``), with the buffers of the last row,
+  and two of the host's pieces between them: the inverse FFT and Psi' (``input_rate``'s two
+  ``gait.rates`` calls).
 
 Prints per case the best and the median process CPU time per call (``--rounds`` rounds of
 ``--calls`` calls), in microseconds. The targets (docs/performance.md): loads at most 100 us per
@@ -21,7 +23,7 @@ row at N <= 500, a row without loads at most 30 us.
 The same evaluation recorded over and over runs hot in the caches; ``--in-run T`` measures what
 the loads cost inside a run instead: every ``LoadRecorder.loads`` call of the seeking run above
 (a row every step) from t = 0.011 (every kernel compiled) to T, timed as the step makes it, in
-``--rounds`` runs, the mean per row over N <= 100, 100 < N <= 400 and N > 400 (at dt = 1e-3,
+``--rounds`` runs, the median per row over N <= 100, 100 < N <= 400 and N > 400 (at dt = 1e-3,
 T = 2 ends at N = 400). A step's k1 leaves its vortices in kernel buffers, which the loads read in
 place there (the evaluation above is a host one).
 
@@ -47,6 +49,9 @@ SHED_INTERVAL = 5e-3  # the scenario's: one vortex per 5 ms
 
 def cases(n: int) -> dict:
     """The timed callables at a state of the Fig. 4 run holding about ``n`` vortices."""
+    import numpy as np
+
+    from taichi_fish.model.loads import input_rate
     from taichi_fish.running import config
     from taichi_fish.running.runner import build
 
@@ -76,7 +81,8 @@ def cases(n: int) -> dict:
     rl = rec._row
     n_nodes = int(rl.par[rl.k.P_NODES])
     m, wake, dZ = rl._packed(ev, s.gamma)
-    series, _, W_f, _, vals_f, unit = rl._buffers(m, n_nodes)
+    series, W, W_f, vals, vals_f, unit = rl._buffers(m, n_nodes)
+    q = (ev.Omega, ev.U, ev.V, float(ev.Psi))
     return {
         "N": int(s.Z.size),
         "calls": {
@@ -86,6 +92,8 @@ def cases(n: int) -> dict:
             "row, no loads": row_no_loads,
             "vortex pass": lambda: rl._sums_kernel(wake, dZ, rl.scratch, m, rl.par, rl.sums, series, W_f),
             "node pass": lambda: rl._loads_kernel(vals_f, unit, rl.par, rl.sums, rl.out),
+            "inverse FFT": lambda: np.fft.ifft(W, axis=-1, norm="forward", out=vals),
+            "Psi' (two gait calls)": lambda: input_rate(sim.gait, pose, s.ctrl, q, dctrl),
         },
     }
 
@@ -97,7 +105,8 @@ WARM_T = 0.011
 def in_run(t_end: float, rounds: int) -> dict:
     """Each recorded row's loads inside the seeking run from WARM_T to ``t_end`` (process CPU
     time of every ``LoadRecorder.loads`` call, as a step makes it), in ``rounds`` runs: per run
-    the mean over the rows at N <= 100, 100 < N <= 400 and N > 400, and the best run's."""
+    the median over the rows at N <= 100, 100 < N <= 400 and N > 400 (the mean takes in the
+    rare row that a collection or the OS stretches), and the best run's."""
     from taichi_fish.running import config
     from taichi_fish.running.runner import build
 
@@ -123,11 +132,11 @@ def in_run(t_end: float, rounds: int) -> dict:
         for lo, hi in bins:
             t = [dt for n, dt in spent if lo < n <= hi or (lo == 0 and n == 0)]
             if t:
-                row[f"N {lo}-{hi}" if hi < 10**9 else f"N > {lo}"] = 1e6 * statistics.fmean(t)
+                row[f"N {lo}-{hi}" if hi < 10**9 else f"N > {lo}"] = 1e6 * statistics.median(t)
         per_run.append(row)
     keys = list(per_run[0])
     return {"t_end": t_end, "rows": len(spent), "N_end": int(sim.state.Z.size),
-            "mean_us_per_row": {k: [r[k] for r in per_run] for k in keys},
+            "median_us_per_row": {k: [r[k] for r in per_run] for k in keys},
             "best_us_per_row": {k: min(r[k] for r in per_run) for k in keys}}
 
 
@@ -161,8 +170,9 @@ def main(argv: list[str] | None = None) -> int:
         r = in_run(args.in_run, args.rounds)
         print(f"the loads of each recorded row inside the seeking run (dt = 1e-3, a row every step, "
               f"t = {WARM_T} to {r['t_end']}: {r['rows']} rows, N = {r['N_end']} at the end), process "
-              f"CPU per call, mean over the rows; {args.rounds} runs ({cpu_model()}, {os.cpu_count()} CPUs)")
-        for k, v in r["mean_us_per_row"].items():
+              f"CPU per call, median over the rows; {args.rounds} runs ({cpu_model()}, "
+              f"{os.cpu_count()} CPUs)")
+        for k, v in r["median_us_per_row"].items():
             print(f"  {k:<12} best run {min(v):7.1f} us   runs {', '.join(f'{x:.0f}' for x in v)}")
         if args.json:
             from _results import merge
