@@ -16,27 +16,8 @@ as products with its inverse: the same values to rounding (tests/test_load_row.p
 
 import taichi as ti
 
-from .complex_ops import cconj, vec2
+from .complex_ops import cconj, cinv1, mul_i, re_mul, vec2
 from .complex_ops import cmul as _c
-
-
-@ti.func
-def mul_i(a: vec2) -> vec2:
-    """i a."""
-    return vec2(-a[1], a[0])
-
-
-@ti.func
-def cinv1(a: vec2) -> vec2:
-    """1/a with one division and two products."""
-    t = 1.0 / (a[0] * a[0] + a[1] * a[1])
-    return vec2(a[0] * t, -a[1] * t)
-
-
-@ti.func
-def re_mul(a: vec2, b: vec2) -> ti.f64:
-    """Re(a b)."""
-    return a[0] * b[0] - a[1] * b[1]
 
 
 @ti.func

@@ -17,6 +17,25 @@ def cinv(a: vec2) -> vec2:
 
 
 @ti.func
+def cinv1(a: vec2) -> vec2:
+    """1/a with one division and two products (:func:`cinv` divides twice: other roundings)."""
+    t = 1.0 / (a[0] * a[0] + a[1] * a[1])
+    return vec2(a[0] * t, -a[1] * t)
+
+
+@ti.func
+def mul_i(a: vec2) -> vec2:
+    """i a."""
+    return vec2(-a[1], a[0])
+
+
+@ti.func
+def re_mul(a: vec2, b: vec2) -> ti.f64:
+    """Re(a b)."""
+    return a[0] * b[0] - a[1] * b[1]
+
+
+@ti.func
 def cdiv(a: vec2, b: vec2) -> vec2:
     return cmul(a, cinv(b))
 

@@ -15,7 +15,7 @@ one order, bit for bit the same at every call.
 import taichi as ti
 
 from . import balance_rate as br
-from .complex_ops import cconj, vec2
+from .complex_ops import cconj, cinv1, mul_i, re_mul, vec2
 from .complex_ops import cmul as _c
 from .wake import GAMMA, WAKE_ROWS, ZETA_IM, ZETA_RE  # noqa: F401 (WAKE_ROWS: load_row's layout)
 
@@ -51,13 +51,6 @@ S_GZD, S_GZD_IZ2, S_GZD_INV2, S_G_IZ, S_G_INV, S_G_INV2 = 0, 2, 4, 6, 8, 10
 S_G, S_KINETIC, S_NEAR, S_TERMS, S_EDGE = 12, 13, 14, 15, 16
 N_SUMS = 18
 
-
-
-@ti.func
-def _inv(a: vec2) -> vec2:
-    # one division and two products (complex_ops.cinv divides twice: other roundings)
-    t = 1.0 / (a[0] * a[0] + a[1] * a[1])
-    return vec2(a[0] * t, -a[1] * t)
 
 
 @ti.func
@@ -125,14 +118,14 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template
     for j in range(m):
         zeta = vec2(wake[ZETA_RE, j], wake[ZETA_IM, j])
         g = wake[GAMMA, j]
-        inv = _inv(zeta + zc)
+        inv = cinv1(zeta + zc)
         a2inv = al * al * inv
         dF = vec2(1.0, 0.0) - _c(a2inv, inv)
         z = zeta + zc + a2inv
         dFy = _c(dF, dzc) + 2.0 * al * dal * inv
         z_dot = _c(rot, vec2(dZ[j, 0], dZ[j, 1])) - uv - om * vec2(-z[1], z[0])
-        zd = _c(z_dot - psi * dFy, _inv(dF))
-        iz = _inv(zeta)
+        zd = _c(z_dot - psi * dFy, cinv1(dF))
+        iz = cinv1(zeta)
         gzd = g * zd
         inv2 = _c(inv, inv)
         s_gzd += gzd
@@ -145,7 +138,7 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template
         s_kin += g * (z[0] * z_dot[0] + z[1] * z_dot[1])
         # i gamma [1/(te - zeta) - 1/(te - r_c^2/conj(zeta))]
         e1, e2 = te - zeta, te - r * r * vec2(iz[0], -iz[1])
-        edge = _c(e2 - e1, _inv(_c(e1, e2)))  # 1/e1 - 1/e2 with one division
+        edge = _c(e2 - e1, cinv1(_c(e1, e2)))  # 1/e1 - 1/e2 with one division
         s_edge += g * vec2(-edge[1], edge[0])
         ratio2 = (zeta[0] * zeta[0] + zeta[1] * zeta[1]) / (r * r)
         need = 4.0 * par[P_DIGITS] / ti.max(ti.log(ratio2), 1e-300)
@@ -284,7 +277,7 @@ def _circle_loads(vals: ti.template(), unit: ti.template(), par: ti.template(), 
     # d/dt of the vortex impulse (model.loads.vortex_impulse_rate) from the first pass's sums
     tau = 2.0 * 3.141592653589793 * rho
     g_zd_iz2 = _pc(sums, S_GZD_IZ2)
-    dP = tau * br.mul_i(_pc(sums, S_GZD) + r2 * cconj(g_zd_iz2))
+    dP = tau * mul_i(_pc(sums, S_GZD) + r2 * cconj(g_zd_iz2))
     flow = -_c(wO_a, g_zd_iz2) - _c(wO_b, _pc(sums, S_GZD_INV2))
     rO_e = -_c(wO_b, dzc)
     shape = (_c(da_O, _pc(sums, S_G_IZ)) + _c(db_O, _pc(sums, S_G_INV)) + _c(rO_e, _pc(sums, S_G_INV2))
@@ -311,7 +304,7 @@ def _circle_loads(vals: ti.template(), unit: ti.template(), par: ti.template(), 
     for j in range(n):
         zeta = _c(rot0, vec2(unit[j, 0], unit[j, 1]))
         s = zeta + zc
-        inv = _inv(s)
+        inv = cinv1(s)
         iz = vec2(zeta[0], -zeta[1]) / r2
         a2inv = a2 * inv
         dF = vec2(1.0, 0.0) - _c(a2inv, inv)
@@ -320,8 +313,8 @@ def _circle_loads(vals: ti.template(), unit: ti.template(), par: ti.template(), 
         inv2, iz2 = _c(inv, inv), _c(iz, iz)
         wp = vec2(vals[0, 2 * j], vals[0, 2 * j + 1]) + _c(bd, inv - iz) - _c(ba, iz2) - _c(bb, inv2)
         # only Re(dw/dt) enters the pressure; log(s/zeta) is the third row of vals
-        wt = (vals[1, 2 * j] + br.re_mul(tA, iz) + br.re_mul(tB, inv) + br.re_mul(tE, inv2)
-              + br.re_mul(tD, vec2(vals[2, 2 * j], vals[2, 2 * j + 1])) + tK[0])
+        wt = (vals[1, 2 * j] + re_mul(tA, iz) + re_mul(tB, inv) + re_mul(tE, inv2)
+              + re_mul(tD, vec2(vals[2, 2 * j], vals[2, 2 * j + 1])) + tK[0])
         u_s = uv + om * vec2(-z[1], z[0]) + psi * dFy
         C = 1.0 / (dF[0] * dF[0] + dF[1] * dF[1])
         A = C * _c(u_s, vec2(dF[0], -dF[1]))  # u_s / F'
@@ -339,11 +332,11 @@ def _circle_loads(vals: ti.template(), unit: ti.template(), par: ti.template(), 
     # body's w' there plus the vortices' (the first pass's S_EDGE)
     te = vec2(al - zc[0], -zc[1])
     s = te + zc
-    inv = _inv(s)
-    ite = _inv(te)
+    inv = cinv1(s)
+    ite = cinv1(te)
     wte = (-_c(ba, _c(ite, ite)) - _c(bb, _c(inv, inv)) + _c(bd, inv - ite)) + _pc(sums, S_EDGE)
     d2F = 2.0 * a2 * _c(inv, _c(inv, inv))
-    suction = -0.5 * rho * 3.141592653589793 * cconj(_c(_c(wte, wte), _inv(d2F)))
+    suction = -0.5 * rho * 3.141592653589793 * cconj(_c(_c(wte, wte), cinv1(d2F)))
     dF_te = vec2(1.0, 0.0) - a2 * _c(inv, inv)
     u_te = uv + om * vec2(0.0, 2.0 * al) + psi * (_c(dF_te, dzc) + 2.0 * al * dal * inv)
     zr = vec2(2.0 * al, 0.0) - z_cm
