@@ -161,6 +161,7 @@ def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
     from taichi_fish.base import launch as launch_mod
 
     all_kernels, untimed = [0.0], [False]
+    by_kernel: dict[str, list[float]] = {}  # name -> [seconds, launches]
     plain_call = launch_mod.Launcher.__call__
 
     def timed_call(self, *args):
@@ -170,7 +171,11 @@ def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
         try:
             return plain_call(self, *args)
         finally:
-            all_kernels[0] += time.perf_counter() - t0
+            spent = time.perf_counter() - t0
+            all_kernels[0] += spent
+            entry = by_kernel.setdefault(getattr(self.kernel, "__name__", "?"), [0.0, 0])
+            entry[0] += spent
+            entry[1] += 1
 
     launch_mod.Launcher.__call__ = timed_call
     dyn._launch_direct = tuple(_Timed(f, direct) for f in dyn._launch_direct)
@@ -244,6 +249,8 @@ def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
             "direct_kernels_over_bound": direct[0] / b if b else float("nan"),
             "direct_kernels_s": direct[0], "fast_sum_s": fast[0], "loads_s": loads[0],
             "other_kernels_s": other_kernels, "rest_s": rest, "fast_stages_s": stages,
+            "kernels_by_name": {k: {"s": v[0], "launches": v[1]}
+                                for k, v in sorted(by_kernel.items(), key=lambda kv: -kv[1][0])},
             "fast_parts_s": parts,
             "load_start": load0, "load_end": os.getloadavg()[0]}
 
@@ -286,6 +293,9 @@ def main(argv: list[str] | None = None) -> int:
               f"({r['direct_kernels_over_bound']:.2f}x the bound), other kernels "
               f"{r['other_kernels_s']:.2f} s, fast sums {r['fast_sum_s']:.2f} s, loads "
               f"{r['loads_s']:.2f} s, rest (host) {r['rest_s']:.2f} s")
+        top = list(r["kernels_by_name"].items())[:6]
+        print("  kernels by time (outside the loads and fast sums): " + ", ".join(
+            f"{k} {v['s']:.2f} s / {v['launches']} ({1e3 * v['s'] / v['launches']:.3f} ms)" for k, v in top))
         if r["fast_sum_s"] > 0:
             fp = r["fast_parts_s"]
             near_bound = pt["near"] / med["parallel"]
