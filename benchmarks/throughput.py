@@ -45,17 +45,22 @@ from _results import cpu_model  # noqa: E402 (benchmarks/ on the path first)
 
 
 class _Timed:
-    """A launcher wrapper that adds the wall time of each launch to ``spent`` (the kernels
-    run synchronously on the CPU, so the call's time is the kernel's)."""
+    """A wrapper that adds the wall time of each call of ``inner`` to ``spent`` (the kernels run
+    synchronously on the CPU, so a call's time is its kernels'). ``quiet``: a flag set during
+    the call, so that the run's per-launch clock leaves the kernels inside it to this one (the
+    loads' own, the fast sums')."""
 
-    def __init__(self, inner, spent: list[float]):
-        self.inner, self.spent = inner, spent
+    def __init__(self, inner, spent: list[float], quiet: list[bool]):
+        self.inner, self.spent, self.quiet = inner, spent, quiet
 
-    def __call__(self, *args):
+    def __call__(self, *args, **kw):
+        self.quiet[0] = True
         t0 = time.perf_counter()
-        out = self.inner(*args)
-        self.spent[0] += time.perf_counter() - t0
-        return out
+        try:
+            return self.inner(*args, **kw)
+        finally:
+            self.spent[0] += time.perf_counter() - t0
+            self.quiet[0] = False
 
 
 #: The fast summation's stages (``vortex_sums.summation._fast``'s ``timings``) by part: the tree
@@ -154,62 +159,40 @@ def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
     cfg = scenario_config(name, t_end)
     sim = build(cfg)
     dyn = sim.dyn
-    direct, fast, loads = [0.0], [0.0], [0.0]
-    # every prepared launch of the run (base.launch.Launcher), outside the loads' and the fast
-    # sums' own: the kernels beyond the direct sums (geometry, stages, edge sums, local
-    # refinement's buffers), a kernel's compilation at its first launch included
+    fast, loads = [0.0], [0.0]
+    first = len(rate.samples)
+    rate.sample()  # before the per-launch clock is on: its launches are not the run's
+    # every prepared launch of the run (base.launch.Launcher), by kernel, outside the loads' and
+    # the fast sums' own (timed as a whole), a kernel's compilation at its first launch included
     from taichi_fish.base import launch as launch_mod
 
-    all_kernels, untimed = [0.0], [False]
+    untimed = [False]
     by_kernel: dict[str, list[float]] = {}  # name -> [seconds, launches]
     plain_call = launch_mod.Launcher.__call__
 
     def timed_call(self, *args):
-        if untimed[0]:  # the loads' own kernels, the rate samples'
+        if untimed[0]:
             return plain_call(self, *args)
         t0 = time.perf_counter()
         try:
             return plain_call(self, *args)
         finally:
-            spent = time.perf_counter() - t0
-            all_kernels[0] += spent
             entry = by_kernel.setdefault(getattr(self.kernel, "__name__", "?"), [0.0, 0])
-            entry[0] += spent
+            entry[0] += time.perf_counter() - t0
             entry[1] += 1
 
     launch_mod.Launcher.__call__ = timed_call
-    dyn._launch_direct = tuple(_Timed(f, direct) for f in dyn._launch_direct)
-    dyn._launch_subset = tuple(_Timed(f, direct) for f in dyn._launch_subset)
+    direct_names = {f.kernel.__name__ for f in dyn._launch_direct + dyn._launch_subset}
     if dyn.cauchy_sum is not None:
-        timed_fast = _Timed(dyn.cauchy_sum, fast)
-
-        def fast_call(*args, **kw):  # its kernels are the fast sums' time, not the others'
-            untimed[0] = True
-            try:
-                return timed_fast(*args, **kw)
-            finally:
-                untimed[0] = False
-
-        dyn.cauchy_sum = fast_call
+        dyn.cauchy_sum = _Timed(dyn.cauchy_sum, fast, untimed)
     if sim.loads is not None:
-        timed_loads = _Timed(sim.loads.loads, loads)
-
-        def loads_call(*args):
-            untimed[0] = True
-            try:
-                return timed_loads(*args)
-            finally:
-                untimed[0] = False
-
-        sim.loads.loads = loads_call
+        sim.loads.loads = _Timed(sim.loads.loads, loads, untimed)
     from taichi_fish.vortex_sums import summation
 
     stages: dict[str, float] = {}
     inner_fast = summation._fast
     summation._fast = _StageTimes(inner_fast, stages)
     load0 = os.getloadavg()[0]
-    first = len(rate.samples)
-    rate.sample()
     paused = [0.0, 0.0]  # wall and CPU time of the samples taken during the run
     next_sample = [time.perf_counter() + every_s]
 
@@ -238,16 +221,17 @@ def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
     pt = dyn.pair_terms.as_dict()
     bounds = sorted(bound(pt, r) for r in samples)
     b = bound(pt, median)
-    other_kernels = max(all_kernels[0] - direct[0], 0.0)  # the direct launches are in both
-    rest = wall - direct[0] - fast[0] - loads[0] - other_kernels
+    direct = sum(v[0] for k, v in by_kernel.items() if k in direct_names)
+    other_kernels = sum(v[0] for k, v in by_kernel.items() if k not in direct_names)
+    rest = wall - direct - fast[0] - loads[0] - other_kernels
     return {"t_end": cfg["run"]["t_end"], "dt": cfg["integrator"]["dt"],
             "summation": cfg["solver"]["summation"], "n_vortices": int(sim.state.Z.size),
             "n_refined_steps": sim.n_refined, "wall_s": wall, "cpu_s": cpu, "pair_terms": pt,
             "pair_rate_samples_per_s": samples, "pair_rate_median_per_s": median,
             "bound_s": b, "bound_range_s": [bounds[0], bounds[-1]],
             "wall_over_bound": wall / b if b else float("nan"),
-            "direct_kernels_over_bound": direct[0] / b if b else float("nan"),
-            "direct_kernels_s": direct[0], "fast_sum_s": fast[0], "loads_s": loads[0],
+            "direct_kernels_over_bound": direct / b if b else float("nan"),
+            "direct_kernels_s": direct, "fast_sum_s": fast[0], "loads_s": loads[0],
             "other_kernels_s": other_kernels, "rest_s": rest, "fast_stages_s": stages,
             "kernels_by_name": {k: {"s": v[0], "launches": v[1]}
                                 for k, v in sorted(by_kernel.items(), key=lambda kv: -kv[1][0])},

@@ -52,7 +52,6 @@ S_G, S_KINETIC, S_NEAR, S_TERMS, S_EDGE = 12, 13, 14, 15, 16
 N_SUMS = 18
 
 
-
 @ti.func
 def _series_start(scratch: ti.template(), j: ti.i32, m: ti.i32):
     """Vortex j's series start p, ratio x and weights (g, Re h, Im h); zero past the end."""
