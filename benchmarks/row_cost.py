@@ -47,18 +47,24 @@ from _results import cpu_model  # noqa: E402 (benchmarks/ on the path first)
 SHED_INTERVAL = 5e-3  # the scenario's: one vortex per 5 ms
 
 
-def cases(n: int) -> dict:
-    """The timed callables at a state of the Fig. 4 run holding about ``n`` vortices."""
-    import numpy as np
-
-    from taichi_fish.model.loads import input_rate
+def seeking_run():
+    """A new Simulation of the Fig. 4 scenario at dt = 1e-3, a row every step, the loads on."""
     from taichi_fish.running import config
     from taichi_fish.running.runner import build
 
     cfg = config.load(ROOT / "scenarios" / "source_seeking.toml")
     cfg["integrator"]["dt"] = 1e-3
     cfg["output"]["every"] = 0.0
-    sim = build(config.resolve(cfg))
+    return build(config.resolve(cfg))
+
+
+def cases(n: int) -> dict:
+    """The timed callables at a state of the Fig. 4 run holding about ``n`` vortices."""
+    import numpy as np
+
+    from taichi_fish.model.loads import input_rate
+
+    sim = seeking_run()
     sim.run(max(n * SHED_INTERVAL, 2e-3))
     s = sim.state
     pose, ev = sim.evaluate_now()
@@ -107,16 +113,10 @@ def in_run(t_end: float, rounds: int) -> dict:
     time of every ``LoadRecorder.loads`` call, as a step makes it), in ``rounds`` runs: per run
     the median over the rows at N <= 100, 100 < N <= 400 and N > 400 (the mean takes in the
     rare row that a collection or the OS stretches), and the best run's."""
-    from taichi_fish.running import config
-    from taichi_fish.running.runner import build
-
     bins = ((0, 100), (100, 400), (400, 10**9))
     per_run: list[dict[str, float]] = []
     for _ in range(rounds):
-        cfg = config.load(ROOT / "scenarios" / "source_seeking.toml")
-        cfg["integrator"]["dt"] = 1e-3
-        cfg["output"]["every"] = 0.0
-        sim = build(config.resolve(cfg))
+        sim = seeking_run()
         sim.run(WARM_T)
         inner, spent = sim.loads.loads, []
 
