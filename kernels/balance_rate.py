@@ -61,7 +61,7 @@ def shape_rate_product(r2: ti.f64, rho: ti.f64, zc: vec2, dzc: vec2, mu: ti.f64,
     Re(C' G C^H q + C G' C^H q + C G C'^H q) rho pi / r_c^2 with C^H q = conj(v) (v the body
     potential's (a, b, d)) and C'^H q = conj(dv) (dv = sum q_j (a_j', b_j', d_j')), and the body
     part m_b (Im(conj(z_cm') e q + conj(z_cm) e' q), e' q) with e q = i z_cm Omega + U + i V +
-    z_cm' Psi, e' q = i z_cm' Omega + z_cm'' Psi (``model.basis.gram_factors`` for G, G')."""
+    z_cm' Psi, e' q = i z_cm' Omega + z_cm'' Psi (G, G' as ``model.basis.added_mass_rate`` forms them)."""
     Om, U, V, Psi = q[0], q[1], q[2], q[3]
     qq, dqq = -zc, -dzc
     x = (qq[0] * qq[0] + qq[1] * qq[1]) / r2

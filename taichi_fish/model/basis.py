@@ -163,19 +163,6 @@ def basis_rates(shape: Shape, ws: tuple[Laurent, ...] | None = None
                  for w, (da, db, dd, dc) in zip(ws, coefficient_rates(shape, ws), strict=True))
 
 
-def gram_factors(shape: Shape) -> tuple[complex, complex, float, float, float, float, float]:
-    """The scalars of the Gram matrix G of :func:`added_mass` and of its zeta_y-rate G'
-    (:func:`added_mass_rate`; the kernels' ``balance_rate.shape_rate_product`` forms the same):
-    q = -zeta_c and q', x = |q|^2/r_c^2 and x', g = 1/(1 - x) and g' = g^2 x', and
-    L = -r_c^2 log(1 - x)."""
-    r2 = shape.r_c**2
-    q, dq = -shape.zeta_c, -shape.dzeta_c
-    x = (q.real**2 + q.imag**2) / r2
-    dx = 2.0 * (q.real * dq.real + q.imag * dq.imag) / r2
-    g = 1.0 / (1.0 - x)
-    return q, dq, x, dx, g, g * g * dx, -r2 * math.log1p(-x)
-
-
 def added_mass_rate(shape: Shape, fluid_density: float = 1.0,
                     ws: tuple[Laurent, ...] | None = None) -> np.ndarray:
     """dM/dzeta_y (4 x 4) of :func:`added_mass` in closed form: M = rho pi Re(C G C^H) / r_c^2
@@ -185,9 +172,13 @@ def added_mass_rate(shape: Shape, fluid_density: float = 1.0,
     if ws is None:
         ws = basis(shape)
     r2 = shape.r_c**2
-    q, dq, x, dx, g, dg, L = gram_factors(shape)
+    q, dq = -shape.zeta_c, -shape.dzeta_c
     qc, dqc = q.conjugate(), dq.conjugate()
-    G = np.array([[1.0, 1.0, -qc], [1.0, g * g, -qc * g], [-q, -q * g, L]])
+    x = (q.real**2 + q.imag**2) / r2
+    dx = 2.0 * (q.real * dq.real + q.imag * dq.imag) / r2
+    g = 1.0 / (1.0 - x)
+    dg = g * g * dx
+    G = np.array([[1.0, 1.0, -qc], [1.0, g * g, -qc * g], [-q, -q * g, -r2 * math.log1p(-x)]])
     dG = np.array([[0.0, 0.0, -dqc], [0.0, 2.0 * g * dg, -(dqc * g + qc * dg)],
                    [-dq, -(dq * g + q * dg), r2 * g * dx]])
     C = np.array([[w.a, w.b, w.d] for w in ws], dtype=np.complex128)
