@@ -46,21 +46,21 @@ from _results import cpu_model  # noqa: E402 (benchmarks/ on the path first)
 
 class _Timed:
     """A wrapper that adds the wall time of each call of ``inner`` to ``spent`` (the kernels run
-    synchronously on the CPU, so a call's time is its kernels'). ``quiet``: a flag set during
-    the call, so that the run's per-launch clock leaves the kernels inside it to this one (the
+    synchronously on the CPU, so a call's time is its kernels'). ``quiet``: set to ``name``
+    during the call, so that the run's per-launch clock counts the kernels inside it apart (the
     loads' own, the fast sums')."""
 
-    def __init__(self, inner, spent: list[float], quiet: list[bool]):
-        self.inner, self.spent, self.quiet = inner, spent, quiet
+    def __init__(self, inner, spent: list[float], quiet: list, name: str):
+        self.inner, self.spent, self.quiet, self.name = inner, spent, quiet, name
 
     def __call__(self, *args, **kw):
-        self.quiet[0] = True
+        self.quiet[0] = self.name
         t0 = time.perf_counter()
         try:
             return self.inner(*args, **kw)
         finally:
             self.spent[0] += time.perf_counter() - t0
-            self.quiet[0] = False
+            self.quiet[0] = None
 
 
 #: The fast summation's stages (``vortex_sums.summation._fast``'s ``timings``) by part: the tree
@@ -166,27 +166,36 @@ def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
     # the fast sums' own (timed as a whole), a kernel's compilation at its first launch included
     from taichi_fish.base import launch as launch_mod
 
-    untimed = [False]
+    # the loads' kernels are timed apart (``inside``: name -> [seconds, launches]), the pair-rate
+    # samples' and the fast sums' not at all
+    untimed: list = [None]
     by_kernel: dict[str, list[float]] = {}  # name -> [seconds, launches]
+    inside: dict[str, dict[str, list[float]]] = {"loads": {}}
+    compiled = [0.0]  # the launches that compiled their kernel (a new process's first ones)
     plain_call = launch_mod.Launcher.__call__
 
     def timed_call(self, *args):
-        if untimed[0]:
+        quiet = untimed[0]
+        if quiet is not None and quiet not in inside:
             return plain_call(self, *args)
+        known = len(self._instances)
         t0 = time.perf_counter()
         try:
             return plain_call(self, *args)
         finally:
-            entry = by_kernel.setdefault(getattr(self.kernel, "__name__", "?"), [0.0, 0])
+            if len(self._instances) > known:  # this launch compiled (or loaded) its instance
+                compiled[0] += time.perf_counter() - t0
+            table = by_kernel if quiet is None else inside[quiet]
+            entry = table.setdefault(getattr(self.kernel, "__name__", "?"), [0.0, 0])
             entry[0] += time.perf_counter() - t0
             entry[1] += 1
 
     launch_mod.Launcher.__call__ = timed_call
     direct_names = {f.kernel.__name__ for f in dyn._launch_direct + dyn._launch_subset}
     if dyn.cauchy_sum is not None:
-        dyn.cauchy_sum = _Timed(dyn.cauchy_sum, fast, untimed)
+        dyn.cauchy_sum = _Timed(dyn.cauchy_sum, fast, untimed, "fast")
     if sim.loads is not None:
-        sim.loads.loads = _Timed(sim.loads.loads, loads, untimed)
+        sim.loads.loads = _Timed(sim.loads.loads, loads, untimed, "loads")
     from taichi_fish.vortex_sums import summation
 
     stages: dict[str, float] = {}
@@ -199,9 +208,9 @@ def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
     def sample_now(_sim) -> None:
         if time.perf_counter() >= next_sample[0]:
             w, c = time.perf_counter(), time.process_time()
-            untimed[0] = True
+            untimed[0] = "sample"
             rate.sample()
-            untimed[0] = False
+            untimed[0] = None
             paused[0] += time.perf_counter() - w
             paused[1] += time.process_time() - c
             next_sample[0] = time.perf_counter() + every_s
@@ -223,7 +232,11 @@ def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
     b = bound(pt, median)
     direct = sum(v[0] for k, v in by_kernel.items() if k in direct_names)
     other_kernels = sum(v[0] for k, v in by_kernel.items() if k not in direct_names)
+    loads_kernels = sum(v[0] for v in inside["loads"].values())
     rest = wall - direct - fast[0] - loads[0] - other_kernels
+    # the run with no host work at all: every kernel launch as it was (the fast sums' far field
+    # and evaluation, not their tree), nothing between them, the kernels' compilation left out
+    kernels_only = direct + other_kernels + loads_kernels + parts["far"] + parts["eval"] - compiled[0]
     return {"t_end": cfg["run"]["t_end"], "dt": cfg["integrator"]["dt"],
             "summation": cfg["solver"]["summation"], "n_vortices": int(sim.state.Z.size),
             "n_refined_steps": sim.n_refined, "wall_s": wall, "cpu_s": cpu, "pair_terms": pt,
@@ -232,7 +245,10 @@ def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
             "wall_over_bound": wall / b if b else float("nan"),
             "direct_kernels_over_bound": direct / b if b else float("nan"),
             "direct_kernels_s": direct, "fast_sum_s": fast[0], "loads_s": loads[0],
-            "other_kernels_s": other_kernels, "rest_s": rest, "fast_stages_s": stages,
+            "other_kernels_s": other_kernels, "loads_kernels_s": loads_kernels,
+            "kernels_only_s": kernels_only, "compile_launches_s": compiled[0],
+            "kernels_only_over_bound": kernels_only / b if b else float("nan"),
+            "rest_s": rest, "fast_stages_s": stages,
             "kernels_by_name": {k: {"s": v[0], "launches": v[1]}
                                 for k, v in sorted(by_kernel.items(), key=lambda kv: -kv[1][0])},
             "fast_parts_s": parts,
@@ -277,6 +293,10 @@ def main(argv: list[str] | None = None) -> int:
               f"({r['direct_kernels_over_bound']:.2f}x the bound), other kernels "
               f"{r['other_kernels_s']:.2f} s, fast sums {r['fast_sum_s']:.2f} s, loads "
               f"{r['loads_s']:.2f} s, rest (host) {r['rest_s']:.2f} s")
+        print(f"  the kernels alone (direct, other, the loads' {r['loads_kernels_s']:.2f} s, the fast "
+              f"sums' far field and evaluation; no host work between them, without the "
+              f"{r['compile_launches_s']:.2f} s of the launches that compiled) {r['kernels_only_s']:.2f} s: "
+              f"{r['kernels_only_over_bound']:.2f}x the bound")
         top = list(r["kernels_by_name"].items())[:6]
         print("  kernels by time (outside the loads and fast sums): " + ", ".join(
             f"{k} {v['s']:.2f} s / {v['launches']} ({1e3 * v['s'] / v['launches']:.3f} ms)" for k, v in top))
