@@ -25,7 +25,9 @@ the loads cost inside a run instead: every ``LoadRecorder.loads`` call of the se
 (a row every step) from t = 0.011 (every kernel compiled) to T, timed as the step makes it, in
 ``--rounds`` runs, the median per row over N <= 100, 100 < N <= 400 and N > 400 (at dt = 1e-3,
 T = 2 ends at N = 400). A step's k1 leaves its vortices in kernel buffers, which the loads read in
-place there (the evaluation above is a host one).
+place there (the evaluation above is a host one). Inside each call the two kernels, the inverse
+FFT and Psi' are timed apart as well; the rest is the host's Python between them (and the near
+poles' numpy in a row that has near vortices).
 
     python benchmarks/row_cost.py [--n 100 400] [--calls 200] [--rounds 7] [--in-run T] [--json]
 """
@@ -108,36 +110,74 @@ def cases(n: int) -> dict:
 WARM_T = 0.011
 
 
+#: the pieces of a row's loads that ``--in-run`` times apart (the rest is the host's Python
+#: between them, and the near poles' numpy where a row has any)
+PIECES = ("kernels", "inverse FFT", "Psi'")
+
+
 def in_run(t_end: float, rounds: int) -> dict:
     """Each recorded row's loads inside the seeking run from WARM_T to ``t_end`` (process CPU
     time of every ``LoadRecorder.loads`` call, as a step makes it), in ``rounds`` runs: per run
     the median over the rows at N <= 100, 100 < N <= 400 and N > 400 (the mean takes in the
-    rare row that a collection or the OS stretches), and the best run's."""
+    rare row that a collection or the OS stretches), and the best run's. Inside each call the
+    PIECES are timed too (the two kernel launches of ``model.load_row``, numpy's inverse FFT,
+    ``loads.input_rate``), and the best run's medians of each piece and of the rest are kept."""
+    import numpy as np
+
+    from taichi_fish.model import loads as loads_mod
+
     bins = ((0, 100), (100, 400), (400, 10**9))
     per_run: list[dict[str, float]] = []
+    pieces_per_run: list[dict[str, dict[str, float]]] = []
     for _ in range(rounds):
         sim = seeking_run()
         sim.run(WARM_T)
         inner, spent = sim.loads.loads, []
+        rl = sim.loads._row
+        parts = dict.fromkeys(PIECES, 0.0)  # the current call's pieces
 
-        def timed(*args, inner=inner, spent=spent):
+        def piece(f, name, parts=parts):
+            def timed_piece(*args, **kw):
+                c0 = time.process_time()
+                try:
+                    return f(*args, **kw)
+                finally:
+                    parts[name] += time.process_time() - c0
+            return timed_piece
+
+        def timed(*args, inner=inner, spent=spent, parts=parts):
+            for k in parts:
+                parts[k] = 0.0
             c0 = time.process_time()
             out = inner(*args)
-            spent.append((args[3].size, time.process_time() - c0))  # gamma: N
+            spent.append((args[3].size, time.process_time() - c0, dict(parts)))  # gamma: N
             return out
 
         sim.loads.loads = timed
-        sim.run(t_end)
-        row = {}
+        rl._sums_kernel, rl._loads_kernel = (piece(rl._sums_kernel, "kernels"),
+                                             piece(rl._loads_kernel, "kernels"))
+        plain = (np.fft.ifft, loads_mod.input_rate)
+        np.fft.ifft, loads_mod.input_rate = piece(plain[0], "inverse FFT"), piece(plain[1], "Psi'")
+        try:
+            sim.run(t_end)
+        finally:
+            np.fft.ifft, loads_mod.input_rate = plain
+        row, split = {}, {}
         for lo, hi in bins:
-            t = [dt for n, dt in spent if lo < n <= hi or (lo == 0 and n == 0)]
-            if t:
-                row[f"N {lo}-{hi}" if hi < 10**9 else f"N > {lo}"] = 1e6 * statistics.median(t)
+            sel = [(dt, p) for n, dt, p in spent if lo < n <= hi or (lo == 0 and n == 0)]
+            if sel:
+                key = f"N {lo}-{hi}" if hi < 10**9 else f"N > {lo}"
+                row[key] = 1e6 * statistics.median(dt for dt, _ in sel)
+                split[key] = {k: 1e6 * statistics.median(p[k] for _, p in sel) for k in PIECES}
+                split[key]["rest"] = 1e6 * statistics.median(dt - sum(p.values()) for dt, p in sel)
         per_run.append(row)
+        pieces_per_run.append(split)
     keys = list(per_run[0])
+    best = {k: min(range(rounds), key=lambda i, k=k: per_run[i][k]) for k in keys}
     return {"t_end": t_end, "rows": len(spent), "N_end": int(sim.state.Z.size),
             "median_us_per_row": {k: [r[k] for r in per_run] for k in keys},
-            "best_us_per_row": {k: min(r[k] for r in per_run) for k in keys}}
+            "best_us_per_row": {k: per_run[best[k]][k] for k in keys},
+            "best_run_pieces_us": {k: pieces_per_run[best[k]][k] for k in keys}}
 
 
 def measure(calls: dict, n_calls: int, rounds: int) -> dict[str, dict[str, float]]:
@@ -174,6 +214,8 @@ def main(argv: list[str] | None = None) -> int:
               f"{os.cpu_count()} CPUs)")
         for k, v in r["median_us_per_row"].items():
             print(f"  {k:<12} best run {min(v):7.1f} us   runs {', '.join(f'{x:.0f}' for x in v)}")
+            print(f"  {'':<12} the best run's median pieces: " + ", ".join(
+                f"{name} {us:.1f} us" for name, us in r["best_run_pieces_us"][k].items()))
         if args.json:
             from _results import merge
 
