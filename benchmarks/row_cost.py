@@ -14,7 +14,9 @@ over, alternating in rounds so that every case sees the same load on a shared ma
   and the row itself): the host work a row costs without loads;
 - the loads' two kernels alone (``vortex pass``, ``node pass``), with the buffers of the last row,
   and two of the host's pieces between them: the inverse FFT and Psi' (``input_rate``'s two
-  ``gait.rates`` calls).
+  ``gait.rates`` calls);
+- ``loads, host statements only``: the loads with those kernels, the FFT and Psi' replaced by
+  calls that do nothing (the host's statements around them, alone).
 
 Prints per case the best and the median process CPU time per call (``--rounds`` rounds of
 ``--calls`` calls), in microseconds. The targets (docs/performance.md): loads at most 100 us per
@@ -87,6 +89,20 @@ def cases(n: int) -> dict:
 
     row()  # the first row compiles the kernels
     rl = rec._row
+
+    def host_statements() -> None:
+        """The loads with their kernels, the FFT and Psi' replaced by calls that do nothing:
+        the host's statements around them, alone."""
+        from taichi_fish.model import loads as loads_mod
+
+        kept = (rl._sums_kernel, rl._loads_kernel, np.fft.ifft, loads_mod.input_rate)
+        rl._sums_kernel = rl._loads_kernel = np.fft.ifft = _nothing
+        loads_mod.input_rate = _zero
+        try:
+            rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev, None, dctrl)
+        finally:
+            rl._sums_kernel, rl._loads_kernel, np.fft.ifft, loads_mod.input_rate = kept
+
     n_nodes = int(rl.par[rl.k.P_NODES])
     m, wake, dZ = rl._packed(ev, s.gamma)
     series, W, W_f, vals, vals_f, unit = rl._buffers(m, n_nodes)
@@ -102,8 +118,17 @@ def cases(n: int) -> dict:
             "node pass": lambda: rl._loads_kernel(vals_f, unit, rl.par, rl.sums, rl.out),
             "inverse FFT": lambda: np.fft.ifft(W, axis=-1, norm="forward", out=vals),
             "Psi' (two gait calls)": lambda: input_rate(sim.gait, pose, s.ctrl, q, dctrl),
+            "loads, host statements only": host_statements,
         },
     }
+
+
+def _nothing(*args, **kw) -> None:
+    return None
+
+
+def _zero(*args) -> float:
+    return 0.0
 
 
 #: the in-run clock starts after the first two sheds (5 and 10 ms): every kernel compiled
