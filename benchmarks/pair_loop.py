@@ -205,7 +205,8 @@ def main(argv: list[str] | None = None) -> int:
 def near_parts(rounds: int) -> dict[str, float]:
     """Seconds of one near-set evaluation of local refinement (``model.local_wake``'s buffers,
     as ``host_vs_commit.py --cases near``) and of its two kernels alone: the geometry of all
-    N vortices and the subset velocities of the 80 near ones (every vortex a source)."""
+    N vortices (serial, as a run launches it, and parallel) and the subset velocities of the 80
+    near ones (every vortex a source)."""
     from taichi_fish.model import dynamics
     from taichi_fish.model.local_wake import LocalWake
 
@@ -232,6 +233,13 @@ def near_parts(rounds: int) -> dict[str, float]:
     def geometry():
         return dyn._geometry(system, 0.2, 0j, lw.P, n, gamma, dynamics.STAGE)
 
+    def geometry_parallel():  # the same launch as a parallel loop (serial below 20 000 in a run)
+        kept, dyn._serial_geometry = dyn._serial_geometry, 0
+        try:
+            return geometry()
+        finally:
+            dyn._serial_geometry = kept
+
     evaluation()  # the near positions into P first
     wake, A_v, P_v = geometry()
     q = system.solve(0.5, A_v, P_v)
@@ -240,7 +248,7 @@ def near_parts(rounds: int) -> dict[str, float]:
         dyn._velocities(system, wake, n, q, 0.5, 0.2, targets, lw.VC, dynamics.STAGE)
 
     parts = {"evaluation (host included)": evaluation, "geometry kernel, 4 000 vortices": geometry,
-             "subset velocities, 80 targets": velocities}
+             "the same, parallel": geometry_parallel, "subset velocities, 80 targets": velocities}
     best = dict.fromkeys(parts, float("inf"))
     for _ in range(rounds):
         for name, f in parts.items():
