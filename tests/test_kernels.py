@@ -127,6 +127,35 @@ def test_fast_path_matches_fused_kernel(rng):
     assert np.abs(a.dZ - b.dZ).max() < 1e-12 * np.abs(a.dZ).max()
 
 
+def test_auto_summation_uses_the_fused_kernel_below_its_crossover(rng, monkeypatch):
+    """``summation = "auto"`` sums a wake below the crossover with the fused direct kernel (the
+    same bits as "direct"), not with its own direct sum of the 2N sources; above it, with the
+    fast sum, to its tolerance."""
+    from taichi_fish.vortex_sums import summation
+
+    auto = summation.make_cauchy_sum("auto", 1e-10)
+    calls = []
+    inner = summation.cauchy_sum
+    monkeypatch.setattr(summation, "cauchy_sum",
+                        lambda *a, **kw: calls.append(kw["method"]) or inner(*a, **kw))
+    fused, plugged = Dynamics(), Dynamics(cauchy_sum=auto)
+    system = fused.system(0.3)
+    _, Z, gamma = world_wake(rng, system.shape, -0.4, 1j, 300)  # 300 x 600 pairs: direct
+    assert not auto.uses_fast(300, 600)
+    a = fused.evaluate(-0.4, 1j, 0.3, 0.2, Z, gamma)
+    b = plugged.evaluate(-0.4, 1j, 0.3, 0.2, Z, gamma)
+    assert calls == [] and np.array_equal(a.dZ, b.dZ)
+    # a crossover of 100 (as if measured so): the same wake goes to the fast sum
+    monkeypatch.setattr(summation, "calibrate_crossover", lambda tol: 100)
+    monkeypatch.setattr(summation, "_ALWAYS_DIRECT_PAIRS", 0)
+    assert auto.uses_fast(300, 600)
+    c = plugged.evaluate(-0.4, 1j, 0.3, 0.2, Z, gamma)
+    assert calls == ["auto"] and not np.array_equal(a.dZ, c.dZ)
+    assert np.abs(a.dZ - c.dZ).max() < 1e-8 * np.abs(a.dZ).max()
+    assert summation.make_cauchy_sum("fast").uses_fast(1, 1)
+    assert not summation.make_cauchy_sum("direct").uses_fast(10**6, 10**6)
+
+
 def test_momentum_system_shared_by_kernel_and_reference():
     """Sanity: the shape-only system the kernels use is the one of MODEL.md section 4."""
     sysm = Dynamics().system(0.0)

@@ -146,7 +146,10 @@ class Dynamics:
     """Evaluates (Omega, U, V) and dZ_k/dt for a given state (the kernels do the vortex work).
 
     ``cauchy_sum`` replaces the fused direct kernel with another summation (e.g. a treecode)
-    for large N; ``None`` keeps the direct N x 2N kernel. ``blob`` > 0 regularises the
+    for large N; ``None`` keeps the direct N x 2N kernel. A ``cauchy_sum`` with a
+    ``uses_fast(n_t, n_s)`` attribute (``vortex_sums.summation.make_cauchy_sum``) replaces it only
+    for the sums it would take fast: "auto" below its crossover runs the fused kernel, the same
+    bits as "direct", rather than its own direct sum over the 2N sources taken apart. ``blob`` > 0 regularises the
     vortex-vortex and vortex-image kernels (Krasny): 1/|d|^2 -> 1/(|d|^2 + blob^2).
     """
 
@@ -168,6 +171,8 @@ class Dynamics:
         self.rho = fluid_density
         self.rho_b = body_density
         self.cauchy_sum = cauchy_sum
+        # which sums cauchy_sum takes over (all of them without a uses_fast of its own)
+        self._fast_for = getattr(cauchy_sum, "uses_fast", None)
         if blob < 0 or (blob > 0 and cauchy_sum is not None):
             raise ValueError("wake.blob must be >= 0 and needs solver.summation = 'direct'")
         self.blob = float(blob)  # Krasny blob radius delta in the circle plane (0: point vortices)
@@ -396,7 +401,10 @@ class Dynamics:
         self._fill_velocity_params(self._vel.values, system, q, Psi, theta)
         vel = self._vel.sync()
         m = n if targets is None else targets.shape[0]
-        if self.cauchy_sum is None or (targets is not None and m <= SUBSET_DIRECT_MAX):
+        fast = self.cauchy_sum is not None and (targets is None or m > SUBSET_DIRECT_MAX)
+        if fast and self._fast_for is not None:
+            fast = self._fast_for(m, 2 * n)  # m targets, the n vortices and their images
+        if not fast:
             serial = 2 * n * m < self._serial_pairs
             if serial:
                 self.pair_terms.serial += 2 * n * m

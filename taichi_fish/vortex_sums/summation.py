@@ -536,7 +536,10 @@ def make_cauchy_sum(
 ) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
     """A validated ``(targets, sources, weights) -> sum`` callable for ``Dynamics(cauchy_sum=)``.
 
-    ``method`` and ``tol`` are checked here, once, so a bad configuration fails at start-up.
+    ``method`` and ``tol`` are checked here, once, so a bad configuration fails at start-up. The
+    callable's ``uses_fast(n_t, n_s)`` says whether a sum of that size takes the fast method
+    ("auto": above the crossover), so that a caller with a direct kernel of its own (the
+    simulation's fused vortex-and-image kernel) uses that one where this would sum directly.
     """
     _check_method_tol(method, tol)
     tol = float(tol)
@@ -544,5 +547,11 @@ def make_cauchy_sum(
     def summed(targets: np.ndarray, sources: np.ndarray, weights: np.ndarray) -> np.ndarray:
         return cauchy_sum(targets, sources, weights, method=method, tol=tol)
 
+    def uses_fast(n_t: int, n_s: int) -> bool:
+        if method == "auto":
+            return _use_fast(n_t, n_s, tol, None)
+        return method == "fast"
+
     summed.__doc__ = f"cauchy_sum(..., method={method!r}, tol={tol:g})"
+    summed.uses_fast = uses_fast
     return summed
