@@ -24,7 +24,9 @@
    - ``fig4``: scenarios/source_seeking.toml as configured (20 s, 4 000 vortices, dt = 5e-3);
    - ``forward``: scenarios/forward.toml for 30 s at dt = 5e-3 (one shed per step: 6 000
      vortices), direct summation;
-   - ``forward_fast``: the same with ``[solver] summation = "fast"``.
+   - ``forward_fast``: the same with ``[solver] summation = "fast"``;
+   - ``forward_auto``: the same with ``[solver] summation = "auto"`` (direct sums below the
+     crossover that ``vortex_sums.summation.calibrate_crossover`` measured, fast above).
 
 ``--t-end T`` shortens every run (a quick check: ``--t-end 2``). The full runs take minutes each
 on a 2-core machine; the load average is printed beside each.
@@ -136,6 +138,10 @@ def bound(pair_terms: dict, rates: dict[str, float]) -> float:
     return pt["serial"] / rates["serial"] + (pt["parallel"] + pt["near"]) / rates["parallel"]
 
 
+#: the runs ``--runs`` names (module docstring)
+RUNS = ("fig4", "forward", "forward_fast", "forward_auto")
+
+
 def scenario_config(name: str, t_end: float | None) -> dict:
     from taichi_fish.running import config
 
@@ -146,8 +152,8 @@ def scenario_config(name: str, t_end: float | None) -> dict:
         cfg.setdefault("integrator", {})["dt"] = 5e-3
         cfg.setdefault("shedding", {})["interval"] = 5e-3
         cfg.setdefault("run", {})["t_end"] = 30.0
-        if name == "forward_fast":
-            cfg.setdefault("solver", {})["summation"] = "fast"
+        if name in ("forward_fast", "forward_auto"):
+            cfg.setdefault("solver", {})["summation"] = name.split("_")[1]
     if t_end is not None:
         cfg["run"]["t_end"] = t_end
     return config.resolve(cfg)
@@ -261,7 +267,8 @@ def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--runs", default="fig4", help="comma-separated: fig4, forward, forward_fast")
+    ap.add_argument("--runs", default="fig4",
+                    help="comma-separated: fig4, forward, forward_fast, forward_auto")
     ap.add_argument("--t-end", type=float, default=None, help="shorten every run to T (a quick check)")
     ap.add_argument("--rate-n", type=int, default=3000, help="vortices of the pair-rate measurement")
     ap.add_argument("--rate-reps", type=int, default=5)
@@ -272,6 +279,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.rate_n < 100 or args.rate_reps < 1 or not args.rate_every > 0:
         ap.error("--rate-n must be >= 100, --rate-reps >= 1 and --rate-every > 0")
+    unknown = [r for r in args.runs.split(",") if r and r not in RUNS]
+    if unknown:
+        ap.error(f"--runs: unknown {', '.join(unknown)}; allowed: {', '.join(RUNS)}")
     from taichi_fish.base import backend
 
     backend.init("cpu")
