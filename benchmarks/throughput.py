@@ -11,12 +11,11 @@
    every ``--rate-every`` seconds of wall time during it (that time taken out of the run's) and
    after it (a shared machine's rate moves by 2x within minutes), with the range over the
    samples. Beside the wall time of ``Simulation.run`` it reports where the time went: inside the
-   direct kernels (timed at each launch), the other kernels (the geometry, the RK stages,
-   the edge sums, local refinement's buffers; also timed at each launch), the fast summation's
-   calls (split into the tree and its lists built on the host, the far field, and the
-   evaluation at the targets, whose
-   near-field pairs are set against their bound at the parallel direct rate), the loads of the
-   recorded rows (``model.loads``; their own kernels timed apart too), and the rest (host work
+   direct kernels (timed at each launch), the other kernels (the geometry, the RK stages, the
+   edge sums, local refinement's buffers; also timed at each launch), the fast summation's calls
+   (split into the tree and its lists built on the host, the far field, and the evaluation at the
+   targets, whose near-field pairs are set against their bound at the parallel direct rate), the
+   loads of the recorded rows (``model.loads``; their own kernels timed apart too), and the rest (host work
    of the steps: the balance, the gait, shedding, recording). Every kernel's time together, less
    the launches that compiled their kernel, is the run's kernels alone: the wall time the run
    would have with no host work between its launches, also set against the bound.

@@ -149,8 +149,9 @@ class Dynamics:
     for large N; ``None`` keeps the direct N x 2N kernel. A ``cauchy_sum`` with a
     ``uses_fast(n_t, n_s)`` attribute (``vortex_sums.summation.make_cauchy_sum``) replaces it only
     for the sums it would take fast: "auto" below its crossover runs the fused kernel, the same
-    bits as "direct", rather than its own direct sum over the 2N sources taken apart. ``blob`` > 0 regularises the
-    vortex-vortex and vortex-image kernels (Krasny): 1/|d|^2 -> 1/(|d|^2 + blob^2).
+    bits as "direct", rather than its own direct sum over the 2N sources taken apart.
+    ``blob`` > 0 regularises the vortex-vortex and vortex-image kernels (Krasny):
+    1/|d|^2 -> 1/(|d|^2 + blob^2).
     """
 
     def __init__(
