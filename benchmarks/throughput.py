@@ -15,10 +15,10 @@
    edge sums, local refinement's buffers; also timed at each launch), the fast summation's calls
    (split into the tree and its lists built on the host, the far field, and the evaluation at the
    targets, whose near-field pairs are set against their bound at the parallel direct rate), the
-   loads of the recorded rows (``model.loads``; their own kernels timed apart too), and the rest (host work
-   of the steps: the balance, the gait, shedding, recording). Every kernel's time together, less
-   the launches that compiled their kernel, is the run's kernels alone: the wall time the run
-   would have with no host work between its launches, also set against the bound.
+   loads of the recorded rows (``model.loads``; their own kernels timed apart too), and the rest
+   (host work of the steps: the balance, the gait, shedding, recording). Every kernel's time
+   together, less the launches that compiled their kernel, is the run's kernels alone: the wall
+   time the run would have with no host work between its launches, also set against the bound.
 
    - ``fig4``: scenarios/source_seeking.toml as configured (20 s, 4 000 vortices, dt = 5e-3);
    - ``forward``: scenarios/forward.toml for 30 s at dt = 5e-3 (one shed per step: 6 000
