@@ -297,6 +297,23 @@ def test_make_cauchy_sum_in_dynamics() -> None:
     assert np.abs(a.dZ - b.dZ).max() < 1e-10 * np.abs(a.dZ).max()
 
 
+def test_auto_callable_reads_its_crossover_once(monkeypatch) -> None:
+    """A simulation's "auto" sum reads the crossover at its first large sum and keeps it (the
+    cache's read is not paid per evaluation); small sums are decided without it, as before."""
+    reads = []
+    monkeypatch.setattr(summation, "calibrate_crossover", lambda tol: reads.append(tol) or 4000)
+    auto = summation.make_cauchy_sum("auto", 1e-10)
+    assert not auto.uses_fast(100, 200) and reads == []
+    decisions = [auto.uses_fast(n, 2 * n) for n in (2000, 3000, 4000, 6000)]
+    assert reads == [1e-10]
+    assert decisions == [summation._use_fast(n, 2 * n, 1e-10, 4000) for n in (2000, 3000, 4000, 6000)]
+    assert decisions == [False, False, True, True]
+    rng = np.random.default_rng(3)
+    z, w = uniform(200, rng)  # a small sum through the callable: direct, nothing read
+    np.testing.assert_array_equal(auto(z, z, w), summation.cauchy_sum(z, z, w, method="direct"))
+    assert reads == [1e-10]
+
+
 def test_calibrate_crossover_caches(tmp_path) -> None:
     n = summation.calibrate_crossover(tol=1e-6, sizes=(200, 400, 800), cache_dir=tmp_path)
     assert isinstance(n, int) and n > 0

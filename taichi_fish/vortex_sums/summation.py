@@ -464,15 +464,20 @@ def calibrate_crossover(
     return n_x
 
 
+def _crossover_or_fallback(tol: float) -> int:
+    """The cached (or newly measured) crossover; FALLBACK_CROSSOVER if measuring fails."""
+    try:
+        return calibrate_crossover(tol)
+    except Exception:  # measuring must never break a simulation step
+        return FALLBACK_CROSSOVER
+
+
 def _use_fast(n_t: int, n_s: int, tol: float, crossover: int | None) -> bool:
     pairs = n_t * n_s
     if crossover is None:
         if pairs <= _ALWAYS_DIRECT_PAIRS:
             return False
-        try:
-            crossover = calibrate_crossover(tol)
-        except Exception:  # measuring must never break a simulation step
-            crossover = FALLBACK_CROSSOVER
+        crossover = _crossover_or_fallback(tol)
     return pairs > 0.5 * crossover * (n_t + n_s)
 
 
@@ -540,16 +545,29 @@ def make_cauchy_sum(
     callable's ``uses_fast(n_t, n_s)`` says whether a sum of that size takes the fast method
     ("auto": above the crossover), so that a caller with a direct kernel of its own (the
     simulation's fused vortex-and-image kernel) uses that one where this would sum directly.
+    Under "auto" the callable keeps the crossover it first reads (:func:`calibrate_crossover`),
+    so a run decides by one value.
     """
     _check_method_tol(method, tol)
     tol = float(tol)
+    # "auto": the crossover, read from its cache (or measured) once, at the first sum too large
+    # to be direct regardless, and then kept: reading the cache costs ~80 us, every evaluation
+    crossover: list[int] = []
+
+    def resolved(n_t: int, n_s: int) -> int | None:
+        if method != "auto" or n_t * n_s <= _ALWAYS_DIRECT_PAIRS:
+            return None  # _use_fast decides a small sum without one
+        if not crossover:
+            crossover.append(_crossover_or_fallback(tol))
+        return crossover[0]
 
     def summed(targets: np.ndarray, sources: np.ndarray, weights: np.ndarray) -> np.ndarray:
-        return cauchy_sum(targets, sources, weights, method=method, tol=tol)
+        return cauchy_sum(targets, sources, weights, method=method, tol=tol,
+                          crossover=resolved(len(targets), len(sources)))
 
     def uses_fast(n_t: int, n_s: int) -> bool:
         if method == "auto":
-            return _use_fast(n_t, n_s, tol, None)
+            return _use_fast(n_t, n_s, tol, resolved(n_t, n_s))
         return method == "fast"
 
     summed.__doc__ = f"cauchy_sum(..., method={method!r}, tol={tol:g})"
