@@ -64,8 +64,7 @@ def seeking_run():
 
 def cases(n: int) -> dict:
     """The timed callables at a state of the Fig. 4 run holding about ``n`` vortices."""
-    import numpy as np
-
+    from taichi_fish.model import load_row
     from taichi_fish.model.loads import input_rate
 
     sim = seeking_run()
@@ -95,13 +94,13 @@ def cases(n: int) -> dict:
         the host's statements around them, alone."""
         from taichi_fish.model import loads as loads_mod
 
-        kept = (rl._sums_kernel, rl._loads_kernel, np.fft.ifft, loads_mod.input_rate)
-        rl._sums_kernel = rl._loads_kernel = np.fft.ifft = _nothing
+        kept = (rl._sums_kernel, rl._loads_kernel, load_row.inverse_fft, loads_mod.input_rate)
+        rl._sums_kernel = rl._loads_kernel = load_row.inverse_fft = _nothing
         loads_mod.input_rate = _zero
         try:
             rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev, None, dctrl)
         finally:
-            rl._sums_kernel, rl._loads_kernel, np.fft.ifft, loads_mod.input_rate = kept
+            rl._sums_kernel, rl._loads_kernel, load_row.inverse_fft, loads_mod.input_rate = kept
 
     n_nodes = int(rl.par[rl.k.P_NODES])
     m, wake, dZ = rl._packed(ev, s.gamma)
@@ -116,7 +115,7 @@ def cases(n: int) -> dict:
             "row, no loads": row_no_loads,
             "vortex pass": lambda: rl._sums_kernel(wake, dZ, rl.scratch, m, rl.par, rl.sums, series, W_f),
             "node pass": lambda: rl._loads_kernel(vals_f, unit, rl.par, rl.sums, rl.out),
-            "inverse FFT": lambda: np.fft.ifft(W, axis=-1, norm="forward", out=vals),
+            "inverse FFT": lambda: load_row.inverse_fft(W, vals),
             "Psi' (two gait calls)": lambda: input_rate(sim.gait, pose, s.ctrl, q, dctrl),
             "loads, host statements only": host_statements,
         },
@@ -145,10 +144,9 @@ def in_run(t_end: float, rounds: int) -> dict:
     time of every ``LoadRecorder.loads`` call, as a step makes it), in ``rounds`` runs: per run
     the median over the rows at N <= 100, 100 < N <= 400 and N > 400 (the mean takes in the
     rare row that a collection or the OS stretches), and the best run's. Inside each call the
-    PIECES are timed too (the two kernel launches of ``model.load_row``, numpy's inverse FFT,
+    PIECES are timed too (the two kernel launches of ``model.load_row``, its inverse FFT,
     ``loads.input_rate``), and the best run's medians of each piece and of the rest are kept."""
-    import numpy as np
-
+    from taichi_fish.model import load_row
     from taichi_fish.model import loads as loads_mod
 
     bins = ((0, 100), (100, 400), (400, 10**9))
@@ -162,12 +160,15 @@ def in_run(t_end: float, rounds: int) -> dict:
         parts = dict.fromkeys(PIECES, 0.0)  # the current call's pieces
 
         def piece(f, name, parts=parts):
+            # perf_counter: ~0.06 us a call here, where process_time (a system call) is ~1 us,
+            # which would add about that to each piece and several to the row's total; a piece
+            # of ~20 us is rarely preempted, and the medians drop the rows that are
             def timed_piece(*args, **kw):
-                c0 = time.process_time()
+                c0 = time.perf_counter()
                 try:
                     return f(*args, **kw)
                 finally:
-                    parts[name] += time.process_time() - c0
+                    parts[name] += time.perf_counter() - c0
             return timed_piece
 
         def timed(*args, inner=inner, spent=spent, parts=parts):
@@ -181,12 +182,12 @@ def in_run(t_end: float, rounds: int) -> dict:
         sim.loads.loads = timed
         rl._sums_kernel, rl._loads_kernel = (piece(rl._sums_kernel, "kernels"),
                                              piece(rl._loads_kernel, "kernels"))
-        plain = (np.fft.ifft, loads_mod.input_rate)
-        np.fft.ifft, loads_mod.input_rate = piece(plain[0], "inverse FFT"), piece(plain[1], "Psi'")
+        plain = (load_row.inverse_fft, loads_mod.input_rate)
+        load_row.inverse_fft, loads_mod.input_rate = piece(plain[0], "inverse FFT"), piece(plain[1], "Psi'")
         try:
             sim.run(t_end)
         finally:
-            np.fft.ifft, loads_mod.input_rate = plain
+            load_row.inverse_fft, loads_mod.input_rate = plain
         row, split = {}, {}
         for lo, hi in bins:
             sel = [(dt, p) for n, dt, p in spent if lo < n <= hi or (lo == 0 and n == 0)]

@@ -8,7 +8,7 @@ to rounding), in another order of operations and with no numpy call per term:
    velocities (MODEL.md 5), the sums of the vortex impulse's rate, their w' at the trailing edge
    and the series G_k, H_k of :func:`~taichi_fish.model.loads.circle_node_sums`;
 2. host: Psi' from the gait (:func:`~taichi_fish.model.loads.input_rate`) and one inverse FFT of
-   the vortices' series onto the nodes;
+   the vortices' series onto the nodes (:func:`inverse_fft`: numpy's, without its Python layer);
 3. ``kernels.load_row.circle_loads``, one serial pass: the body accelerations from the differentiated
    balance (MODEL.md 4, ``kernels.balance_rate``: dT/dzeta_y q in closed form), the body
    potentials of the velocities and the accelerations, then over the nodes the body's w' and
@@ -34,6 +34,38 @@ from .inputs import Gait, Pose
 
 if TYPE_CHECKING:
     from .dynamics import Evaluation
+
+
+def _pocketfft_inverse():
+    """numpy's own inverse-FFT ufunc, which ``np.fft.ifft(W, axis=-1, norm="forward", out=vals)``
+    calls with the factor 1 after its Python-level checks (~3 us a call hot, ~10 us inside a
+    run, where a row's whole FFT is ~25 us), or None where this numpy has no such ufunc (1.x)
+    or its form differs: then :func:`inverse_fft` calls ``np.fft.ifft``. A probe against
+    ``np.fft.ifft`` decides, bit for bit, once per process."""
+    try:
+        from numpy.fft import _pocketfft_umath
+
+        ufunc = _pocketfft_umath.ifft
+        probe = np.exp(1j * np.arange(24.0)).reshape(2, 12)
+        got = np.empty_like(probe)
+        ufunc(probe, 1.0, axes=[(1,), (), (1,)], out=got)
+    except (ImportError, AttributeError, TypeError, ValueError):
+        return None
+    same = np.array_equal(got, np.fft.ifft(probe, axis=-1, norm="forward"))
+    return ufunc if same else None
+
+
+_ifft = _pocketfft_inverse()
+_AXES = [(1,), (), (1,)]  # the ufunc's core axes: samples along the last axis, a scalar factor
+
+
+def inverse_fft(W: np.ndarray, out: np.ndarray) -> None:
+    """``out`` = the inverse FFT of each row of ``W`` (complex, 2-d) with no 1/n:
+    ``np.fft.ifft(W, axis=-1, norm="forward", out=out)``, bit for bit (:func:`_pocketfft_inverse`)."""
+    if _ifft is None:
+        np.fft.ifft(W, axis=-1, norm="forward", out=out)
+    else:
+        _ifft(W, 1.0, axes=_AXES, out=out)
 
 
 def smooth_node_count(zeta_c: complex, alpha: float, r_c: float, digits: float, lo: int, hi: int) -> int:
@@ -129,7 +161,7 @@ class RowLoads:
                   dPsi, ext_A, ext_P.real, ext_P.imag)
         self._sums_kernel(wake, dZ, self.scratch, m, par, self.sums, series, W_f)
         # the vortices' values on the nodes: one inverse FFT of the kernel's waves
-        np.fft.ifft(W, axis=-1, norm="forward", out=vals)
+        inverse_fft(W, vals)
         self._loads_kernel(vals_f, unit, par, self.sums, self.out)
         f0, f1, torque, power, s0, s1, s_torque, s_power, dO, dU, dV = self.out.tolist()
         force, suction = complex(f0, f1), complex(s0, s1)
