@@ -24,6 +24,7 @@ buffers are kept between rows, so each launch re-binds nothing (``base.launch``)
 from __future__ import annotations
 
 import math
+import struct
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -92,6 +93,9 @@ class RowLoads:
         self._sums_kernel = Launcher(kl.wake_load_sums)
         self._loads_kernel = Launcher(kl.circle_loads)
         self.par = np.zeros(kl.N_PAR)
+        # the row's N_PAR values go into par by one struct call (~1.5 us less than par[:] = ...,
+        # and par stays the array the kernels are bound to)
+        self._fill_par = struct.Struct(f"{kl.N_PAR}d").pack_into
         self.sums = np.zeros(kl.N_SUMS)
         self.out = np.zeros(kl.N_OUT)
         self.scratch = np.zeros((64, 8))
@@ -153,12 +157,13 @@ class RowLoads:
         m_b, z_cm, dz_cm, _ = system._body
         wO, ws = system.w_Omega, system.w_s
         rows = system._rows
-        par[:] = (pose.theta, U, V, Om, Psi, zc.real, zc.imag, al, dzc.real, dzc.imag, sh.dalpha, r_c,
-                  n, phi0, self.rule[0], sh.mu, sh.d2zeta_c, sh.d2alpha, system.rho, m_b, z_cm.real,
-                  z_cm.imag, dz_cm.real, dz_cm.imag, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag,
-                  wO.const.real, wO.const.imag, ws.a.real, ws.a.imag, ws.b.real, ws.b.imag,
-                  ws.d.real, ws.d.imag, rows[0][3], rows[1][3], rows[2][3], *system._factors,
-                  dPsi, ext_A, ext_P.real, ext_P.imag)
+        self._fill_par(
+            par, 0, pose.theta, U, V, Om, Psi, zc.real, zc.imag, al, dzc.real, dzc.imag, sh.dalpha,
+            r_c, n, phi0, self.rule[0], sh.mu, sh.d2zeta_c, sh.d2alpha, system.rho, m_b, z_cm.real,
+            z_cm.imag, dz_cm.real, dz_cm.imag, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag,
+            wO.const.real, wO.const.imag, ws.a.real, ws.a.imag, ws.b.real, ws.b.imag, ws.d.real,
+            ws.d.imag, rows[0][3], rows[1][3], rows[2][3], *system._factors, dPsi, ext_A,
+            ext_P.real, ext_P.imag)
         self._sums_kernel(wake, dZ, self.scratch, m, par, self.sums, series, W_f)
         # the vortices' values on the nodes: one inverse FFT of the kernel's waves
         inverse_fft(W, vals)
@@ -166,7 +171,7 @@ class RowLoads:
         f0, f1, torque, power, s0, s1, s_torque, s_power, dO, dU, dV = self.out.tolist()
         force, suction = complex(f0, f1), complex(s0, s1)
         n_poles = 0
-        near = self.sums[k.S_NEAR]
+        near = self.sums.item(k.S_NEAR)
         if near:  # the near vortices and their images as poles, as pressure_loads takes them
             body = system.body_potential(Om, U, V, Psi)
             pole = self._near_poles(sh, pose.theta, (Om, U, V, Psi), ev.zeta, ev.dZ, gamma, body, vals[0],

@@ -643,15 +643,20 @@ def input_rate(gait: Gait, pose: Pose, ctrl: np.ndarray, q, dctrl: np.ndarray | 
     extremum seeking, changes Psi through them). Nothing of the gait is modified. ``dctrl``: the
     controller state's rate ``gait.rates(pose, ctrl)`` gives, where the caller has it (the
     step's k1), so that only the two shifted calls are made."""
-    Omega, U, V, Psi = q.tolist() if type(q) is np.ndarray else (float(x) for x in q)
+    Omega, U, V, Psi = q.tolist() if type(q) is np.ndarray else map(float, q)
     if dctrl is None:
         _, dctrl = gait.rates(pose, ctrl)
     h = GAIT_STEP
-    step = h * np.asarray(dctrl, dtype=np.float64)
+    if type(dctrl) is not np.ndarray or dctrl.dtype != np.float64:
+        dctrl = np.asarray(dctrl, dtype=np.float64)
+    step = h * dctrl
     dz0 = cmath.exp(1j * pose.theta) * complex(U, V)
     t, theta, z0, zeta_y = pose
-    up = gait.rates(Pose(t + h, theta + h * Omega, z0 + h * dz0, zeta_y + h * Psi), ctrl + step)[0]
-    down = gait.rates(Pose(t - h, theta - h * Omega, z0 - h * dz0, zeta_y - h * Psi), ctrl - step)[0]
+    # tuple.__new__(Pose, ...): the Pose that Pose(...) makes, without its Python-level __new__
+    up = gait.rates(tuple.__new__(Pose, (t + h, theta + h * Omega, z0 + h * dz0, zeta_y + h * Psi)),
+                    ctrl + step)[0]
+    down = gait.rates(tuple.__new__(Pose, (t - h, theta - h * Omega, z0 - h * dz0, zeta_y - h * Psi)),
+                      ctrl - step)[0]
     return float((up - down) / (2.0 * h))
 
 
