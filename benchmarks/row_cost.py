@@ -12,11 +12,12 @@ over, alternating in rounds so that every case sees the same load on a shared ma
   then calls ``gait.rates`` three times instead of two, as a row without a step's k1 does);
 - ``row, no loads``: ``Simulation._record`` with ``[output] forces = false`` (the gait's outputs
   and the row itself): the host work a row costs without loads;
-- the loads' two kernels alone (``vortex pass``, ``node pass``), with the buffers of the last row,
-  and two of the host's pieces between them: the inverse FFT and Psi' (``input_rate``'s two
-  ``gait.rates`` calls);
-- ``loads, host statements only``: the loads with those kernels, the FFT and Psi' replaced by
-  calls that do nothing (the host's statements around them, alone).
+- the loads' kernel alone (``row kernel``: ``kernels.load_row.row_loads``, with the buffers of the
+  last row) and its three passes, each launched as a kernel of its own (``vortex pass``,
+  ``inverse FFT``: from a copy of the waves, ``node pass``), and the host's Psi' (``input_rate``'s
+  two ``gait.rates`` calls);
+- ``loads, host statements only``: the loads with that kernel and Psi' replaced by calls that do
+  nothing (the host's statements around them, alone).
 
 Prints per case the best and the median process CPU time per call (``--rounds`` rounds of
 ``--calls`` calls), in microseconds. The targets (docs/performance.md): loads at most 100 us per
@@ -27,9 +28,9 @@ the loads cost inside a run instead: every ``LoadRecorder.loads`` call of the se
 (a row every step) from t = 0.011 (every kernel compiled) to T, timed as the step makes it, in
 ``--rounds`` runs, the median per row over N <= 100, 100 < N <= 400 and N > 400 (at dt = 1e-3,
 T = 2 ends at N = 400). A step's k1 leaves its vortices in kernel buffers, which the loads read in
-place there (the evaluation above is a host one). Inside each call the two kernels, the inverse
-FFT and Psi' are timed apart as well; the rest is the host's Python between them (and the near
-poles' numpy in a row that has near vortices).
+place there (the evaluation above is a host one). Inside each call the kernel and Psi' are timed
+apart as well; the rest is the host's Python around them (and the near poles' numpy in a row
+that has near vortices).
 
     python benchmarks/row_cost.py [--n 100 400] [--calls 200] [--rounds 7] [--in-run T] [--json]
 """
@@ -64,7 +65,10 @@ def seeking_run():
 
 def cases(n: int) -> dict:
     """The timed callables at a state of the Fig. 4 run holding about ``n`` vortices."""
-    from taichi_fish.model import load_row
+    import numpy as np
+    from taichi_fish.kernels import fft
+
+    from taichi_fish.base.launch import Launcher
     from taichi_fish.model.loads import input_rate
 
     sim = seeking_run()
@@ -90,21 +94,30 @@ def cases(n: int) -> dict:
     rl = rec._row
 
     def host_statements() -> None:
-        """The loads with their kernels, the FFT and Psi' replaced by calls that do nothing:
-        the host's statements around them, alone."""
+        """The loads with their kernel and Psi' replaced by calls that do nothing: the host's
+        statements around them, alone."""
         from taichi_fish.model import loads as loads_mod
 
-        kept = (rl._sums_kernel, rl._loads_kernel, load_row.inverse_fft, loads_mod.input_rate)
-        rl._sums_kernel = rl._loads_kernel = load_row.inverse_fft = _nothing
-        loads_mod.input_rate = _zero
+        kept = (rl._kernel, loads_mod.input_rate)
+        rl._kernel, loads_mod.input_rate = _nothing, _zero
         try:
             rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev, None, dctrl)
         finally:
-            rl._sums_kernel, rl._loads_kernel, load_row.inverse_fft, loads_mod.input_rate = kept
+            rl._kernel, loads_mod.input_rate = kept
 
     n_nodes = int(rl.par[rl.k.P_NODES])
     m, wake, dZ = rl._packed(ev, s.gamma)
-    series, W, W_f, vals, vals_f, unit = rl._buffers(m, n_nodes)
+    series, _, work_f, unit = rl._buffers(m, n_nodes)
+    k = rl.k
+    passes = {name: Launcher(f) for name, f in
+              (("vortex", k.wake_load_sums), ("fft", fft.inverse_dft_rows), ("node", k.circle_loads))}
+    passes["vortex"](wake, dZ, rl.scratch, m, rl.par, rl.sums, series, work_f)
+    waves, fft_work = work_f.copy(), work_f.copy()  # the FFT overwrites its input: from a copy
+
+    def fft_pass() -> None:
+        np.copyto(fft_work, waves)
+        passes["fft"](fft_work, unit, n_nodes)
+
     q = (ev.Omega, ev.U, ev.V, float(ev.Psi))
     return {
         "N": int(s.Z.size),
@@ -113,9 +126,12 @@ def cases(n: int) -> dict:
             "loads": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev, None, dctrl),
             "loads, Psi' of three gait calls": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev),
             "row, no loads": row_no_loads,
-            "vortex pass": lambda: rl._sums_kernel(wake, dZ, rl.scratch, m, rl.par, rl.sums, series, W_f),
-            "node pass": lambda: rl._loads_kernel(vals_f, unit, rl.par, rl.sums, rl.out),
-            "inverse FFT": lambda: load_row.inverse_fft(W, vals),
+            "row kernel": lambda: rl._kernel(wake, dZ, rl.scratch, m, rl.par, rl.sums, series, work_f,
+                                             unit, rl.out),
+            "vortex pass": lambda: passes["vortex"](wake, dZ, rl.scratch, m, rl.par, rl.sums,
+                                                    series, work_f),
+            "inverse FFT": fft_pass,
+            "node pass": lambda: passes["node"](work_f, unit, rl.par, rl.sums, rl.out),
             "Psi' (two gait calls)": lambda: input_rate(sim.gait, pose, s.ctrl, q, dctrl),
             "loads, host statements only": host_statements,
         },
@@ -135,8 +151,8 @@ WARM_T = 0.011
 
 
 #: the pieces of a row's loads that ``--in-run`` times apart (the rest is the host's Python
-#: between them, and the near poles' numpy where a row has any)
-PIECES = ("kernels", "inverse FFT", "Psi'")
+#: around them, and the near poles' numpy where a row has any)
+PIECES = ("kernel", "Psi'")
 
 
 def in_run(t_end: float, rounds: int) -> dict:
@@ -144,9 +160,8 @@ def in_run(t_end: float, rounds: int) -> dict:
     time of every ``LoadRecorder.loads`` call, as a step makes it), in ``rounds`` runs: per run
     the median over the rows at N <= 100, 100 < N <= 400 and N > 400 (the mean takes in the
     rare row that a collection or the OS stretches), and the best run's. Inside each call the
-    PIECES are timed too (the two kernel launches of ``model.load_row``, its inverse FFT,
-    ``loads.input_rate``), and the best run's medians of each piece and of the rest are kept."""
-    from taichi_fish.model import load_row
+    PIECES are timed too (the kernel launch of ``model.load_row``, ``loads.input_rate``), and
+    the best run's medians of each piece and of the rest are kept."""
     from taichi_fish.model import loads as loads_mod
 
     bins = ((0, 100), (100, 400), (400, 10**9))
@@ -180,14 +195,13 @@ def in_run(t_end: float, rounds: int) -> dict:
             return out
 
         sim.loads.loads = timed
-        rl._sums_kernel, rl._loads_kernel = (piece(rl._sums_kernel, "kernels"),
-                                             piece(rl._loads_kernel, "kernels"))
-        plain = (load_row.inverse_fft, loads_mod.input_rate)
-        load_row.inverse_fft, loads_mod.input_rate = piece(plain[0], "inverse FFT"), piece(plain[1], "Psi'")
+        rl._kernel = piece(rl._kernel, "kernel")
+        plain = loads_mod.input_rate
+        loads_mod.input_rate = piece(plain, "Psi'")
         try:
             sim.run(t_end)
         finally:
-            load_row.inverse_fft, loads_mod.input_rate = plain
+            loads_mod.input_rate = plain
         row, split = {}, {}
         for lo, hi in bins:
             sel = [(dt, p) for n, dt, p in spent if lo < n <= hi or (lo == 0 and n == 0)]

@@ -1,15 +1,21 @@
-"""The loads of one recorded row in two serial passes (``taichi_fish.model.load_row``).
+"""The loads of one recorded row in one serial kernel, :func:`row_loads`
+(``taichi_fish.model.load_row``), of three passes:
 
 1. :func:`wake_load_sums`, over the vortices: their circle-plane velocities, the sums of the
    vortex impulse's rate and of w' at the trailing edge, and the series of the wake on the body
    circle (as ``kernels.loads.circle_series``, four vortices at a time) turned into the waves of
    an inverse FFT onto the nodes;
-2. :func:`circle_loads`, after the host's FFT: the body's accelerations from the differentiated
-   balance (``kernels.balance_rate``), then over the nodes the pressure and its three means, and
-   the edge suction (MODEL.md sections 3-5, docs/forces.md).
+2. the inverse FFT of the waves onto the nodes (``kernels.fft``);
+3. :func:`circle_loads`: the body's accelerations from the differentiated balance
+   (``kernels.balance_rate``), then over the nodes the pressure and its three means, and the
+   edge suction (MODEL.md sections 3-5, docs/forces.md).
 
-Both read one parameter block ``par`` (P_* below) and run serially, so every sum is taken in
-one order, bit for bit the same at every call.
+The passes read one parameter block ``par`` (P_* below) and run serially, so every sum is taken
+in one order, bit for bit the same at every call. Each pass is a kernel of its own too (the
+benchmarks time them apart). The waves and the node values are the two halves of one flat
+float64 work array, ``kernels.fft``'s layout: each three rows of n complex values (re, im), row
+after row; the first pass writes the waves into the first half, the FFT leaves the node values
+in the second.
 """
 
 import taichi as ti
@@ -17,6 +23,7 @@ import taichi as ti
 from . import balance_rate as br
 from .complex_ops import cconj, cinv1, mul_i, re_mul, vec2
 from .complex_ops import cmul as _c
+from .fft import inverse_dft
 from .wake import GAMMA, WAKE_ROWS, ZETA_IM, ZETA_RE  # noqa: F401 (WAKE_ROWS: load_row's layout)
 
 F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
@@ -68,9 +75,16 @@ def _series_term(p: vec2, w: ti.math.vec3) -> V4:
     return V4(w[0] * p[0], w[0] * p[1], w[1] * p[0] - w[2] * p[1], w[1] * p[1] + w[2] * p[0])
 
 
+@ti.func
+def _wave(waves: ti.template(), n: ti.i32, row: ti.i32, i: ti.i32, v: vec2):
+    """Wave i of row ``row`` of the flat (3 rows of n complex) ``waves``."""
+    e = 2 * (row * n + i)
+    waves[e], waves[e + 1] = v[0], v[1]
+
+
 @ti.kernel
 def wake_load_sums(wake: F2, dZ: F2, scratch: F2, m: ti.i32, par: F1, sums: F1, series: F2,
-                   waves: F2):
+                   work: F1):
     """Per vortex j < m of the packed ``wake`` (``kernels.wake`` rows: zeta at rows ZETA_RE,
     ZETA_IM and gamma at GAMMA, column j; a step's k1 leaves it in ``WakeStepper.wake1``) with
     its world-frame velocity ``dZ`` (row j as re, im: ``WakeStepper.K1``), ``scratch`` (>= m, 8)
@@ -82,7 +96,7 @@ def wake_load_sums(wake: F2, dZ: F2, scratch: F2, m: ti.i32, par: F1, sums: F1, 
     terms of the series of ``circle_series`` turned by the first node's angle phi0,
     G_k e^{i k phi0} (weight gamma) and H_k e^{i k phi0} (gamma zeta'), ceil(need/2) + 1 of them
     (at most n/2), into ``series`` (n/2 rows, zeroed here); then the waves of ``circle_node_sums``
-    on the nodes, turned by phi0, into ``waves`` (3, n complex as re, im: w', dw/dt and
+    on the nodes, turned by phi0, into the first half of ``work`` (three rows of n complex: w', dw/dt and
     log(s/zeta) of the body's dw/dt; wave m at m mod n), whose inverse FFT (no 1/n) is the
     vortices' values on the nodes (and the log's): with the series'
     G~_k = G_k e^{i k phi0}, w' has i G~_k at k >= 0, i conj(G~_(m-1)) e^{-2 i phi0} at -(m+1)
@@ -90,7 +104,7 @@ def wake_load_sums(wake: F2, dZ: F2, scratch: F2, m: ti.i32, par: F1, sums: F1, 
     dw/dt -i H~_k at k >= 0 and i conj(H~_(m+1)) at -(m+1). Serial: every sum in vortex order."""
     ti.loop_config(serialize=True)
     for _ in range(1):  # one serial task: the loops inside run in order
-        _wake_load_sums(wake, dZ, scratch, m, par, sums, series, waves)
+        _wake_load_sums(wake, dZ, scratch, m, par, sums, series, work)
 
 
 @ti.func
@@ -187,10 +201,8 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template
     sums[S_TERMS] = ti.cast(longest, ti.f64)
     # the waves (all n of the three rows written: the rest zero)
     n = ti.cast(n_nodes, ti.i32)
-    for i in range(n):
-        for row in ti.static(range(3)):
-            waves[row, 2 * i] = 0.0
-            waves[row, 2 * i + 1] = 0.0
+    for e in range(6 * n):
+        waves[e] = 0.0
     e1 = vec2(ti.cos(par[P_PHI0]), -ti.sin(par[P_PHI0]))  # e^{-i phi0}
     # the third row: log(s/zeta) = log(1 + zeta_c/zeta) = sum_k (-1)^(k+1) (zeta_c/zeta)^k / k on
     # the nodes (|zeta_c| < r_c: zeta_c/zeta = (zeta_c e^{-i phi0}/r_c) e^{-i 2 pi j/n} at wave -k),
@@ -200,26 +212,25 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template
     k = 1
     sign = 1.0
     while k < n and pk[0] * pk[0] + pk[1] * pk[1] > 1e-36 * k * k:
-        waves[2, 2 * (n - k)], waves[2, 2 * (n - k) + 1] = sign * pk[0] / k, sign * pk[1] / k
+        _wave(waves, n, 2, n - k, vec2(sign * pk[0] / k, sign * pk[1] / k))
         pk = _c(pk, zr)
         k += 1
         sign = -sign
     e2 = _c(e1, e1)
     if longest > 0:
         # i conj(G_-1) e^{-i phi0}, G_-1 = -sum gamma / r_c over the series' vortices (real)
-        waves[0, 2 * (n - 1)] = s_g_series / r * e1[1]
-        waves[0, 2 * (n - 1) + 1] = -s_g_series / r * e1[0]
+        _wave(waves, n, 0, n - 1, vec2(s_g_series / r * e1[1], -s_g_series / r * e1[0]))
     neg = ti.min(longest + 1, half)
     for kk in range(longest):
         G = vec2(series[kk, 0], series[kk, 1])
         H = vec2(series[kk, 2], series[kk, 3])
-        waves[0, 2 * kk], waves[0, 2 * kk + 1] = -G[1], G[0]  # i G
-        waves[1, 2 * kk], waves[1, 2 * kk + 1] = H[1], -H[0]  # -i H
+        _wave(waves, n, 0, kk, vec2(-G[1], G[0]))  # i G
+        _wave(waves, n, 1, kk, vec2(H[1], -H[0]))  # -i H
         if kk + 1 < neg:  # wave -(kk + 2): i e^{-2 i phi0} conj(G_kk)
             t = _c(e2, vec2(G[0], -G[1]))
-            waves[0, 2 * (n - 2 - kk)], waves[0, 2 * (n - 2 - kk) + 1] = -t[1], t[0]
+            _wave(waves, n, 0, n - 2 - kk, vec2(-t[1], t[0]))
         if kk >= 1:  # wave -kk: i conj(H_kk)
-            waves[1, 2 * (n - kk)], waves[1, 2 * (n - kk) + 1] = H[1], H[0]
+            _wave(waves, n, 1, n - kk, vec2(H[1], H[0]))
 
 
 @ti.func
@@ -228,9 +239,10 @@ def _pc(par: ti.template(), i: ti.i32) -> vec2:
 
 
 @ti.kernel
-def circle_loads(vals: F2, unit: F2, par: F1, sums: F1, out: F1):
+def circle_loads(work: F1, unit: F2, par: F1, sums: F1, out: F1):
     """The loads of a recorded row from the first pass's ``sums`` and the vortices' values on the
-    n = P_NODES nodes (``vals``: rows w', dw/dt, log(s/zeta); node j at columns 2j, 2j + 1 as re, im):
+    n = P_NODES nodes (the second half of ``work``: three rows w', dw/dt, log(s/zeta) of n
+    complex each):
 
     1. the body's accelerations from the differentiated balance (MODEL.md 4, ``balance_rate``):
        I (Omega, U, V)' = -(dT/dzeta_y q Psi + b Psi' + p_v' - ext'), with the vortex impulse's
@@ -246,13 +258,28 @@ def circle_loads(vals: F2, unit: F2, par: F1, sums: F1, out: F1):
     ``out``: O_*, body frame, the means times 2 pi rho. Serial: the sums in node order."""
     ti.loop_config(serialize=True)
     for _ in range(1):  # one serial task: the loops inside run in order
-        _circle_loads(vals, unit, par, sums, out)
+        _circle_loads(work, unit, par, sums, out)
+
+
+@ti.kernel
+def row_loads(wake: F2, dZ: F2, scratch: F2, m: ti.i32, par: F1, sums: F1, series: F2, work: F1,
+              unit: F2, out: F1):
+    """One recorded row: :func:`wake_load_sums` (the waves into the first half of ``work``), the
+    inverse FFT (``kernels.fft.inverse_dft``: the node values into its second half) and
+    :func:`circle_loads`, in one launch. ``unit``: e^{2 pi i j / n}, the nodes' unit vectors and
+    the FFT's twiddles."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):  # one serial task: the passes run in order
+        _wake_load_sums(wake, dZ, scratch, m, par, sums, series, work)
+        inverse_dft(work, unit, ti.cast(par[P_NODES], ti.i32))
+        _circle_loads(work, unit, par, sums, out)
 
 
 @ti.func
-def _circle_loads(vals: ti.template(), unit: ti.template(), par: ti.template(), sums: ti.template(),
+def _circle_loads(work: ti.template(), unit: ti.template(), par: ti.template(), sums: ti.template(),
                   out: ti.template()):
     n = ti.cast(par[P_NODES], ti.i32)
+    v0 = 6 * n  # the node values: the second half of work
     uv = vec2(par[P_U], par[P_V])
     om, psi = par[P_OMEGA], par[P_PSI]
     zc = vec2(par[P_ZCX], par[P_ZCY])
@@ -310,10 +337,10 @@ def _circle_loads(vals: ti.template(), unit: ti.template(), par: ti.template(), 
         z = s + a2inv
         dFy = _c(dF, dzc) + 2.0 * al * dal * inv
         inv2, iz2 = _c(inv, inv), _c(iz, iz)
-        wp = vec2(vals[0, 2 * j], vals[0, 2 * j + 1]) + _c(bd, inv - iz) - _c(ba, iz2) - _c(bb, inv2)
-        # only Re(dw/dt) enters the pressure; log(s/zeta) is the third row of vals
-        wt = (vals[1, 2 * j] + re_mul(tA, iz) + re_mul(tB, inv) + re_mul(tE, inv2)
-              + re_mul(tD, vec2(vals[2, 2 * j], vals[2, 2 * j + 1])) + tK[0])
+        wp = vec2(work[v0 + 2 * j], work[v0 + 2 * j + 1]) + _c(bd, inv - iz) - _c(ba, iz2) - _c(bb, inv2)
+        # only Re(dw/dt) enters the pressure; log(s/zeta) is the third row of the node values
+        wt = (work[v0 + 2 * (n + j)] + re_mul(tA, iz) + re_mul(tB, inv) + re_mul(tE, inv2)
+              + re_mul(tD, vec2(work[v0 + 2 * (2 * n + j)], work[v0 + 2 * (2 * n + j) + 1])) + tK[0])
         u_s = uv + om * vec2(-z[1], z[0]) + psi * dFy
         C = 1.0 / (dF[0] * dF[0] + dF[1] * dF[1])
         A = C * _c(u_s, vec2(dF[0], -dF[1]))  # u_s / F'

@@ -107,29 +107,3 @@ def test_kernel_balance_accelerations_match_the_reference():
     err = np.abs(got - want).max(axis=0)[:3] / np.abs(want).max(axis=0)[:3]
     assert err.max() < 1e-11
 
-
-@pytest.mark.parametrize("n", [1, 12, 176, 192, 208, 1024])
-def test_inverse_fft_is_numpys_bit_for_bit(n, monkeypatch):
-    """The row's FFT, numpy's ufunc called directly, gives np.fft.ifft's bits; so does its
-    fallback (a numpy without that ufunc)."""
-    from taichi_fish.model import load_row
-
-    rng = np.random.default_rng(n)
-    W = rng.normal(size=(3, n)) + 1j * rng.normal(size=(3, n))
-    want = np.fft.ifft(W, axis=-1, norm="forward")
-    got = np.full_like(W, np.nan)
-    load_row.inverse_fft(W, got)
-    assert np.array_equal(got, want)
-    monkeypatch.setattr(load_row, "_ifft", None)
-    got[:] = np.nan
-    load_row.inverse_fft(W, got)
-    assert np.array_equal(got, want)
-
-
-def test_inverse_fft_takes_numpys_ufunc_where_it_has_one():
-    """Where numpy (2.x) has the pocketfft ufunc, the probe keeps it (else the row pays
-    np.fft.ifft's Python layer: ~10 us inside a run)."""
-    from taichi_fish.model import load_row
-
-    umath = pytest.importorskip("numpy.fft._pocketfft_umath")
-    assert load_row._pocketfft_inverse() is umath.ifft

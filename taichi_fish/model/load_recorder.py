@@ -1,7 +1,7 @@
 """What a :class:`~taichi_fish.model.simulation.Simulation` calls to record the loads of a row.
 
 The loads themselves are computed by one of two paths to the same quantities: on the CPU the
-two-kernel path of :mod:`.load_row`, elsewhere (and as the tests' reference) the step-by-step
+one-launch path of :mod:`.load_row`, elsewhere (and as the tests' reference) the step-by-step
 functions of :mod:`.loads` (``docs/loads.md``). Kept apart from both so that each depends only
 on what it uses: :mod:`.load_row` reuses :mod:`.loads`' pieces, and this module chooses.
 """

@@ -1,26 +1,27 @@
-"""The loads of one recorded row in two kernel passes and one FFT (docs/forces.md, MODEL.md 2-5).
+"""The loads of one recorded row in one kernel launch (docs/forces.md, MODEL.md 2-5).
 
 The same quantities as :func:`~taichi_fish.model.loads.pressure_loads` with
 :func:`~taichi_fish.model.loads.body_acceleration` (the reference, which the tests compare against
-to rounding), in another order of operations and with no numpy call per term:
+to rounding), in another order of operations and with no numpy call per term. The host computes
+Psi' from the gait (:func:`~taichi_fish.model.loads.input_rate`) and passes each row's inputs in
+one parameter block (the shape, the momentum system's closed forms and factors, the pose and
+velocities); ``kernels.load_row.row_loads`` then runs three serial passes:
 
-1. ``kernels.load_row.wake_load_sums``, one serial pass over the vortices: their circle-plane
-   velocities (MODEL.md 5), the sums of the vortex impulse's rate, their w' at the trailing edge
-   and the series G_k, H_k of :func:`~taichi_fish.model.loads.circle_node_sums`;
-2. host: Psi' from the gait (:func:`~taichi_fish.model.loads.input_rate`) and one inverse FFT of
-   the vortices' series onto the nodes (:func:`inverse_fft`: numpy's, without its Python layer);
-3. ``kernels.load_row.circle_loads``, one serial pass: the body accelerations from the differentiated
-   balance (MODEL.md 4, ``kernels.balance_rate``: dT/dzeta_y q in closed form), the body
-   potentials of the velocities and the accelerations, then over the nodes the body's w' and
-   dw/dt in closed form (no spectrum), the pressure and its three means, and the edge suction.
+1. over the vortices: their circle-plane velocities (MODEL.md 5), the sums of the vortex
+   impulse's rate, their w' at the trailing edge and the series G_k, H_k of
+   :func:`~taichi_fish.model.loads.circle_node_sums`, as the waves of the nodes' values;
+2. the inverse FFT of the waves onto the nodes (``kernels.fft``: the node counts are 5-smooth,
+   :func:`~taichi_fish.model.loads.fft_size`);
+3. the body accelerations from the differentiated balance (MODEL.md 4, ``kernels.balance_rate``:
+   dT/dzeta_y q in closed form), the body potentials of the velocities and the accelerations,
+   then over the nodes the body's w' and dw/dt in closed form (no spectrum), the pressure and
+   its three means, and the edge suction.
 
-The host passes each row's inputs in one parameter block (the shape, the momentum system's
-closed forms and factors, the pose and velocities), so nothing of the balance is computed in
-Python. The vortices too close for the nodes (the near poles of docs/forces.md section 4) are left
-out of the series and added as the reference adds them (``loads._near_pole_means``, in numpy). The
-buffers are kept between rows, so each launch re-binds nothing (``base.launch``).
+So nothing of the balance is computed in Python, and the row is one launch. The vortices too
+close for the nodes (the near poles of docs/forces.md section 4) are left out of the series and
+added as the reference adds them (``loads._near_pole_means``, in numpy). The buffers are kept
+between rows, so each launch re-binds nothing (``base.launch``).
 """
-
 from __future__ import annotations
 
 import math
@@ -32,53 +33,51 @@ import numpy as np
 from ..base import backend
 from .basis import Laurent
 from .inputs import Gait, Pose
+from .loads import fft_size
 
 if TYPE_CHECKING:
     from .dynamics import Evaluation
 
 
-def _pocketfft_inverse():
-    """numpy's own inverse-FFT ufunc, which ``np.fft.ifft(W, axis=-1, norm="forward", out=vals)``
-    calls with the factor 1 after its Python-level checks (~3 us a call hot, ~10 us inside a
-    run, where a row's whole FFT is ~25 us), or None where this numpy has no such ufunc (1.x)
-    or its form differs: then :func:`inverse_fft` calls ``np.fft.ifft``. A probe against
-    ``np.fft.ifft`` decides, bit for bit, once per process."""
-    try:
-        from numpy.fft import _pocketfft_umath
-
-        ufunc = _pocketfft_umath.ifft
-        probe = np.exp(1j * np.arange(24.0)).reshape(2, 12)
-        got = np.empty_like(probe)
-        ufunc(probe, 1.0, axes=[(1,), (), (1,)], out=got)
-    except (ImportError, AttributeError, TypeError, ValueError):
-        return None
-    same = np.array_equal(got, np.fft.ifft(probe, axis=-1, norm="forward"))
-    return ufunc if same else None
-
-
-_ifft = _pocketfft_inverse()
-_AXES = [(1,), (), (1,)]  # the ufunc's core axes: samples along the last axis, a scalar factor
-
-
-def inverse_fft(W: np.ndarray, out: np.ndarray) -> None:
-    """``out`` = the inverse FFT of each row of ``W`` (complex, 2-d) with no 1/n:
-    ``np.fft.ifft(W, axis=-1, norm="forward", out=out)``, bit for bit (:func:`_pocketfft_inverse`)."""
-    if _ifft is None:
-        np.fft.ifft(W, axis=-1, norm="forward", out=out)
-    else:
-        _ifft(W, 1.0, axes=_AXES, out=out)
-
-
 def smooth_node_count(zeta_c: complex, alpha: float, r_c: float, digits: float, lo: int, hi: int) -> int:
     """:func:`~taichi_fish.model.loads.smooth_nodes` in scalar arithmetic (no numpy call)."""
-    ratio = max(abs(zeta_c + alpha), abs(zeta_c)) / r_c
-    need = digits / max(-math.log(ratio), 1e-9)
-    return 2 * int(min(max(8 * math.ceil(need / 8), lo), hi))
+    return _count_of_ratio(max(abs(zeta_c + alpha), abs(zeta_c)) / r_c, digits, lo, hi)[0]
+
+
+def _count_of_ratio(ratio: float, digits: float, lo: int, hi: int) -> tuple[int, int]:
+    """The node count of the shape's radius ratio, and c = ceil(need / 8) (need = digits /
+    -ln ratio), which :class:`_NodeCount` brackets."""
+    c = math.ceil(digits / max(-math.log(ratio), 1e-9) / 8)
+    return fft_size(2 * int(min(max(8 * c, lo), hi))), c
+
+
+class _NodeCount:
+    """:func:`smooth_node_count` of the rows' shapes, computed again only where the shape's
+    radius ratio leaves the last one's bracket. The count is a function of c = ceil(need / 8),
+    which is c on exp(-digits / (8 (c - 1))) < ratio <= exp(-digits / 8c); a ratio inside that
+    bracket shrunk by 1e-12 (far beyond the log's and exp's rounding) has the last count, so
+    the log, the ceil and the table lookup (~4 us of a row inside a run) are skipped. Exact:
+    the same count as :func:`smooth_node_count` for every ratio."""
+
+    def __init__(self, digits: float, lo: int, hi: int) -> None:
+        self.rule = (digits, lo, hi)
+        self.lo = self.hi = math.nan  # the bracket (comparisons with nan fail: the first row counts)
+        self.n = 0
+
+    def __call__(self, zeta_c: complex, alpha: float, r_c: float) -> int:
+        ratio = max(abs(zeta_c + alpha), abs(zeta_c)) / r_c
+        if self.lo < ratio < self.hi:
+            return self.n
+        digits = self.rule[0]
+        self.n, c = _count_of_ratio(ratio, *self.rule)
+        self.lo = math.exp(-digits / (8 * (c - 1))) * (1 + 1e-12) if c > 1 else 0.0
+        self.hi = math.exp(-digits / (8 * c)) * (1 - 1e-12)
+        return self.n
 
 
 class RowLoads:
-    """The two kernels of one recorded row with their buffers (kept between rows, one set of
-    wave and node arrays per node count)."""
+    """The kernel of one recorded row with its buffers (kept between rows, one set of wave and
+    node arrays per node count)."""
 
     def __init__(self, digits: float, lo: int, hi: int) -> None:
         from ..base.launch import Launcher
@@ -89,9 +88,9 @@ class RowLoads:
 
         self.k = kl
         self.rule = (digits, lo, hi)  # loads.NODE_DIGITS, MIN_NODES, MAX_NODES
+        self._node_count = _NodeCount(digits, lo, hi)
         self._ref = loads  # Loads, input_rate, the near poles' pieces (loads imports this module)
-        self._sums_kernel = Launcher(kl.wake_load_sums)
-        self._loads_kernel = Launcher(kl.circle_loads)
+        self._kernel = Launcher(kl.row_loads)
         self.par = np.zeros(kl.N_PAR)
         # the row's N_PAR values go into par by one struct call (~1.5 us less than par[:] = ...,
         # and par stays the array the kernels are bound to)
@@ -121,17 +120,18 @@ class RowLoads:
         return m, w, v
 
     def _buffers(self, m: int, n: int) -> tuple[np.ndarray, ...]:
-        """The series (n/2 rows), waves W (3, n), node values, each complex one with its float
-        view (the kernels'), and the nodes' unit vectors e^{2 pi i j / n} (n, 2), for n nodes."""
+        """The series (n/2 rows), the work array of the waves and the node values (complex
+        (2, 3, n): ``kernels.fft``'s two halves) with its flat float view (the kernel's), and the
+        nodes' unit vectors e^{2 pi i j / n} (n, 2), for n nodes."""
         if self.scratch.shape[0] < m:
             self.scratch = np.zeros((max(m, 2 * self.scratch.shape[0]), 8))
         out = self._waves.get(n)
         if out is None:
-            W, vals = (np.zeros((3, n), dtype=np.complex128) for _ in range(2))
+            work = np.zeros((2, 3, n), dtype=np.complex128)
             turn = np.exp(2j * np.pi * np.arange(n) / n)
             unit = np.ascontiguousarray(np.stack([turn.real, turn.imag], axis=1))
-            out = self._waves[n] = (np.zeros((n // 2, 4)), W, W.view(np.float64), vals,
-                                    vals.view(np.float64), unit)
+            out = self._waves[n] = (np.zeros((n // 2, 4)), work, work.view(np.float64).reshape(-1),
+                                    unit)
         return out
 
     def loads(self, gait: Gait, pose: Pose, ctrl: np.ndarray, gamma: np.ndarray, ev: Evaluation,
@@ -144,11 +144,11 @@ class RowLoads:
         system = ev.system
         sh = system.shape
         r_c, zc, al, dzc = sh.r_c, sh.zeta_c, sh.alpha, sh.dzeta_c
-        n = smooth_node_count(zc, al, r_c, *self.rule)
+        n = self._node_count(zc, al, r_c)
         Om, U, V = ev.q.tolist()
         Psi = float(ev.Psi)
         m, wake, dZ = self._packed(ev, gamma)
-        series, W, W_f, vals, vals_f, unit = self._buffers(m, n)
+        series, work, work_f, unit = self._buffers(m, n)
         zeta_te = sh.zeta_te
         th0 = math.atan2(zeta_te.imag, zeta_te.real)
         phi0 = th0 + math.pi / n  # the first node's angle: the nodes are symmetric about th0
@@ -164,17 +164,14 @@ class RowLoads:
             wO.const.real, wO.const.imag, ws.a.real, ws.a.imag, ws.b.real, ws.b.imag, ws.d.real,
             ws.d.imag, rows[0][3], rows[1][3], rows[2][3], *system._factors, dPsi, ext_A,
             ext_P.real, ext_P.imag)
-        self._sums_kernel(wake, dZ, self.scratch, m, par, self.sums, series, W_f)
-        # the vortices' values on the nodes: one inverse FFT of the kernel's waves
-        inverse_fft(W, vals)
-        self._loads_kernel(vals_f, unit, par, self.sums, self.out)
+        self._kernel(wake, dZ, self.scratch, m, par, self.sums, series, work_f, unit, self.out)
         f0, f1, torque, power, s0, s1, s_torque, s_power, dO, dU, dV = self.out.tolist()
         force, suction = complex(f0, f1), complex(s0, s1)
         n_poles = 0
         near = self.sums.item(k.S_NEAR)
         if near:  # the near vortices and their images as poles, as pressure_loads takes them
             body = system.body_potential(Om, U, V, Psi)
-            pole = self._near_poles(sh, pose.theta, (Om, U, V, Psi), ev.zeta, ev.dZ, gamma, body, vals[0],
+            pole = self._near_poles(sh, pose.theta, (Om, U, V, Psi), ev.zeta, ev.dZ, gamma, body, work[1, 0],
                                     n, th0, z_cm, system.rho)
             force, torque, power = force + pole[0], torque + pole[1], power + pole[2]
             n_poles = 2 * int(near)

@@ -23,7 +23,7 @@ The derivation is in ``docs/forces.md``; in short (MODEL.md sections 2-5, every 
 
 * The vortices too close to the body for the quadrature's nodes (with their images) are taken
   out of it and integrated exactly as poles (:func:`_near_pole_means`, docs/forces.md section 4),
-  so the node count (:func:`smooth_nodes`, 176-256) does not depend on how close they come.
+  so the node count (:func:`smooth_nodes`, 180-256) does not depend on how close they come.
 
 Frames: ``force`` is world-frame (Fx + i Fy), the force of the fluid on the body; ``torque`` is
 the fluid's torque about the body's centroid z0 + e^{i theta} z_cm, counter-clockwise positive;
@@ -33,7 +33,7 @@ the fluid's torque about the body's centroid z0 + e^{i theta} z_cm, counter-cloc
 (MODEL.md section 4, Lamb and vortex impulse), the independent cross-check of the tests.
 
 A run's rows go through :class:`~.load_recorder.LoadRecorder`, which on the CPU computes them in
-two kernel passes (:mod:`taichi_fish.model.load_row`, the same quantities to rounding); the
+one kernel launch (:mod:`taichi_fish.model.load_row`, the same quantities to rounding); the
 functions here are its step-by-step reference (:meth:`~.load_recorder.LoadRecorder.reference`,
 which ``tests/test_load_row.py`` compares with it on recorded runs). The run's summary (work,
 energy per distance) is in ``load_summary``.
@@ -41,6 +41,7 @@ energy per distance) is in ``load_summary``.
 
 from __future__ import annotations
 
+import bisect
 import cmath
 import functools
 from dataclasses import dataclass
@@ -487,8 +488,21 @@ def wake_sources(zeta: np.ndarray, gamma: np.ndarray, zeta_dot: np.ndarray,
 def smooth_nodes(shape: Shape) -> int:
     """Quadrature nodes of the smooth part of the integrands: twice the shape's own
     :func:`node_count` (the near poles read Fourier coefficients of smooth factors up to half the
-    node count, docs/forces.md section 4): 176 at zeta_y = 0, 192 at 0.2, 256 at 0.5."""
-    return 2 * node_count(shape, np.zeros(0))
+    node count, docs/forces.md section 4), rounded up to :func:`fft_size`: 180 at zeta_y = 0,
+    192 at 0.2, 256 at 0.5."""
+    return fft_size(2 * node_count(shape, np.zeros(0)))
+
+
+#: The even 5-smooth integers 2^a 3^b 5^c (a >= 1) up to 2 MAX_NODES, ascending.
+_FFT_SIZES = sorted(2**a * 3**b * 5**c for a in range(1, 16) for b in range(10) for c in range(7)
+                    if 2**a * 3**b * 5**c <= 2 * MAX_NODES)
+
+
+def fft_size(n: int) -> int:
+    """The smallest even 5-smooth integer >= n (n <= 2 MAX_NODES): a node count whose FFT the
+    recorded row's kernel (``kernels.fft``) takes in radix-4, 2, 3 and 5 stages. At most 10 % more
+    nodes than n at n >= 128 (more nodes only resolve more)."""
+    return _FFT_SIZES[bisect.bisect_left(_FFT_SIZES, n)]
 
 
 def _node_need(ratio: np.ndarray) -> np.ndarray:
