@@ -9,7 +9,9 @@ samples x_{r + M t}, t < L; stage s + 1 combines p of them (M' = M / p):
     Y'_{k + L v, r} = sum_u e^{2 pi i u v / p} e^{2 pi i u k / (p L)} Y_{k, r + M' u},
 
 so the result comes out in natural order, with no bit reversal. Radices 2, 3, 4 and 5 have their
-butterflies written out; another prime p sums its p terms directly (p^2 products a group: the
+butterflies and loops written out (one function of a static radix, its values in Taichi
+matrices, made the front end, which runs in every process, ~0.35 s slower); another prime p
+sums its p terms directly (p^2 products a group: the
 loads' node counts are 5-smooth, ``taichi_fish.model.loads.fft_size``, so only a caller with
 another n takes that branch).
 
