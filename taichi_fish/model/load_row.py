@@ -22,6 +22,7 @@ close for the nodes (the near poles of docs/forces.md section 4) are left out of
 added as the reference adds them (``loads._near_pole_means``, in numpy). The buffers are kept
 between rows, so each launch re-binds nothing (``base.launch``).
 """
+
 from __future__ import annotations
 
 import math
@@ -31,6 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..base import backend
+from . import loads
 from .basis import Laurent
 from .inputs import Gait, Pose
 from .loads import fft_size
@@ -81,7 +83,6 @@ class RowLoads:
 
     def __init__(self, digits: float, lo: int, hi: int) -> None:
         from ..base.launch import Launcher
-        from . import loads
 
         backend.ensure()  # a library call before any run starts Taichi on the CPU
         from ..kernels import load_row as kl
@@ -89,7 +90,7 @@ class RowLoads:
         self.k = kl
         self.rule = (digits, lo, hi)  # loads.NODE_DIGITS, MIN_NODES, MAX_NODES
         self._node_count = _NodeCount(digits, lo, hi)
-        self._ref = loads  # Loads, input_rate, the near poles' pieces (loads imports this module)
+        self._ref = loads  # Loads, input_rate, the near poles' pieces
         self._kernel = Launcher(kl.row_loads)
         self.par = np.zeros(kl.N_PAR)
         # the row's N_PAR values go into par by one struct call (~1.5 us less than par[:] = ...,
