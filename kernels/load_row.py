@@ -76,10 +76,10 @@ def _series_term(p: vec2, w: ti.math.vec3) -> V4:
 
 
 @ti.func
-def _wave(waves: ti.template(), n: ti.i32, row: ti.i32, i: ti.i32, v: vec2):
-    """Wave i of row ``row`` of the flat (3 rows of n complex) ``waves``."""
+def _wave(work: ti.template(), n: ti.i32, row: ti.i32, i: ti.i32, v: vec2):
+    """Wave i of row ``row`` of the waves, the first half of ``work`` (3 rows of n complex)."""
     e = 2 * (row * n + i)
-    waves[e], waves[e + 1] = v[0], v[1]
+    work[e], work[e + 1] = v[0], v[1]
 
 
 @ti.kernel
@@ -110,7 +110,7 @@ def wake_load_sums(wake: F2, dZ: F2, scratch: F2, m: ti.i32, par: F1, sums: F1, 
 @ti.func
 def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template(), m: ti.i32,
                     par: ti.template(), sums: ti.template(), series: ti.template(),
-                    waves: ti.template()):
+                    work: ti.template()):
     th = par[P_THETA]
     rot = vec2(ti.cos(th), -ti.sin(th))
     uv = vec2(par[P_U], par[P_V])
@@ -199,10 +199,10 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template
     sums[S_KINETIC] = s_kin
     sums[S_NEAR] = near
     sums[S_TERMS] = ti.cast(longest, ti.f64)
-    # the waves (all n of the three rows written: the rest zero)
+    # the waves, the first half of work (all n of the three rows written: the rest zero)
     n = ti.cast(n_nodes, ti.i32)
     for e in range(6 * n):
-        waves[e] = 0.0
+        work[e] = 0.0
     e1 = vec2(ti.cos(par[P_PHI0]), -ti.sin(par[P_PHI0]))  # e^{-i phi0}
     # the third row: log(s/zeta) = log(1 + zeta_c/zeta) = sum_k (-1)^(k+1) (zeta_c/zeta)^k / k on
     # the nodes (|zeta_c| < r_c: zeta_c/zeta = (zeta_c e^{-i phi0}/r_c) e^{-i 2 pi j/n} at wave -k),
@@ -212,25 +212,25 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template
     k = 1
     sign = 1.0
     while k < n and pk[0] * pk[0] + pk[1] * pk[1] > 1e-36 * k * k:
-        _wave(waves, n, 2, n - k, vec2(sign * pk[0] / k, sign * pk[1] / k))
+        _wave(work, n, 2, n - k, vec2(sign * pk[0] / k, sign * pk[1] / k))
         pk = _c(pk, zr)
         k += 1
         sign = -sign
     e2 = _c(e1, e1)
     if longest > 0:
         # i conj(G_-1) e^{-i phi0}, G_-1 = -sum gamma / r_c over the series' vortices (real)
-        _wave(waves, n, 0, n - 1, vec2(s_g_series / r * e1[1], -s_g_series / r * e1[0]))
+        _wave(work, n, 0, n - 1, vec2(s_g_series / r * e1[1], -s_g_series / r * e1[0]))
     neg = ti.min(longest + 1, half)
     for kk in range(longest):
         G = vec2(series[kk, 0], series[kk, 1])
         H = vec2(series[kk, 2], series[kk, 3])
-        _wave(waves, n, 0, kk, vec2(-G[1], G[0]))  # i G
-        _wave(waves, n, 1, kk, vec2(H[1], -H[0]))  # -i H
+        _wave(work, n, 0, kk, vec2(-G[1], G[0]))  # i G
+        _wave(work, n, 1, kk, vec2(H[1], -H[0]))  # -i H
         if kk + 1 < neg:  # wave -(kk + 2): i e^{-2 i phi0} conj(G_kk)
             t = _c(e2, vec2(G[0], -G[1]))
-            _wave(waves, n, 0, n - 2 - kk, vec2(-t[1], t[0]))
+            _wave(work, n, 0, n - 2 - kk, vec2(-t[1], t[0]))
         if kk >= 1:  # wave -kk: i conj(H_kk)
-            _wave(waves, n, 1, n - kk, vec2(H[1], H[0]))
+            _wave(work, n, 1, n - kk, vec2(H[1], H[0]))
 
 
 @ti.func
