@@ -44,6 +44,7 @@ from __future__ import annotations
 import bisect
 import cmath
 import functools
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -636,15 +637,30 @@ def shed_impulse(system: MomentumSystem, theta: float, q_before: np.ndarray, q_a
 
     Minus the jump of the fluid impulse: the potential part M (Omega, U, V) changes with the body
     velocities, the wake gains the new vortex's impulse gamma_n (A_n, P_n). Returns the world-frame
-    linear impulse and the angular impulse about the centroid (CCW positive).
+    linear impulse and the angular impulse about the centroid (CCW positive). In Python scalars
+    (one vortex, a 3-vector: numpy's small arrays cost ~60 us here, at every shed of a run that
+    records its loads); the same quantities as the arrays to rounding (tests/test_loads.py).
     """
-    M = system.M
-    dq = np.asarray(q_after, dtype=np.float64)[:3] - np.asarray(q_before, dtype=np.float64)[:3]
-    A_n, P_n = vortex_impulse(system, np.array([zeta_n]), np.array([1.0]))
-    dP_fluid = complex(M[1, :3] @ dq, M[2, :3] @ dq) + gamma_n * P_n
-    dA_fluid = float(M[0, :3] @ dq) + gamma_n * A_n
-    angular = -dA_fluid + float(np.imag(np.conj(system.shape.z_cm) * dP_fluid))
-    return complex(-np.exp(1j * theta) * dP_fluid), angular
+    (a0, a1, a2, _), (x0, x1, x2, _), (y0, y1, y2, _) = system._M[:3]  # the added mass's rows
+    dO, dU, dV = (float(a) - float(b) for a, b in zip(q_after[:3], q_before[:3], strict=True))
+    A_n, P_n = unit_vortex_impulse(system, complex(zeta_n))
+    dP_fluid = complex(x0 * dO + x1 * dU + x2 * dV, y0 * dO + y1 * dU + y2 * dV) + gamma_n * P_n
+    dA_fluid = a0 * dO + a1 * dU + a2 * dV + gamma_n * A_n
+    angular = -dA_fluid + (system.shape.z_cm.conjugate() * dP_fluid).imag
+    return -cmath.exp(1j * theta) * dP_fluid, angular
+
+
+def unit_vortex_impulse(system: MomentumSystem, zeta: complex) -> tuple[float, complex]:
+    """:func:`~taichi_fish.model.momentum.vortex_impulse` of one vortex of unit strength at
+    ``zeta`` (circle plane), in Python complex arithmetic (MODEL.md section 4)."""
+    sh, w = system.shape, system.w_Omega
+    r2 = sh.r_c**2
+    s = zeta + sh.zeta_c
+    w_zeta = w.a / zeta + w.b / s + w.d * cmath.log(s / zeta) + w.const
+    z = s + sh.alpha**2 / s  # F(zeta)
+    P = 2j * math.pi * system.rho * (zeta - r2 / zeta.conjugate())
+    A = system.rho * (2 * math.pi * w_zeta.imag + math.pi * abs(z) ** 2)
+    return A, P
 
 
 #: Time step of the central difference of the gait's Psi along the state (Psi' is an input rate).
