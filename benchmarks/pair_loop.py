@@ -48,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
 
     backend.init("cpu")
     import taichi as ti
+
     from taichi_fish.kernels import wake
 
     F2 = wake.F2

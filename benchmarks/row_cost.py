@@ -66,9 +66,9 @@ def seeking_run():
 def cases(n: int) -> dict:
     """The timed callables at a state of the Fig. 4 run holding about ``n`` vortices."""
     import numpy as np
-    from taichi_fish.kernels import fft
 
     from taichi_fish.base.launch import Launcher
+    from taichi_fish.kernels import fft
     from taichi_fish.model.loads import input_rate
 
     sim = seeking_run()

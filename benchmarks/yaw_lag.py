@@ -58,7 +58,6 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
 
     from taichi_fish.fields import CallableField
-
     from taichi_fish.running import config
     from taichi_fish.running.runner import build
     from taichi_fish.steering.laws import PaperLaw

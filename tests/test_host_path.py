@@ -79,7 +79,6 @@ def test_launcher_binds_taichi_ndarrays_as_the_public_call_does(rng):
     """The GPU layout's buffers (``model.buffers``, Taichi ndarrays) mixed with numpy arrays:
     the same bits as Taichi's own call, a new ndarray object re-bound, a wrong one refused."""
     from taichi_fish.kernels import wake
-
     from taichi_fish.model import buffers
 
     launch = Launcher(wake.wake_geometry)

@@ -147,9 +147,8 @@ def test_params_and_results_carry_their_values(owned):
 
 
 def test_launcher_returns_what_the_public_call_returns(rng):
-    from taichi_fish.kernels.buffers import BLOCK, read_results, wake_row_sums
-
     from taichi_fish.base.launch import Launcher
+    from taichi_fish.kernels.buffers import BLOCK, read_results, wake_row_sums
 
     host = rng.normal(0, 1, (8, 3 * BLOCK))
     wake = buffers.empty(host.shape, True)

@@ -121,7 +121,6 @@ def test_wake_row_sums_kernel_equals_numpy(rng):
     """The Taichi-owned layout's impulse sums (blocks in parallel, then serially) against
     numpy's, to rounding, and the same bits on a rerun."""
     from taichi_fish.kernels.buffers import BLOCK, wake_row_sums
-
     from taichi_fish.model import buffers
 
     n, cap = 3 * BLOCK + 17, 4 * BLOCK
