@@ -24,6 +24,7 @@ from . import balance_rate as br
 from .complex_ops import cconj, cinv1, mul_i, re_mul, vec2
 from .complex_ops import cmul as _c
 from .fft import inverse_dft
+from .loads import add_group_terms
 from .wake import GAMMA, WAKE_ROWS, ZETA_IM, ZETA_RE  # noqa: F401 (WAKE_ROWS: load_row's layout)
 
 F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
@@ -61,18 +62,13 @@ N_SUMS = 18
 
 @ti.func
 def _series_start(scratch: ti.template(), j: ti.i32, m: ti.i32):
-    """Vortex j's series start p, ratio x and weights (g, Re h, Im h); zero past the end."""
-    p, x, w = vec2(0.0, 0.0), vec2(0.0, 0.0), ti.math.vec3(0.0, 0.0, 0.0)
+    """Vortex j's series start p and ratio x as (p, x) and its weights (g, Re h, Im h, 0), as
+    ``kernels.loads.add_group_terms`` takes them; zero past the end."""
+    px, w = V4(0.0, 0.0, 0.0, 0.0), V4(0.0, 0.0, 0.0, 0.0)
     if j < m:
-        p, x = vec2(scratch[j, 0], scratch[j, 1]), vec2(scratch[j, 2], scratch[j, 3])
-        w = ti.math.vec3(scratch[j, 4], scratch[j, 5], scratch[j, 6])
-    return p, x, w
-
-
-@ti.func
-def _series_term(p: vec2, w: ti.math.vec3) -> V4:
-    """(g p, h p) as (re, im, re, im)."""
-    return V4(w[0] * p[0], w[0] * p[1], w[1] * p[0] - w[2] * p[1], w[1] * p[1] + w[2] * p[0])
+        px = V4(scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3])
+        w = V4(scratch[j, 4], scratch[j, 5], scratch[j, 6], 0.0)
+    return px, w
 
 
 @ti.func
@@ -170,23 +166,18 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template
         scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3] = -iz[0], -iz[1], x[0], x[1]
         scratch[j, 4], scratch[j, 5], scratch[j, 6], scratch[j, 7] = g, gzd[0], gzd[1], ti.cast(terms, ti.f64)
     # four vortices at a time (as circle_series: four independent running powers per term, the
-    # group's longest series), each term of G and H summed in vortex order
+    # group's longest series), each term of G and H summed in vortex order (add_group_terms)
     for grp in range((m + 3) // 4):
         j = 4 * grp
         n_k = 0
         for i in ti.static(range(4)):
             if j + i < m:
                 n_k = ti.max(n_k, ti.cast(scratch[j + i, 7], ti.i32))
-        p0, x0, w0 = _series_start(scratch, j, m)
-        p1, x1, w1 = _series_start(scratch, j + 1, m)
-        p2, x2, w2 = _series_start(scratch, j + 2, m)
-        p3, x3, w3 = _series_start(scratch, j + 3, m)
-        for kk in range(n_k):
-            t = ((_series_term(p0, w0) + _series_term(p1, w1))
-                 + (_series_term(p2, w2) + _series_term(p3, w3)))
-            for c in ti.static(range(4)):
-                series[kk, c] += t[c]
-            p0, p1, p2, p3 = _c(p0, x0), _c(p1, x1), _c(p2, x2), _c(p3, x3)
+        p0, w0 = _series_start(scratch, j, m)
+        p1, w1 = _series_start(scratch, j + 1, m)
+        p2, w2 = _series_start(scratch, j + 2, m)
+        p3, w3 = _series_start(scratch, j + 3, m)
+        add_group_terms(series, n_k, p0, p1, p2, p3, w0, w1, w2, w3)
     for c in ti.static(range(2)):
         sums[S_GZD + c] = s_gzd[c]
         sums[S_GZD_IZ2 + c] = s_iz2[c]

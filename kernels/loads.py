@@ -46,6 +46,22 @@ def _next(p: V4) -> V4:
     return V4(p[0] * p[2] - p[1] * p[3], p[0] * p[3] + p[1] * p[2], p[2], p[3])
 
 
+@ti.func
+def add_group_terms(out: ti.template(), n_k: ti.i32, p0: V4, p1: V4, p2: V4, p3: V4, w0: V4,
+                    w1: V4, w2: V4, w3: V4):
+    """out[k] += the k-th terms of four sources' series, k < n_k, summed in source order: each
+    source's start p (its k = 0 term, then its ratio x) and weights w (g, Re h, Im h, unused)."""
+    q0, q1, q2, q3 = p0, p1, p2, p3
+    for k in range(n_k):
+        t = (_term(q0, w0) + _term(q1, w1)) + (_term(q2, w2) + _term(q3, w3))
+        for c in ti.static(range(4)):
+            out[k, c] += t[c]
+        q0 = _next(q0)
+        q1 = _next(q1)
+        q2 = _next(q2)
+        q3 = _next(q3)
+
+
 @ti.kernel
 def circle_series(sources: F2, weights: F2, terms: I1, r: ti.f64, out: F2):
     m = sources.shape[0]
@@ -60,11 +76,4 @@ def circle_series(sources: F2, weights: F2, terms: I1, r: ti.f64, out: F2):
             p1, w1 = _start(sources, weights, j + 1, r)
             p2, w2 = _start(sources, weights, j + 2, r)
             p3, w3 = _start(sources, weights, j + 3, r)
-            for k in range(n_k):
-                t = (_term(p0, w0) + _term(p1, w1)) + (_term(p2, w2) + _term(p3, w3))
-                for c in ti.static(range(4)):
-                    out[k, c] += t[c]
-                p0 = _next(p0)
-                p1 = _next(p1)
-                p2 = _next(p2)
-                p3 = _next(p3)
+            add_group_terms(out, n_k, p0, p1, p2, p3, w0, w1, w2, w3)
