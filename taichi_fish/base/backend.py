@@ -2,7 +2,9 @@
 
 Every entry point (``Simulation``, the CLI, benchmarks, tests) calls :func:`init` before the
 first kernel launch. Taichi is started once per process with f64 as the default float type and
-the offline cache on, so kernels compiled in one run load from disk in the next.
+the offline cache on, so kernels compiled in one run load from disk in the next; the memos of
+``base.frontend`` spare the Python front-end that Taichi runs before it reads that cache its
+repeated work.
 
 Taichi 1.7 prints two lines of its own to stdout: a version banner when ``taichi._lib.utils``
 is first imported (skipped when the environment variable ``ENABLE_TAICHI_HEADER_PRINT`` is
@@ -63,7 +65,10 @@ def init(arch: str = "cpu", cpu_threads: int | None = None) -> str:
     extra = {"cpu_max_num_threads": int(cpu_threads)} if cpu_threads else {}
     import taichi as ti
 
+    from . import frontend
+
     _clear_stale_cache_lock(ti)
+    frontend.install()  # the front-end's repeated source lookups, done once (base/frontend.py)
 
     # ti.init prints "[Taichi] Starting on arch=..." with print(); warnings still reach stderr
     # through Taichi's logger (log_level WARN).
