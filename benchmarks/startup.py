@@ -15,7 +15,7 @@ right after Taichi starts). Prints per case the median over ``--runs`` processes
 
 The offline cache is warmed by one process first, so no case compiles.
 
-    python benchmarks/startup.py [--runs 7] [--t-end 0.003] [--scenario PATH] [--json]
+    python benchmarks/startup.py [--runs 7] [--t-end 0.003] [--scenario PATH] [--json] [--key K]
 """
 
 from __future__ import annotations
@@ -90,6 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t-end", type=float, default=0.003, help="simulated time of each process's run")
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "source_seeking.toml"))
     ap.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None, metavar="PATH")
+    ap.add_argument("--key", default="startup", help="results.json key (default startup)")
     ap.add_argument("--child", choices=("memo", "plain"), help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -112,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         from _results import merge
 
-        merge("startup", {"scenario": Path(args.scenario).name, "t_end": args.t_end, "runs": args.runs,
+        merge(args.key, {"scenario": Path(args.scenario).name, "t_end": args.t_end, "runs": args.runs,
                           "median_s": med, "per_process_s": per}, args.json)
     return 0
 
