@@ -12,9 +12,10 @@ can look its compiled code up, and Taichi 1.7 does two things there that repeat 
 
 :func:`install` wraps both in memos keyed on everything their results depend on (the node's
 position and class, the source lines it spans, the function's code object), so they return the
-same strings and lines as before, computed once. Error messages are unchanged
-(tests/test_frontend.py). Where these Taichi internals are missing, nothing is installed. The
-saving is about a third of the front-end's time (``benchmarks/startup.py``).
+same strings and lines as before, computed once, for every kernel of the process (a user's own
+too). Error messages are unchanged (tests/test_frontend.py). Where these Taichi internals are
+missing, nothing is installed. The saving is about a third of the front-end's time, ~0.25 s a
+process (``benchmarks/startup.py``).
 """
 
 from __future__ import annotations
