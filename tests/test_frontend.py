@@ -39,7 +39,7 @@ def _fails(a: F1):
 
 
 def _compile_error() -> str:
-    with pytest.raises(Exception) as err:
+    with pytest.raises(ti.TaichiCompilationError) as err:
         _fails(np.zeros(1))
     return str(err.value)
 
