@@ -3,10 +3,11 @@
 Each kernel a process launches is first built from its Python source into Taichi's front-end IR,
 and only then is its compiled code read from the offline cache; that build is done again in
 every process. This script starts fresh processes, alternated, each of which builds a scenario
-(``--scenario``, default the Fig. 4 one at dt = 1e-3 with a row every step, the loads on) and
-runs its first steps (``--t-end``, every kernel of a step and a recorded row launched), with the
-memos of ``taichi_fish.base.frontend`` (the default) and without them (``frontend.uninstall()``
-right after Taichi starts). Prints per case the median over ``--runs`` processes of:
+(``--scenario``, default ``row_cost.py``'s seeking run: the Fig. 4 scenario at dt = 1e-3 with a
+row every step, the loads on) and runs its first steps (``--t-end``, every kernel of a step and a
+recorded row launched), with the memos of ``taichi_fish.base.frontend`` (the default) and without
+them (``frontend.uninstall()`` right after Taichi starts). Prints per case the median over
+``--runs`` processes of:
 
 - ``Taichi start``: ``backend.init`` (importing and starting Taichi);
 - ``first steps``: the first ``--t-end`` of the run, nearly all of it the kernels' front-end
@@ -35,6 +36,9 @@ sys.path.insert(0, str(HERE))
 from _results import cpu_model  # noqa: E402
 
 CASES = ("with the memos", "Taichi's own front-end")
+#: the default --scenario: row_cost.py's seeking run (the Fig. 4 scenario at dt = 1e-3, a row
+#: every step, the loads on)
+SEEKING = "seeking"
 
 
 def child(memo: bool, scenario: str, t_end: float) -> dict[str, float]:
@@ -62,15 +66,20 @@ def child(memo: bool, scenario: str, t_end: float) -> dict[str, float]:
                 row[0] += time.perf_counter() - c0
 
     launch.Launcher._prepare = timed_prepare
-    cfg = config.load(Path(scenario))
-    if Path(scenario).name == "source_seeking.toml":  # the loads' benchmarks' run
-        cfg["integrator"]["dt"] = 1e-3
-        cfg["output"]["every"] = 0.0
-    sim = build(config.resolve(cfg))
+    if scenario == SEEKING:
+        from row_cost import seeking_run  # the loads' benchmarks' run (benchmarks/ on the path)
+
+        sim = seeking_run()
+    else:
+        sim = build(config.resolve(config.load(Path(scenario))))
     t2 = time.perf_counter()
     sim.run(t_end)
     t3 = time.perf_counter()
     return {"Taichi start": t1 - t0, "build": t2 - t1, "first steps": t3 - t2, "row kernel": row[0]}
+
+
+def _name(scenario: str) -> str:
+    return "source_seeking.toml, dt = 1e-3, a row every step" if scenario == SEEKING else Path(scenario).name
 
 
 def run_child(memo: bool, scenario: str, t_end: float) -> dict[str, float]:
@@ -88,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=7, help="processes per case, alternated (default 7)")
     ap.add_argument("--t-end", type=float, default=0.003, help="simulated time of each process's run")
-    ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "source_seeking.toml"))
+    ap.add_argument("--scenario", default=SEEKING,
+                    help=f"a scenario file, or {SEEKING!r} (default): row_cost.py's seeking run")
     ap.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None, metavar="PATH")
     ap.add_argument("--key", default="startup", help="results.json key (default startup)")
     ap.add_argument("--child", choices=("memo", "plain"), help=argparse.SUPPRESS)
@@ -105,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
             per[case].append(run_child(case == CASES[0], args.scenario, args.t_end))
     keys = ("Taichi start", "first steps", "row kernel", "process")
     med = {c: {k: statistics.median(r[k] for r in rs) for k in keys} for c, rs in per.items()}
-    print(f"{Path(args.scenario).name}, first {args.t_end:g} s of the run, median of {args.runs} "
+    print(f"{_name(args.scenario)}, first {args.t_end:g} s of the run, median of {args.runs} "
           f"processes per case, alternated ({cpu_model()}, {os.cpu_count()} CPUs)")
     print(f"{'case':<24}" + "".join(f"{k:>15}" for k in keys))
     for c in CASES:
@@ -113,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         from _results import merge
 
-        merge(args.key, {"scenario": Path(args.scenario).name, "t_end": args.t_end, "runs": args.runs,
+        merge(args.key, {"scenario": _name(args.scenario), "t_end": args.t_end, "runs": args.runs,
                           "median_s": med, "per_process_s": per}, args.json)
     return 0
 
