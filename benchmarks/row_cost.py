@@ -111,7 +111,7 @@ def cases(n: int) -> dict:
     k = rl.k
     passes = {name: Launcher(f) for name, f in
               (("vortex", k.wake_load_sums), ("fft", fft.inverse_dft_rows), ("node", k.circle_loads))}
-    passes["vortex"](wake, dZ, rl.scratch, m, rl.par, rl.sums, series, work_f)
+    passes["vortex"](wake, dZ, rl.lengths, m, rl.par, rl.sums, series, work_f)
     waves, fft_work = work_f.copy(), work_f.copy()  # the FFT overwrites its input: from a copy
 
     def fft_pass() -> None:
@@ -126,9 +126,9 @@ def cases(n: int) -> dict:
             "loads": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev, None, dctrl),
             "loads, Psi' of three gait calls": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev),
             "row, no loads": row_no_loads,
-            "row kernel": lambda: rl._kernel(wake, dZ, rl.scratch, m, rl.par, rl.sums, series, work_f,
+            "row kernel": lambda: rl._kernel(wake, dZ, rl.lengths, m, rl.par, rl.sums, series, work_f,
                                              unit, rl.out),
-            "vortex pass": lambda: passes["vortex"](wake, dZ, rl.scratch, m, rl.par, rl.sums,
+            "vortex pass": lambda: passes["vortex"](wake, dZ, rl.lengths, m, rl.par, rl.sums,
                                                     series, work_f),
             "inverse FFT": fft_pass,
             "node pass": lambda: passes["node"](work_f, unit, rl.par, rl.sums, rl.out),

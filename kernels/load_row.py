@@ -3,19 +3,20 @@
 
 1. :func:`wake_load_sums`, over the vortices: their circle-plane velocities, the sums of the
    vortex impulse's rate and of w' at the trailing edge, and the series of the wake on the body
-   circle (as ``kernels.loads.circle_series``, four vortices at a time) turned into the waves of
-   an inverse FFT onto the nodes;
+   circle (the terms of ``kernels.loads.circle_series``, summed over blocks of BLOCK vortices in
+   vectorised loops) turned into the waves of an inverse FFT onto the nodes;
 2. the inverse FFT of the waves onto the nodes (``kernels.fft``);
 3. :func:`circle_loads`: the body's accelerations from the differentiated balance
    (``kernels.balance_rate``), then over the nodes the pressure and its three means, and the
    edge suction (MODEL.md sections 3-5, docs/forces.md).
 
 The passes read one parameter block ``par`` (P_* below) and run serially, so every sum is taken
-in one order, bit for bit the same at every call. Each pass is a kernel of its own too (the
-benchmarks time them apart). The waves and the node values are the two halves of one flat
-float64 work array, ``kernels.fft``'s layout: each three rows of n complex values (re, im), row
-after row; the first pass writes the waves into the first half, the FFT leaves the node values
-in the second.
+in one order, bit for bit the same at every call (the vectorised loops' sums in the order of
+their vector lanes: another rounding than one vortex after another, the same at every call).
+Each pass is a kernel of its own too (the benchmarks time them apart). The waves and the node
+values are the two halves of one flat float64 work array, ``kernels.fft``'s layout: each three
+rows of n complex values (re, im), row after row; the first pass writes the waves into the
+first half, the FFT leaves the node values in the second.
 """
 
 import taichi as ti
@@ -24,12 +25,14 @@ from . import balance_rate as br
 from .complex_ops import cconj, cinv1, mul_i, re_mul, vec2
 from .complex_ops import cmul as _c
 from .fft import inverse_dft
-from .loads import add_group_terms
 from .wake import GAMMA, WAKE_ROWS, ZETA_IM, ZETA_RE  # noqa: F401 (WAKE_ROWS: load_row's layout)
 
 F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
-V4 = ti.types.vector(4, ti.f64)
+#: Vortices per block of the first pass: its loops run over a block's local arrays, which LLVM
+#: vectorises four lanes wide and eight deep (32 at a time on AVX2; fewer leave the vector loop).
+BLOCK = 32
+LOCAL = ti.types.vector(BLOCK, ti.f64)
 
 # Parameters ``par`` (F1) of both kernels, by index: the pose angle theta, the body velocities, the
 # shape (zeta_c, alpha and their zeta_y-rates, r_c), the node count n, the first node's angle and
@@ -61,14 +64,9 @@ N_SUMS = 18
 
 
 @ti.func
-def _series_start(scratch: ti.template(), j: ti.i32, m: ti.i32):
-    """Vortex j's series start p and ratio x as (p, x) and its weights (g, Re h, Im h, 0), as
-    ``kernels.loads.add_group_terms`` takes them; zero past the end."""
-    px, w = V4(0.0, 0.0, 0.0, 0.0), V4(0.0, 0.0, 0.0, 0.0)
-    if j < m:
-        px = V4(scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3])
-        w = V4(scratch[j, 4], scratch[j, 5], scratch[j, 6], 0.0)
-    return px, w
+def _local() -> LOCAL:
+    """A block's local array (indexed at run time: Taichi keeps it on the stack)."""
+    return LOCAL(0.0)
 
 
 @ti.func
@@ -79,32 +77,32 @@ def _wave(work: ti.template(), n: ti.i32, row: ti.i32, i: ti.i32, v: vec2):
 
 
 @ti.kernel
-def wake_load_sums(wake: F2, dZ: F2, scratch: F2, m: ti.i32, par: F1, sums: F1, series: F2,
+def wake_load_sums(wake: F2, dZ: F2, lengths: F1, m: ti.i32, par: F1, sums: F1, series: F2,
                    work: F1):
-    """Per vortex j < m of the packed ``wake`` (``kernels.wake`` rows: zeta at rows ZETA_RE,
-    ZETA_IM and gamma at GAMMA, column j; a step's k1 leaves it in ``WakeStepper.wake1``) with
-    its world-frame velocity ``dZ`` (row j as re, im: ``WakeStepper.K1``), ``scratch`` (>= m, 8)
-    holding each vortex's series start, ratio, weights and length: the
-    circle-plane velocity zeta' = (z' - dF/dzeta_y Psi)/F', z' = e^{-i theta} dZ - (U + iV) -
-    i Omega z (MODEL.md 5), the sums of the vortex impulse's rate (``sums``, S_*), the vortices'
-    w' at the trailing edge and, for each vortex that the nodes resolve (2 NODE_DIGITS /
-    ln(|zeta|/r_c) <= P_NODES, NODE_DIGITS = P_DIGITS; the others are counted in S_NEAR), its
-    terms of the series of ``circle_series`` turned by the first node's angle phi0,
-    G_k e^{i k phi0} (weight gamma) and H_k e^{i k phi0} (gamma zeta'), ceil(need/2) + 1 of them
-    (at most n/2), into ``series`` (n/2 rows, zeroed here); then the waves of ``circle_node_sums``
-    on the nodes, turned by phi0, into the first half of ``work`` (three rows of n complex: w', dw/dt and
-    log(s/zeta) of the body's dw/dt; wave m at m mod n), whose inverse FFT (no 1/n) is the
-    vortices' values on the nodes (and the log's): with the series'
+    """Per vortex j < m of the packed ``wake`` (``kernels.wake`` rows: zeta at rows ZETA_RE, ZETA_IM
+    and gamma at GAMMA, column j; a step's k1 leaves it in ``WakeStepper.wake1``) with its
+    world-frame velocity ``dZ`` (row j as re, im: ``WakeStepper.K1``), into ``lengths`` (>= m)
+    each vortex's number of series terms (0 for a near one): the circle-plane velocity zeta' =
+    (z' - dF/dzeta_y Psi)/F', z' = e^{-i theta} dZ - (U + iV) - i Omega z (MODEL.md 5), the
+    sums of the vortex impulse's rate (``sums``, S_*), the vortices' w' at the trailing edge
+    and, for each vortex that the nodes resolve (2 NODE_DIGITS / ln(|zeta|/r_c) <= P_NODES,
+    NODE_DIGITS = P_DIGITS; the others are counted in S_NEAR), its terms of the series of
+    ``circle_series`` turned by the first node's angle phi0, G_k e^{i k phi0} (weight gamma)
+    and H_k e^{i k phi0} (gamma zeta'), ceil(need/2) + 1 of them (at most n/2; its running
+    power held after its last), into ``series`` (n/2 rows, zeroed here); then the waves of
+    ``circle_node_sums`` on the nodes, turned by phi0, into the first half of ``work`` (three
+    rows of n complex: w', dw/dt and log(s/zeta) of the body's dw/dt; wave m at m mod n), whose
+    inverse FFT (no 1/n) is the vortices' values on the nodes (and the log's): with the series'
     G~_k = G_k e^{i k phi0}, w' has i G~_k at k >= 0, i conj(G~_(m-1)) e^{-2 i phi0} at -(m+1)
     and i conj(G_-1) e^{-i phi0} at -1 (G_-1 = -sum gamma / r_c over the series' vortices),
-    dw/dt -i H~_k at k >= 0 and i conj(H~_(m+1)) at -(m+1). Serial: every sum in vortex order."""
+    dw/dt -i H~_k at k >= 0 and i conj(H~_(m+1)) at -(m+1). Serial: the blocks in vortex order."""
     ti.loop_config(serialize=True)
     for _ in range(1):  # one serial task: the loops inside run in order
-        _wake_load_sums(wake, dZ, scratch, m, par, sums, series, work)
+        _wake_load_sums(wake, dZ, lengths, m, par, sums, series, work)
 
 
 @ti.func
-def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template(), m: ti.i32,
+def _wake_load_sums(wake: ti.template(), dZ: ti.template(), lengths: ti.template(), m: ti.i32,
                     par: ti.template(), sums: ti.template(), series: ti.template(),
                     work: ti.template()):
     th = par[P_THETA]
@@ -117,6 +115,7 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template
     n_nodes = par[P_NODES]
     turn = r * vec2(ti.cos(par[P_PHI0]), ti.sin(par[P_PHI0]))
     half = ti.cast(n_nodes, ti.i32) // 2
+    half_f = ti.cast(half, ti.f64)
     for k in range(half):
         for c in ti.static(range(4)):
             series[k, c] = 0.0
@@ -124,60 +123,80 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), scratch: ti.template
     s_gzd, s_iz2, s_inv2 = vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0)
     s_giz, s_ginv, s_ginv2, s_edge = vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0), vec2(0.0, 0.0)
     s_g, s_kin, near, longest, s_g_series = 0.0, 0.0, 0.0, 0, 0.0
-    for j in range(m):
-        zeta = vec2(wake[ZETA_RE, j], wake[ZETA_IM, j])
-        g = wake[GAMMA, j]
-        inv = cinv1(zeta + zc)
-        a2inv = al * al * inv
-        dF = vec2(1.0, 0.0) - _c(a2inv, inv)
-        z = zeta + zc + a2inv
-        dFy = _c(dF, dzc) + 2.0 * al * dal * inv
-        z_dot = _c(rot, vec2(dZ[j, 0], dZ[j, 1])) - uv - om * vec2(-z[1], z[0])
-        zd = _c(z_dot - psi * dFy, cinv1(dF))
-        iz = cinv1(zeta)
-        gzd = g * zd
-        inv2 = _c(inv, inv)
-        s_gzd += gzd
-        s_iz2 += _c(gzd, _c(iz, iz))
-        s_inv2 += _c(gzd, inv2)
-        s_giz += g * iz
-        s_ginv += g * inv
-        s_ginv2 += g * inv2
-        s_g += g
-        s_kin += g * (z[0] * z_dot[0] + z[1] * z_dot[1])
-        # i gamma [1/(te - zeta) - 1/(te - r_c^2/conj(zeta))]
-        e1, e2 = te - zeta, te - r * r * vec2(iz[0], -iz[1])
-        edge = _c(e2 - e1, cinv1(_c(e1, e2)))  # 1/e1 - 1/e2 with one division
-        s_edge += g * vec2(-edge[1], edge[0])
-        ratio2 = (zeta[0] * zeta[0] + zeta[1] * zeta[1]) / (r * r)
-        need = 4.0 * par[P_DIGITS] / ti.max(ti.log(ratio2), 1e-300)
-        # the series' start (p = -1/s, ratio x = r e^{i phi0}/s), weights and length in the
-        # scratch columns; a near vortex gets none (weights and length zero)
-        x = _c(turn, iz)
-        terms = 0
-        if need > n_nodes:
-            near += 1.0
-            g = 0.0
-            gzd = vec2(0.0, 0.0)
-        else:
-            terms = ti.min(ti.cast(ti.ceil(0.5 * need), ti.i32) + 1, half)
-            longest = ti.max(longest, terms)
-            s_g_series += g
-        scratch[j, 0], scratch[j, 1], scratch[j, 2], scratch[j, 3] = -iz[0], -iz[1], x[0], x[1]
-        scratch[j, 4], scratch[j, 5], scratch[j, 6], scratch[j, 7] = g, gzd[0], gzd[1], ti.cast(terms, ti.f64)
-    # four vortices at a time (as circle_series: four independent running powers per term, the
-    # group's longest series), each term of G and H summed in vortex order (add_group_terms)
-    for grp in range((m + 3) // 4):
-        j = 4 * grp
-        n_k = 0
-        for i in ti.static(range(4)):
-            if j + i < m:
-                n_k = ti.max(n_k, ti.cast(scratch[j + i, 7], ti.i32))
-        p0, w0 = _series_start(scratch, j, m)
-        p1, w1 = _series_start(scratch, j + 1, m)
-        p2, w2 = _series_start(scratch, j + 2, m)
-        p3, w3 = _series_start(scratch, j + 3, m)
-        add_group_terms(series, n_k, p0, p1, p2, p3, w0, w1, w2, w3)
+    for blk in range((m + BLOCK - 1) // BLOCK):
+        j0 = BLOCK * blk
+        nb = ti.min(BLOCK, m - j0)
+        # The block's series starts p = -1/s, ratios x = r e^{i phi0}/s, weights (gamma,
+        # gamma zeta') and lengths stay in local arrays: a loop that stores only there (not into
+        # an ndarray, whose pointer Taichi reloads after each store) is vectorised
+        # (benchmarks/vector_loops.py), and the series below reads them in place.
+        pr, pi_, xr, xi = _local(), _local(), _local(), _local()
+        wg, whr, whi, nt, lg = _local(), _local(), _local(), _local(), _local()
+        for i in range(nb):  # the logs apart: a call in the loop below would keep it scalar
+            zx, zy = wake[ZETA_RE, j0 + i], wake[ZETA_IM, j0 + i]
+            lg[i] = ti.log((zx * zx + zy * zy) / (r * r))
+        kmax = 0.0
+        for i in range(nb):
+            j = j0 + i
+            zeta = vec2(wake[ZETA_RE, j], wake[ZETA_IM, j])
+            g = wake[GAMMA, j]
+            inv = cinv1(zeta + zc)
+            a2inv = al * al * inv
+            dF = vec2(1.0, 0.0) - _c(a2inv, inv)
+            z = zeta + zc + a2inv
+            dFy = _c(dF, dzc) + 2.0 * al * dal * inv
+            z_dot = _c(rot, vec2(dZ[j, 0], dZ[j, 1])) - uv - om * vec2(-z[1], z[0])
+            zd = _c(z_dot - psi * dFy, cinv1(dF))
+            iz = cinv1(zeta)
+            gzd = g * zd
+            inv2 = _c(inv, inv)
+            s_gzd += gzd
+            s_iz2 += _c(gzd, _c(iz, iz))
+            s_inv2 += _c(gzd, inv2)
+            s_giz += g * iz
+            s_ginv += g * inv
+            s_ginv2 += g * inv2
+            s_g += g
+            s_kin += g * (z[0] * z_dot[0] + z[1] * z_dot[1])
+            # i gamma [1/(te - zeta) - 1/(te - r_c^2/conj(zeta))]
+            e1, e2 = te - zeta, te - r * r * vec2(iz[0], -iz[1])
+            edge = _c(e2 - e1, cinv1(_c(e1, e2)))  # 1/e1 - 1/e2 with one division
+            s_edge += g * vec2(-edge[1], edge[0])
+            # a vortex the nodes resolve gets ceil(need/2) + 1 terms (at most n/2); a near one
+            # none (weights and length zero), and is counted
+            need = 4.0 * par[P_DIGITS] / ti.max(lg[i], 1e-300)
+            resolved = need <= n_nodes
+            terms = ti.select(resolved, ti.min(ti.ceil(0.5 * need) + 1.0, half_f), 0.0)
+            near += ti.select(resolved, 0.0, 1.0)
+            g_s = ti.select(resolved, g, 0.0)
+            s_g_series += g_s
+            kmax = ti.max(kmax, terms)
+            x = _c(turn, iz)
+            pr[i], pi_[i], xr[i], xi[i], nt[i] = -iz[0], -iz[1], x[0], x[1], terms
+            wg[i], whr[i], whi[i] = g_s, ti.select(resolved, gzd[0], 0.0), ti.select(resolved, gzd[1], 0.0)
+        for i in range(nb):
+            lengths[j0 + i] = nt[i]  # the host finds the near vortices here (length zero)
+        longest = ti.max(longest, ti.cast(kmax, ti.i32))
+        # the block's terms, term after term: the block's vortices summed in one vectorised
+        # loop, each its own number of terms (its running power held after its last)
+        for k in range(ti.cast(kmax, ti.i32)):
+            fk = ti.cast(k, ti.f64)
+            t0, t1, t2, t3 = 0.0, 0.0, 0.0, 0.0
+            for i in range(nb):
+                on = nt[i] > fk
+                qr, qi = pr[i], pi_[i]
+                g_k = ti.select(on, wg[i], 0.0)
+                hr, hi = ti.select(on, whr[i], 0.0), ti.select(on, whi[i], 0.0)
+                t0 += g_k * qr
+                t1 += g_k * qi
+                t2 += hr * qr - hi * qi
+                t3 += hr * qi + hi * qr
+                pr[i] = ti.select(on, qr * xr[i] - qi * xi[i], qr)
+                pi_[i] = ti.select(on, qr * xi[i] + qi * xr[i], qi)
+            series[k, 0] += t0
+            series[k, 1] += t1
+            series[k, 2] += t2
+            series[k, 3] += t3
     for c in ti.static(range(2)):
         sums[S_GZD + c] = s_gzd[c]
         sums[S_GZD_IZ2 + c] = s_iz2[c]
@@ -253,7 +272,7 @@ def circle_loads(work: F1, unit: F2, par: F1, sums: F1, out: F1):
 
 
 @ti.kernel
-def row_loads(wake: F2, dZ: F2, scratch: F2, m: ti.i32, par: F1, sums: F1, series: F2, work: F1,
+def row_loads(wake: F2, dZ: F2, lengths: F1, m: ti.i32, par: F1, sums: F1, series: F2, work: F1,
               unit: F2, out: F1):
     """One recorded row: :func:`wake_load_sums` (the waves into the first half of ``work``), the
     inverse FFT (``kernels.fft.inverse_dft``: the node values into its second half) and
@@ -261,7 +280,7 @@ def row_loads(wake: F2, dZ: F2, scratch: F2, m: ti.i32, par: F1, sums: F1, serie
     the FFT's twiddles."""
     ti.loop_config(serialize=True)
     for _ in range(1):  # one serial task: the passes run in order
-        _wake_load_sums(wake, dZ, scratch, m, par, sums, series, work)
+        _wake_load_sums(wake, dZ, lengths, m, par, sums, series, work)
         inverse_dft(work, unit, ti.cast(par[P_NODES], ti.i32))
         _circle_loads(work, unit, par, sums, out)
 

@@ -98,7 +98,7 @@ class RowLoads:
         self._fill_par = struct.Struct(f"{kl.N_PAR}d").pack_into
         self.sums = np.zeros(kl.N_SUMS)
         self.out = np.zeros(kl.N_OUT)
-        self.scratch = np.zeros((64, 8))
+        self.lengths = np.zeros(64)  # each vortex's series length (0: a near vortex)
         self._wake = self._dZ = None  # a packed wake and velocity rows of an evaluation's arrays
         self._waves: dict[int, tuple[np.ndarray, ...]] = {}
 
@@ -124,8 +124,8 @@ class RowLoads:
         """The series (n/2 rows), the work array of the waves and the node values (complex
         (2, 3, n): ``kernels.fft``'s two halves) with its flat float view (the kernel's), and the
         nodes' unit vectors e^{2 pi i j / n} (n, 2), for n nodes."""
-        if self.scratch.shape[0] < m:
-            self.scratch = np.zeros((max(m, 2 * self.scratch.shape[0]), 8))
+        if self.lengths.size < m:
+            self.lengths = np.zeros(max(m, 2 * self.lengths.size))
         out = self._waves.get(n)
         if out is None:
             work = np.zeros((2, 3, n), dtype=np.complex128)
@@ -165,7 +165,7 @@ class RowLoads:
             wO.const.real, wO.const.imag, ws.a.real, ws.a.imag, ws.b.real, ws.b.imag, ws.d.real,
             ws.d.imag, rows[0][3], rows[1][3], rows[2][3], *system._factors, dPsi, ext_A,
             ext_P.real, ext_P.imag)
-        self._kernel(wake, dZ, self.scratch, m, par, self.sums, series, work_f, unit, self.out)
+        self._kernel(wake, dZ, self.lengths, m, par, self.sums, series, work_f, unit, self.out)
         f0, f1, torque, power, s0, s1, s_torque, s_power, dO, dU, dV = self.out.tolist()
         force, suction = complex(f0, f1), complex(s0, s1)
         n_poles = 0
@@ -188,7 +188,7 @@ class RowLoads:
         and the smooth factors in numpy. The near vortices are those the first kernel left out
         of the series (no terms)."""
         ref = self._ref
-        idx = np.flatnonzero(self.scratch[:zeta.size, 7] == 0.0)
+        idx = np.flatnonzero(self.lengths[:zeta.size] == 0.0)
         Om, U, V, Psi = q
         wake = ref.wake_rates(sh, theta, np.array(q), zeta[idx], gamma[idx], dZ[idx])
         sources, wa, wb = ref.wake_sources(wake.zeta, wake.gamma, wake.zeta_dot, sh.r_c)
