@@ -1,4 +1,4 @@
-"""The inverse DFT of the three rows of a recorded row's node values, inside a serial kernel.
+"""The inverse DFT of the two rows of a recorded row's node values, inside a serial kernel.
 
 X_k = sum_t x_t e^{+2 pi i t k / n} (numpy's ``ifft`` with ``norm="forward"``: no 1/n) as a
 self-sorting (Stockham) mixed-radix transform, n = p_1 p_2 ... p_S: radix 4 while 4 divides what
@@ -29,7 +29,7 @@ from .complex_ops import cmul, mul_i, vec2
 
 F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
-ROWS = 3  # the rows every transform here takes (w', dw/dt and log(s/zeta) on the nodes)
+ROWS = 2  # the rows every transform here takes (w' and dw/dt on the nodes)
 
 _C3 = 0.8660254037844386  # sin(2 pi / 3)
 _C51, _C52 = 0.30901699437494745, -0.8090169943749475  # cos(2 pi / 5), cos(4 pi / 5)

@@ -24,7 +24,7 @@ import taichi as ti
 from . import balance_rate as br
 from .complex_ops import cconj, cinv1, mul_i, re_mul, vec2
 from .complex_ops import cmul as _c
-from .fft import inverse_dft
+from .fft import ROWS, inverse_dft
 from .wake import GAMMA, WAKE_ROWS, ZETA_IM, ZETA_RE  # noqa: F401 (WAKE_ROWS: load_row's layout)
 
 F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
@@ -70,6 +70,11 @@ def _local() -> LOCAL:
 
 
 @ti.func
+def _pc(par: ti.template(), i: ti.i32) -> vec2:
+    return vec2(par[i], par[i + 1])
+
+
+@ti.func
 def _wave(work: ti.template(), n: ti.i32, row: ti.i32, i: ti.i32, v: vec2):
     """Wave i of row ``row`` of the waves, the first half of ``work`` (3 rows of n complex)."""
     e = 2 * (row * n + i)
@@ -90,9 +95,9 @@ def wake_load_sums(wake: F2, dZ: F2, lengths: F1, m: ti.i32, par: F1, sums: F1, 
     ``circle_series`` turned by the first node's angle phi0, G_k e^{i k phi0} (weight gamma)
     and H_k e^{i k phi0} (gamma zeta'), ceil(need/2) + 1 of them (at most n/2; its running
     power held after its last), into ``series`` (n/2 rows, zeroed here); then the waves of
-    ``circle_node_sums`` on the nodes, turned by phi0, into the first half of ``work`` (three
-    rows of n complex: w', dw/dt and log(s/zeta) of the body's dw/dt; wave m at m mod n), whose
-    inverse FFT (no 1/n) is the vortices' values on the nodes (and the log's): with the series'
+    ``circle_node_sums`` on the nodes, turned by phi0, into the first half of ``work`` (two rows
+    of n complex: w' and dw/dt, the latter with the body's D log(s/zeta); wave m at m mod n),
+    whose inverse FFT (no 1/n) is their values on the nodes: with the series'
     G~_k = G_k e^{i k phi0}, w' has i G~_k at k >= 0, i conj(G~_(m-1)) e^{-2 i phi0} at -(m+1)
     and i conj(G_-1) e^{-i phi0} at -1 (G_-1 = -sum gamma / r_c over the series' vortices),
     dw/dt -i H~_k at k >= 0 and i conj(H~_(m+1)) at -(m+1). Serial: the blocks in vortex order."""
@@ -209,23 +214,11 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), lengths: ti.template
     sums[S_KINETIC] = s_kin
     sums[S_NEAR] = near
     sums[S_TERMS] = ti.cast(longest, ti.f64)
-    # the waves, the first half of work (all n of the three rows written: the rest zero)
+    # the waves, the first half of work (all n of both rows written: the rest zero)
     n = ti.cast(n_nodes, ti.i32)
-    for e in range(6 * n):
+    for e in range(2 * ROWS * n):
         work[e] = 0.0
     e1 = vec2(ti.cos(par[P_PHI0]), -ti.sin(par[P_PHI0]))  # e^{-i phi0}
-    # the third row: log(s/zeta) = log(1 + zeta_c/zeta) = sum_k (-1)^(k+1) (zeta_c/zeta)^k / k on
-    # the nodes (|zeta_c| < r_c: zeta_c/zeta = (zeta_c e^{-i phi0}/r_c) e^{-i 2 pi j/n} at wave -k),
-    # to terms below 1e-18, for the body's dw/dt in the node pass (no log per node)
-    zr = _c(zc, e1) / r
-    pk = zr
-    k = 1
-    sign = 1.0
-    while k < n and pk[0] * pk[0] + pk[1] * pk[1] > 1e-36 * k * k:
-        _wave(work, n, 2, n - k, vec2(sign * pk[0] / k, sign * pk[1] / k))
-        pk = _c(pk, zr)
-        k += 1
-        sign = -sign
     e2 = _c(e1, e1)
     if longest > 0:
         # i conj(G_-1) e^{-i phi0}, G_-1 = -sum gamma / r_c over the series' vortices (real)
@@ -241,24 +234,37 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), lengths: ti.template
             _wave(work, n, 0, n - 2 - kk, vec2(-t[1], t[0]))
         if kk >= 1:  # wave -kk: i conj(H_kk)
             _wave(work, n, 1, n - kk, vec2(H[1], H[0]))
-
-
-@ti.func
-def _pc(par: ti.template(), i: ti.i32) -> vec2:
-    return vec2(par[i], par[i + 1])
+    # the body's D log(s/zeta) term of dw/dt (only Re(dw/dt) enters the pressure, so it goes into
+    # the second row): log(s/zeta) = log(1 + zeta_c/zeta) = sum_k (-1)^(k+1) (zeta_c/zeta)^k / k on
+    # the nodes (|zeta_c| < r_c: zeta_c/zeta = (zeta_c e^{-i phi0}/r_c) e^{-i 2 pi j/n} at wave -k),
+    # to terms below 1e-18, times D = Psi' w_s's d + Psi (Psi A3'), the node pass's; no log per node
+    dA3 = br.coefficient_rates(r * r, al, zc, par[P_MU], dzc, dal, par[P_D2ZC], par[P_D2AL])[6]
+    t_D = par[P_DPSI] * _pc(par, P_WS + 4) + psi * (psi * dA3)
+    zr = _c(zc, e1) / r
+    pk = zr
+    k = 1
+    sign = 1.0
+    while k < n and pk[0] * pk[0] + pk[1] * pk[1] > 1e-36 * k * k:
+        e = 2 * (n + n - k)
+        v = _c(t_D, vec2(sign * pk[0] / k, sign * pk[1] / k))
+        work[e], work[e + 1] = work[e] + v[0], work[e + 1] + v[1]
+        pk = _c(pk, zr)
+        k += 1
+        sign = -sign
 
 
 @ti.kernel
 def circle_loads(work: F1, unit: F2, par: F1, sums: F1, out: F1):
     """The loads of a recorded row from the first pass's ``sums`` and the vortices' values on the
-    n = P_NODES nodes (the second half of ``work``: three rows w', dw/dt, log(s/zeta) of n
-    complex each):
+    n = P_NODES nodes (the second half of ``work``: two rows w', dw/dt (with the body's D
+    log(s/zeta), the first pass's) of n complex each):
 
     1. the body's accelerations from the differentiated balance (MODEL.md 4, ``balance_rate``):
        I (Omega, U, V)' = -(dT/dzeta_y q Psi + b Psi' + p_v' - ext'), with the vortex impulse's
        rate p_v' from ``sums`` (``model.loads.vortex_impulse_rate``);
     2. the body potentials of the velocities (w') and of the accelerations with the shape's
-       rate (dw/dt at fixed zeta: A/zeta + B/s + E/s^2 + D log(s/zeta) + K);
+       rate (dw/dt at fixed zeta: A/zeta + B/s + E/s^2 + D log(s/zeta) + K, D log(s/zeta) from
+       the node values);
     3. over the nodes zeta_j = r_c e^{i phi0} ``unit[j]`` (``unit``: e^{2 pi i j / n} as re, im),
        the means of p/rho times the three output kernels (force i dz, torque
        Re(conj(z - z_cm) dz), power Im(conj(u_s) dz)), p/rho = -Re(dw/dt) + Re(W' u_s) - |W'|^2/2,
@@ -289,7 +295,7 @@ def row_loads(wake: F2, dZ: F2, lengths: F1, m: ti.i32, par: F1, sums: F1, serie
 def _circle_loads(work: ti.template(), unit: ti.template(), par: ti.template(), sums: ti.template(),
                   out: ti.template()):
     n = ti.cast(par[P_NODES], ti.i32)
-    v0 = 6 * n  # the node values: the second half of work
+    v0 = 2 * ROWS * n  # the node values: the second half of work
     uv = vec2(par[P_U], par[P_V])
     om, psi = par[P_OMEGA], par[P_PSI]
     zc = vec2(par[P_ZCX], par[P_ZCY])
@@ -333,7 +339,6 @@ def _circle_loads(work: ti.template(), unit: ti.template(), par: ti.template(), 
     tA = x0 * wO_a + vec2(-x1 * r2, -x2 * r2) + dpsi * ws_a + psi * dv_a
     tB = x0 * wO_b + vec2(x1 * a2, -x2 * a2) + dpsi * ws_b + psi * (dv_b + _c(bd, dzc))
     tE = -psi * _c(bb, dzc)
-    tD = dpsi * ws_d + psi * dv_d
     tK = x0 * wO_k + psi * (om * dk_O)
     rot0 = r * vec2(ti.cos(par[P_PHI0]), ti.sin(par[P_PHI0]))
     f_x, f_y, tq, pw = 0.0, 0.0, 0.0, 0.0
@@ -348,9 +353,8 @@ def _circle_loads(work: ti.template(), unit: ti.template(), par: ti.template(), 
         dFy = _c(dF, dzc) + 2.0 * al * dal * inv
         inv2, iz2 = _c(inv, inv), _c(iz, iz)
         wp = vec2(work[v0 + 2 * j], work[v0 + 2 * j + 1]) + _c(bd, inv - iz) - _c(ba, iz2) - _c(bb, inv2)
-        # only Re(dw/dt) enters the pressure; log(s/zeta) is the third row of the node values
-        wt = (work[v0 + 2 * (n + j)] + re_mul(tA, iz) + re_mul(tB, inv) + re_mul(tE, inv2)
-              + re_mul(tD, vec2(work[v0 + 2 * (2 * n + j)], work[v0 + 2 * (2 * n + j) + 1])) + tK[0])
+        # only Re(dw/dt) enters the pressure; its D log(s/zeta) is in the node values' second row
+        wt = work[v0 + 2 * (n + j)] + re_mul(tA, iz) + re_mul(tB, inv) + re_mul(tE, inv2) + tK[0]
         u_s = uv + om * vec2(-z[1], z[0]) + psi * dFy
         C = 1.0 / (dF[0] * dF[0] + dF[1] * dF[1])
         A = C * _c(u_s, vec2(dF[0], -dF[1]))  # u_s / F'

@@ -9,16 +9,19 @@ from taichi_fish.base import backend
 from taichi_fish.model import loads
 from taichi_fish.model.shape import Shape
 
+ROWS = 2  # kernels.fft.ROWS (checked in taichi_ifft): w' and dw/dt on the nodes
+
 
 def taichi_ifft(x: np.ndarray) -> np.ndarray:
-    """kernels.fft.inverse_dft of the three rows of ``x`` (complex, (3, n))."""
+    """kernels.fft.inverse_dft of the ROWS rows of ``x`` (complex, (ROWS, n))."""
     backend.ensure()
     from taichi_fish.kernels import fft
 
+    assert x.shape[0] == fft.ROWS
     n = x.shape[1]
     turn = np.exp(2j * np.pi * np.arange(n) / n)
     unit = np.ascontiguousarray(np.stack([turn.real, turn.imag], axis=1))
-    work = np.full((2, 3, n), np.nan, dtype=np.complex128)
+    work = np.full((2,) + x.shape, np.nan, dtype=np.complex128)
     work[0] = x
     fft.inverse_dft_rows(work.view(np.float64).reshape(-1), unit, n)
     return work[1]
@@ -28,7 +31,7 @@ def taichi_ifft(x: np.ndarray) -> np.ndarray:
 def test_inverse_dft_equals_numpys_to_rounding(n):
     """Every radix (4, 2, 3, 5 written out; 7 and 97 summed directly) and both stage parities."""
     rng = np.random.default_rng(n)
-    x = rng.normal(size=(3, n)) + 1j * rng.normal(size=(3, n))
+    x = rng.normal(size=(ROWS, n)) + 1j * rng.normal(size=(ROWS, n))
     want = np.fft.ifft(x, axis=-1, norm="forward")
     got = taichi_ifft(x)
     assert np.abs(got - want).max() <= 1e-14 * np.abs(want).max()
@@ -37,15 +40,14 @@ def test_inverse_dft_equals_numpys_to_rounding(n):
 def test_inverse_dft_of_a_single_wave_is_the_nodes_exponential():
     """Wave m alone in row r gives e^{2 pi i m j / n} at node j (the layout: row after row)."""
     n = 180
-    x = np.zeros((3, n), dtype=np.complex128)
+    x = np.zeros((ROWS, n), dtype=np.complex128)
     x[0, 7] = 1.0
     x[1, n - 3] = 2.0j  # wave -3
-    x[2, 0] = -1.5
+    x[1, 0] = -1.5
     got = taichi_ifft(x)
     j = np.arange(n)
     assert np.allclose(got[0], np.exp(2j * np.pi * 7 * j / n), rtol=0, atol=1e-14)
-    assert np.allclose(got[1], 2.0j * np.exp(-2j * np.pi * 3 * j / n), rtol=0, atol=1e-14)
-    assert np.allclose(got[2], -1.5, rtol=0, atol=1e-14)
+    assert np.allclose(got[1], 2.0j * np.exp(-2j * np.pi * 3 * j / n) - 1.5, rtol=0, atol=1e-14)
 
 
 @settings(max_examples=200, deadline=None)

@@ -122,13 +122,13 @@ class RowLoads:
 
     def _buffers(self, m: int, n: int) -> tuple[np.ndarray, ...]:
         """The series (n/2 rows), the work array of the waves and the node values (complex
-        (2, 3, n): ``kernels.fft``'s two halves) with its flat float view (the kernel's), and the
+        (2, ROWS, n): ``kernels.fft``'s two halves) with its flat float view (the kernel's), and the
         nodes' unit vectors e^{2 pi i j / n} (n, 2), for n nodes."""
         if self.lengths.size < m:
             self.lengths = np.zeros(max(m, 2 * self.lengths.size))
         out = self._waves.get(n)
         if out is None:
-            work = np.zeros((2, 3, n), dtype=np.complex128)
+            work = np.zeros((2, self.k.ROWS, n), dtype=np.complex128)
             turn = np.exp(2j * np.pi * np.arange(n) / n)
             unit = np.ascontiguousarray(np.stack([turn.real, turn.imag], axis=1))
             out = self._waves[n] = (np.zeros((n // 2, 4)), work, work.view(np.float64).reshape(-1),
