@@ -99,7 +99,7 @@ def cases(n: int) -> dict:
         from taichi_fish.model import loads as loads_mod
 
         kept = (rl._kernel, loads_mod.input_rate)
-        rl._kernel, loads_mod.input_rate = _nothing, _zero
+        rl._kernel, loads_mod.input_rate = _NoKernel(), _zero
         try:
             rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev, None, dctrl)
         finally:
@@ -110,8 +110,8 @@ def cases(n: int) -> dict:
     series, _, work_f, unit = rl._buffers(m, n_nodes)
     k = rl.k
     passes = {name: Launcher(f) for name, f in
-              (("vortex", k.wake_load_sums), ("fft", fft.inverse_dft_rows), ("node", k.circle_loads))}
-    passes["vortex"](wake, dZ, rl.lengths, m, rl.par, rl.sums, series, work_f)
+              (("vortex", k.wake_load_sums), ("fft", fft.inverse_dft_from_rows), ("node", k.circle_loads))}
+    passes["vortex"](wake, dZ, rl.lengths, rl.par, rl.sums, series, work_f)
     waves, fft_work = work_f.copy(), work_f.copy()  # the FFT overwrites its input: from a copy
 
     def fft_pass() -> None:
@@ -126,9 +126,9 @@ def cases(n: int) -> dict:
             "loads": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev, None, dctrl),
             "loads, Psi' of three gait calls": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev),
             "row, no loads": row_no_loads,
-            "row kernel": lambda: rl._kernel(wake, dZ, rl.lengths, m, rl.par, rl.sums, series, work_f,
+            "row kernel": lambda: rl._kernel(wake, dZ, rl.lengths, rl.par, rl.sums, series, work_f,
                                              unit, rl.out),
-            "vortex pass": lambda: passes["vortex"](wake, dZ, rl.lengths, m, rl.par, rl.sums,
+            "vortex pass": lambda: passes["vortex"](wake, dZ, rl.lengths, rl.par, rl.sums,
                                                     series, work_f),
             "inverse FFT": fft_pass,
             "node pass": lambda: passes["node"](work_f, unit, rl.par, rl.sums, rl.out),
@@ -138,8 +138,25 @@ def cases(n: int) -> dict:
     }
 
 
-def _nothing(*args, **kw) -> None:
-    return None
+class _TimedLauncher:
+    """A Launcher whose calls and relaunches are both timed as the piece "kernel"."""
+
+    def __init__(self, launcher, piece) -> None:
+        self._call = piece(launcher, "kernel")
+        self.relaunch = piece(launcher.relaunch, "kernel")
+
+    def __call__(self, *args):
+        return self._call(*args)
+
+
+class _NoKernel:
+    """A Launcher that launches nothing (the host's statements alone)."""
+
+    def __call__(self, *args) -> None:
+        pass
+
+    def relaunch(self) -> bool:
+        return True
 
 
 def _zero(*args) -> float:
@@ -195,7 +212,7 @@ def in_run(t_end: float, rounds: int) -> dict:
             return out
 
         sim.loads.loads = timed
-        rl._kernel = piece(rl._kernel, "kernel")
+        rl._kernel = _TimedLauncher(rl._kernel, piece)
         plain = loads_mod.input_rate
         loads_mod.input_rate = piece(plain, "Psi'")
         try:

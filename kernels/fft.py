@@ -16,8 +16,9 @@ loads' node counts are 5-smooth, ``taichi_fish.model.loads.fft_size``, so only a
 another n takes that branch).
 
 Layout: one flat float64 work array of two halves, each ROWS rows of n complex values (re, im),
-row after row: the input in the first half, the result in the second (numpy: the flat float
-view of a complex128 array (2, ROWS, n)). The stages go back and forth between the halves, so
+row after row: the input in the first half (or, for :func:`inverse_dft_from`, where its stages
+start, :func:`input_offset`), the result in the second (numpy: the flat float view of a
+complex128 array (2, ROWS, n)). The stages go back and forth between the halves, so
 every stage's code is compiled once (Taichi's front end inlines each call; its compile time
 grows with the code). ``unit`` is the table e^{2 pi i j / n}, (n, 2) as (re, im): every twiddle
 of every stage is one of its entries.
@@ -205,15 +206,34 @@ def _stages(m: ti.i32) -> ti.i32:
 
 
 @ti.func
+def input_offset(n: ti.i32) -> ti.i32:
+    """Where :func:`inverse_dft_from` takes its input, in floats: the half of ``a`` from which
+    the stages, back and forth, end in the second half (the first half for an odd number of
+    stages, else the second)."""
+    out = 0
+    if _stages(n) % 2 == 0:
+        out = 2 * ROWS * n
+    return out
+
+
+@ti.func
 def inverse_dft(a: ti.template(), unit: ti.template(), n: ti.i32):
     """The inverse DFT (no 1/n) of the ROWS rows in the first half of ``a`` into its second half
     (the first is overwritten). Serial: call it from a serial task."""
     half = 2 * ROWS * n
-    src = 0
-    if _stages(n) % 2 == 0:  # an even number of stages would end in the first half: copy it over
+    src = input_offset(n)
+    if src != 0:  # an even number of stages would end in the first half: copy it over
         for e in range(half):
             a[half + e] = a[e]
-        src = half
+    inverse_dft_from(a, unit, n)
+
+
+@ti.func
+def inverse_dft_from(a: ti.template(), unit: ti.template(), n: ti.i32):
+    """:func:`inverse_dft` of the ROWS rows at :func:`input_offset` (a caller that writes them
+    there saves the copy), the result in the second half of ``a``."""
+    half = 2 * ROWS * n
+    src = input_offset(n)
     L, m = 1, n
     while m > 1:
         p = _radix(m)
@@ -229,3 +249,11 @@ def inverse_dft_rows(a: F1, unit: F2, n: ti.i32):
     ti.loop_config(serialize=True)
     for _ in range(1):
         inverse_dft(a, unit, n)
+
+
+@ti.kernel
+def inverse_dft_from_rows(a: F1, unit: F2, n: ti.i32):
+    """:func:`inverse_dft_from` as a kernel of its own (the tests' and benchmarks' entry point)."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        inverse_dft_from(a, unit, n)

@@ -14,9 +14,10 @@ The passes read one parameter block ``par`` (P_* below) and run serially, so eve
 in one order, bit for bit the same at every call (the vectorised loops' sums in the order of
 their vector lanes: another rounding than one vortex after another, the same at every call).
 Each pass is a kernel of its own too (the benchmarks time them apart). The waves and the node
-values are the two halves of one flat float64 work array, ``kernels.fft``'s layout: each three
+values are the two halves of one flat float64 work array, ``kernels.fft``'s layout: each ROWS (two)
 rows of n complex values (re, im), row after row; the first pass writes the waves into the
-first half, the FFT leaves the node values in the second.
+half where the FFT's stages start (``kernels.fft.input_offset``), the FFT leaves the node values
+in the second.
 """
 
 import taichi as ti
@@ -24,7 +25,7 @@ import taichi as ti
 from . import balance_rate as br
 from .complex_ops import cconj, cinv1, mul_i, re_mul, vec2
 from .complex_ops import cmul as _c
-from .fft import ROWS, inverse_dft
+from .fft import ROWS, input_offset, inverse_dft_from
 from .wake import GAMMA, WAKE_ROWS, ZETA_IM, ZETA_RE  # noqa: F401 (WAKE_ROWS: load_row's layout)
 
 F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
@@ -43,13 +44,14 @@ P_NODES, P_PHI0, P_DIGITS = 12, 13, 14
 #: density, the body's mass, centroid and its rate (complex as re, im), w_Omega's a, b and
 #: constant and w_s's a, b, d (complex), the balance's Psi column (rows A, P_x, P_y) and the
 #: nine factors of its 3x3 matrix (``MomentumSystem.solve``), Psi' and the drag's impulse rate
-#: (A_ext', P_ext' as re, im; zero without drag)
+#: (A_ext', P_ext' as re, im; zero without drag); last, the first pass's vortex count m
 P_SYSTEM = 15
 P_MU, P_D2ZC, P_D2AL, P_RHO, P_MB = range(P_SYSTEM, P_SYSTEM + 5)
 P_ZCM, P_DZCM, P_WO, P_WS = P_SYSTEM + 5, P_SYSTEM + 7, P_SYSTEM + 9, P_SYSTEM + 15
 P_BCOL, P_FACTORS = P_SYSTEM + 21, P_SYSTEM + 24
 P_DPSI, P_EXT = P_SYSTEM + 33, P_SYSTEM + 34
-N_PAR = P_SYSTEM + 37
+P_COUNT = P_SYSTEM + 37
+N_PAR = P_SYSTEM + 38
 #: ``out`` of the second pass: the pressure's (force re, im, torque, power) and the edge
 #: suction's (force re, im, torque, power), body frame, then the accelerations (Omega', U', V')
 O_FORCE, O_TORQUE, O_POWER, O_SUCTION, O_S_TORQUE, O_S_POWER, O_ACC = 0, 2, 3, 4, 6, 7, 8
@@ -75,16 +77,15 @@ def _pc(par: ti.template(), i: ti.i32) -> vec2:
 
 
 @ti.func
-def _wave(work: ti.template(), n: ti.i32, row: ti.i32, i: ti.i32, v: vec2):
-    """Wave i of row ``row`` of the waves, the first half of ``work`` (3 rows of n complex)."""
-    e = 2 * (row * n + i)
+def _wave(work: ti.template(), base: ti.i32, n: ti.i32, row: ti.i32, i: ti.i32, v: vec2):
+    """Wave i of row ``row`` of the waves, at ``base`` in ``work`` (ROWS rows of n complex)."""
+    e = base + 2 * (row * n + i)
     work[e], work[e + 1] = v[0], v[1]
 
 
 @ti.kernel
-def wake_load_sums(wake: F2, dZ: F2, lengths: F1, m: ti.i32, par: F1, sums: F1, series: F2,
-                   work: F1):
-    """Per vortex j < m of the packed ``wake`` (``kernels.wake`` rows: zeta at rows ZETA_RE, ZETA_IM
+def wake_load_sums(wake: F2, dZ: F2, lengths: F1, par: F1, sums: F1, series: F2, work: F1):
+    """Per vortex j < m = P_COUNT of the packed ``wake`` (``kernels.wake`` rows: zeta at rows ZETA_RE, ZETA_IM
     and gamma at GAMMA, column j; a step's k1 leaves it in ``WakeStepper.wake1``) with its
     world-frame velocity ``dZ`` (row j as re, im: ``WakeStepper.K1``), into ``lengths`` (>= m)
     each vortex's number of series terms (0 for a near one): the circle-plane velocity zeta' =
@@ -95,7 +96,7 @@ def wake_load_sums(wake: F2, dZ: F2, lengths: F1, m: ti.i32, par: F1, sums: F1, 
     ``circle_series`` turned by the first node's angle phi0, G_k e^{i k phi0} (weight gamma)
     and H_k e^{i k phi0} (gamma zeta'), ceil(need/2) + 1 of them (at most n/2; its running
     power held after its last), into ``series`` (n/2 rows, zeroed here); then the waves of
-    ``circle_node_sums`` on the nodes, turned by phi0, into the first half of ``work`` (two rows
+    ``circle_node_sums`` on the nodes, turned by phi0, into ``work`` at ``kernels.fft.input_offset`` (two rows
     of n complex: w' and dw/dt, the latter with the body's D log(s/zeta); wave m at m mod n),
     whose inverse FFT (no 1/n) is their values on the nodes: with the series'
     G~_k = G_k e^{i k phi0}, w' has i G~_k at k >= 0, i conj(G~_(m-1)) e^{-2 i phi0} at -(m+1)
@@ -103,13 +104,14 @@ def wake_load_sums(wake: F2, dZ: F2, lengths: F1, m: ti.i32, par: F1, sums: F1, 
     dw/dt -i H~_k at k >= 0 and i conj(H~_(m+1)) at -(m+1). Serial: the blocks in vortex order."""
     ti.loop_config(serialize=True)
     for _ in range(1):  # one serial task: the loops inside run in order
-        _wake_load_sums(wake, dZ, lengths, m, par, sums, series, work)
+        _wake_load_sums(wake, dZ, lengths, par, sums, series, work)
 
 
 @ti.func
-def _wake_load_sums(wake: ti.template(), dZ: ti.template(), lengths: ti.template(), m: ti.i32,
+def _wake_load_sums(wake: ti.template(), dZ: ti.template(), lengths: ti.template(),
                     par: ti.template(), sums: ti.template(), series: ti.template(),
                     work: ti.template()):
+    m = ti.cast(par[P_COUNT], ti.i32)
     th = par[P_THETA]
     rot = vec2(ti.cos(th), -ti.sin(th))
     uv = vec2(par[P_U], par[P_V])
@@ -214,26 +216,27 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), lengths: ti.template
     sums[S_KINETIC] = s_kin
     sums[S_NEAR] = near
     sums[S_TERMS] = ti.cast(longest, ti.f64)
-    # the waves, the first half of work (all n of both rows written: the rest zero)
+    # the waves, where the FFT's stages start (all n of both rows written: the rest zero)
     n = ti.cast(n_nodes, ti.i32)
-    for e in range(2 * ROWS * n):
+    base = input_offset(n)
+    for e in range(base, base + 2 * ROWS * n):
         work[e] = 0.0
     e1 = vec2(ti.cos(par[P_PHI0]), -ti.sin(par[P_PHI0]))  # e^{-i phi0}
     e2 = _c(e1, e1)
     if longest > 0:
         # i conj(G_-1) e^{-i phi0}, G_-1 = -sum gamma / r_c over the series' vortices (real)
-        _wave(work, n, 0, n - 1, vec2(s_g_series / r * e1[1], -s_g_series / r * e1[0]))
+        _wave(work, base, n, 0, n - 1, vec2(s_g_series / r * e1[1], -s_g_series / r * e1[0]))
     neg = ti.min(longest + 1, half)
     for kk in range(longest):
         G = vec2(series[kk, 0], series[kk, 1])
         H = vec2(series[kk, 2], series[kk, 3])
-        _wave(work, n, 0, kk, vec2(-G[1], G[0]))  # i G
-        _wave(work, n, 1, kk, vec2(H[1], -H[0]))  # -i H
+        _wave(work, base, n, 0, kk, vec2(-G[1], G[0]))  # i G
+        _wave(work, base, n, 1, kk, vec2(H[1], -H[0]))  # -i H
         if kk + 1 < neg:  # wave -(kk + 2): i e^{-2 i phi0} conj(G_kk)
             t = _c(e2, vec2(G[0], -G[1]))
-            _wave(work, n, 0, n - 2 - kk, vec2(-t[1], t[0]))
+            _wave(work, base, n, 0, n - 2 - kk, vec2(-t[1], t[0]))
         if kk >= 1:  # wave -kk: i conj(H_kk)
-            _wave(work, n, 1, n - kk, vec2(H[1], H[0]))
+            _wave(work, base, n, 1, n - kk, vec2(H[1], H[0]))
     # the body's D log(s/zeta) term of dw/dt (only Re(dw/dt) enters the pressure, so it goes into
     # the second row): log(s/zeta) = log(1 + zeta_c/zeta) = sum_k (-1)^(k+1) (zeta_c/zeta)^k / k on
     # the nodes (|zeta_c| < r_c: zeta_c/zeta = (zeta_c e^{-i phi0}/r_c) e^{-i 2 pi j/n} at wave -k),
@@ -245,7 +248,7 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), lengths: ti.template
     k = 1
     sign = 1.0
     while k < n and pk[0] * pk[0] + pk[1] * pk[1] > 1e-36 * k * k:
-        e = 2 * (n + n - k)
+        e = base + 2 * (n + n - k)
         v = _c(t_D, vec2(sign * pk[0] / k, sign * pk[1] / k))
         work[e], work[e + 1] = work[e] + v[0], work[e + 1] + v[1]
         pk = _c(pk, zr)
@@ -278,16 +281,16 @@ def circle_loads(work: F1, unit: F2, par: F1, sums: F1, out: F1):
 
 
 @ti.kernel
-def row_loads(wake: F2, dZ: F2, lengths: F1, m: ti.i32, par: F1, sums: F1, series: F2, work: F1,
+def row_loads(wake: F2, dZ: F2, lengths: F1, par: F1, sums: F1, series: F2, work: F1,
               unit: F2, out: F1):
-    """One recorded row: :func:`wake_load_sums` (the waves into the first half of ``work``), the
-    inverse FFT (``kernels.fft.inverse_dft``: the node values into its second half) and
+    """One recorded row: :func:`wake_load_sums` (the waves into ``work`` where the FFT starts), the
+    inverse FFT (``kernels.fft.inverse_dft_from``: the node values into its second half) and
     :func:`circle_loads`, in one launch. ``unit``: e^{2 pi i j / n}, the nodes' unit vectors and
     the FFT's twiddles."""
     ti.loop_config(serialize=True)
     for _ in range(1):  # one serial task: the passes run in order
-        _wake_load_sums(wake, dZ, lengths, m, par, sums, series, work)
-        inverse_dft(work, unit, ti.cast(par[P_NODES], ti.i32))
+        _wake_load_sums(wake, dZ, lengths, par, sums, series, work)
+        inverse_dft_from(work, unit, ti.cast(par[P_NODES], ti.i32))
         _circle_loads(work, unit, par, sums, out)
 
 

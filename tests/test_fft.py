@@ -94,3 +94,30 @@ def test_the_rows_cached_node_count_is_the_formulas(start, step):
         for ratio in (edge, math.nextafter(edge, 0), math.nextafter(edge, 1), edge * (1 - 2e-12)):
             want = smooth_node_count(ratio + 0j, 0.0, 1.0, *rule)
             assert count(ratio + 0j, 0.0, 1.0) == want
+
+
+def _stage_count(n: int) -> int:
+    """The stages of kernels.fft's plan: radix 4 while 4 divides, then 2, then odd primes."""
+    count = 0
+    while n > 1:
+        p = 4 if n % 4 == 0 else 2 if n % 2 == 0 else next(q for q in range(3, n + 1) if n % q == 0)
+        n //= p
+        count += 1
+    return count
+
+
+@pytest.mark.parametrize("n", [8, 16, 64, 96, 180, 256, 512])
+def test_inverse_dft_from_takes_its_input_where_its_stages_start(n):
+    """The first half for an odd number of stages, the second for an even one (no copy); the
+    other half's NaN is never read, and the result equals inverse_dft's, bit for bit."""
+    backend.ensure()
+    from taichi_fish.kernels import fft
+
+    rng = np.random.default_rng(n)
+    x = rng.normal(size=(ROWS, n)) + 1j * rng.normal(size=(ROWS, n))
+    turn = np.exp(2j * np.pi * np.arange(n) / n)
+    unit = np.ascontiguousarray(np.stack([turn.real, turn.imag], axis=1))
+    work = np.full((2, ROWS, n), np.nan, dtype=np.complex128)
+    work[int(_stage_count(n) % 2 == 0)] = x
+    fft.inverse_dft_from_rows(work.view(np.float64).reshape(-1), unit, n)
+    assert np.array_equal(work[1], taichi_ifft(x))

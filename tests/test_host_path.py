@@ -38,6 +38,25 @@ def test_launcher_matches_the_public_call_bit_for_bit(rng):
         assert np.array_equal(ref, out)
 
 
+def test_relaunch_runs_the_last_call_again_on_its_arrays_as_they_are_now(rng):
+    from taichi_fish.kernels import buffers, wake
+
+    Zv, gamma, geo = _wake_inputs(rng, 23)
+    launch = Launcher(wake.wake_geometry)
+    assert not launch.relaunch()  # no call yet: nothing to run again
+    ref, out = np.empty((8, 23)), np.empty((8, 23))
+    launch(Zv, gamma, geo, out, 23, True)
+    geo[0] += 0.25  # the bound arrays changed in place: the relaunch reads them anew
+    gamma *= 2.0
+    assert launch.relaunch()
+    wake.wake_geometry(Zv, gamma, geo, ref, 23, True)
+    assert np.array_equal(ref, out)
+    # a kernel that returns values is synchronised and read by a call, never relaunched
+    read = Launcher(buffers.read_results)
+    read(np.zeros(buffers.RESULTS_MAX))
+    assert not read.relaunch()
+
+
 def test_launcher_rebinds_a_new_array_of_another_length(rng):
     from taichi_fish.kernels import wake
 

@@ -72,6 +72,20 @@ class Launcher:
         self.fast = fast
         # the kernels here have one template argument (``serial``): its value is the key
         self._one_template = self._templates[0] if len(self._templates) == 1 else None
+        self._last: _Prepared | None = None  # the instance of the last fast call
+
+    def relaunch(self) -> bool:
+        """Run the kernel again with the last call's arguments, as they are bound (the same
+        array objects, in place; scalars as last set): one C++ call, none of the per-argument
+        checks of a call (~2-4 us of a launch with ten arguments). For a caller that knows its
+        arguments are the same objects. Only a kernel that returns nothing, with numpy arrays
+        bound (a Taichi ndarray must be bound again at every launch); returns False, having
+        launched nothing, where that does not hold or there was no call yet."""
+        inst = self._last
+        if inst is None or inst.ret is not None or any(inst.device):
+            return False
+        inst.prog.launch_kernel(inst.data, inst.ctx)
+        return True
 
     def __call__(self, *args: Any) -> Any:
         if not self.fast:
@@ -107,6 +121,7 @@ class Launcher:
                 ctx.set_arg_ndarray((j,), v.arr)
                 inst.device[j] = True
             bound[j] = v  # the reference keeps the pointer (the ndarray) valid
+        self._last = inst
         inst.prog.launch_kernel(inst.data, ctx)
         if inst.ret is None:
             return None

@@ -100,6 +100,9 @@ class RowLoads:
         self.out = np.zeros(kl.N_OUT)
         self.lengths = np.zeros(64)  # each vortex's series length (0: a near vortex)
         self._wake = self._dZ = None  # a packed wake and velocity rows of an evaluation's arrays
+        # the arrays of the last launch that change between rows (series: the node count's
+        # buffers): where they are the same objects, the kernel is relaunched as bound
+        self._bound: tuple[np.ndarray, ...] | None = None
         self._waves: dict[int, tuple[np.ndarray, ...]] = {}
 
     def _packed(self, ev: Evaluation, gamma: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
@@ -164,8 +167,13 @@ class RowLoads:
             z_cm.imag, dz_cm.real, dz_cm.imag, wO.a.real, wO.a.imag, wO.b.real, wO.b.imag,
             wO.const.real, wO.const.imag, ws.a.real, ws.a.imag, ws.b.real, ws.b.imag, ws.d.real,
             ws.d.imag, rows[0][3], rows[1][3], rows[2][3], *system._factors, dPsi, ext_A,
-            ext_P.real, ext_P.imag)
-        self._kernel(wake, dZ, self.lengths, m, par, self.sums, series, work_f, unit, self.out)
+            ext_P.real, ext_P.imag, m)
+        last = self._bound
+        if not (last is not None and wake is last[0] and dZ is last[1] and self.lengths is last[2]
+                and series is last[3] and self._kernel.relaunch()):
+            # a new wake buffer, node count or capacity: bind the arguments again
+            self._kernel(wake, dZ, self.lengths, par, self.sums, series, work_f, unit, self.out)
+            self._bound = (wake, dZ, self.lengths, series)
         f0, f1, torque, power, s0, s1, s_torque, s_power, dO, dU, dV = self.out.tolist()
         force, suction = complex(f0, f1), complex(s0, s1)
         n_poles = 0
