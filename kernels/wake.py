@@ -49,6 +49,8 @@ def inverse_map(z: vec2, zeta_c: vec2, alpha: ti.f64) -> vec2:
 #: vectorises (about 3x faster than one row per vortex).
 ZETA_RE, ZETA_IM, IMAGE_RE, IMAGE_IM, GAMMA, IMP_A, IMP_PX, IMP_PY = range(8)
 WAKE_ROWS = 8
+#: Vortices per block of :func:`wake_geometry` (its vectorised loop, four lanes times eight).
+GEOMETRY_BLOCK = 32
 
 
 @ti.kernel
@@ -71,23 +73,37 @@ def wake_geometry(Z: V2, gamma: F1, geo: F1, wake: F2, n: ti.i32, serial: ti.tem
     cO = geo[13]
     two_pi = 2.0 * ti.math.pi
     ti.loop_config(serialize=serial)
-    for k in range(n):
-        z = cmul(rot_inv, Z[k] - z0)  # body frame
-        zk = inverse_map(z, zeta_c, alpha)
-        img = r2 * zk / cabs2(zk)  # r_c^2 / conj(zeta_k)
-        g = gamma[k]
-        wake[0, k] = zk[0]
-        wake[1, k] = zk[1]
-        wake[2, k] = img[0]
-        wake[3, k] = img[1]
-        wake[4, k] = g
-        # A_k = rho gamma (2 pi Im w_Omega(zeta) + pi |z|^2)
-        wO = cdiv(aO, zk) + cdiv(bO, zk + zeta_c)
-        wake[5, k] = rho * g * (two_pi * (wO[1] + cO) + ti.math.pi * cabs2(z))
-        # P_k = 2 pi i rho gamma (zeta - image)
-        dp = zk - img
-        wake[6, k] = -two_pi * rho * g * dp[1]
-        wake[7, k] = two_pi * rho * g * dp[0]
+    for blk in range((n + GEOMETRY_BLOCK - 1) // GEOMETRY_BLOCK):
+        k0 = GEOMETRY_BLOCK * blk
+        nb = ti.min(GEOMETRY_BLOCK, n - k0)
+        # each block's results first into local arrays: a loop that stores only there is
+        # vectorised, one that stores into an ndarray is not (benchmarks/vector_loops.py); the
+        # stores into ``wake`` follow in a loop of their own
+        out = ti.Matrix.zero(ti.f64, 7, GEOMETRY_BLOCK)
+        for i in range(nb):
+            k = k0 + i
+            z = cmul(rot_inv, Z[k] - z0)  # body frame
+            zk = inverse_map(z, zeta_c, alpha)
+            img = r2 * zk / cabs2(zk)  # r_c^2 / conj(zeta_k)
+            g = gamma[k]
+            # A_k = rho gamma (2 pi Im w_Omega(zeta) + pi |z|^2)
+            wO = cdiv(aO, zk) + cdiv(bO, zk + zeta_c)
+            # P_k = 2 pi i rho gamma (zeta - image)
+            dp = zk - img
+            out[0, i], out[1, i], out[2, i], out[3, i] = zk[0], zk[1], img[0], img[1]
+            out[4, i] = rho * g * (two_pi * (wO[1] + cO) + ti.math.pi * cabs2(z))
+            out[5, i] = -two_pi * rho * g * dp[1]
+            out[6, i] = two_pi * rho * g * dp[0]
+        for i in range(nb):
+            k = k0 + i
+            wake[0, k] = out[0, i]
+            wake[1, k] = out[1, i]
+            wake[2, k] = out[2, i]
+            wake[3, k] = out[3, i]
+            wake[4, k] = gamma[k]
+            wake[5, k] = out[4, i]
+            wake[6, k] = out[5, i]
+            wake[7, k] = out[6, i]
 
 
 @ti.func
