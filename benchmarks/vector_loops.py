@@ -9,7 +9,14 @@ Per element of ``--n`` float64 values in [1, 2), best of ``--rounds`` alternated
 - ``Taichi map 1/x``: ``y[i] = 1/x[i]`` (the form of ``kernels.wake.wake_geometry``, of the loads'
   vortex pass and of every other per-vortex map);
 - ``Taichi map, blocks of 16``: the same with each block of 16 divided into a local vector first
-  and stored after (an attempt to leave the stores out of the divided loop);
+  and stored after, the block's loop of 16 written out (Taichi then keeps the vector in
+  registers, and the stores still follow each division);
+- ``Taichi map, local block``: each block of 32 divided into a local array in a loop of its own
+  whose trip count is known only at run time (so the array stays on the stack, an ``alloca``,
+  which no ndarray store can alias), then stored in a second loop: the form of
+  ``kernels.wake.wake_geometry`` and of the loads' vortex pass;
+- ``Taichi map 1/sqrt(x)`` and ``Taichi map 1/sqrt(x), local block``: the same two forms with a
+  square root before each division (a map with more arithmetic per store);
 - ``wake_geometry per vortex``: the production map of world positions onto the circle plane, its
   images and impulse contributions (three square roots and six divisions a vortex), N = 4 000.
 
@@ -18,10 +25,10 @@ Per element of ``--n`` float64 values in [1, 2), best of ``--rounds`` alternated
 vector (``<N x double>``) divisions in each one's optimized LLVM IR. On Taichi 1.7 a loop whose
 body stores into an ndarray reloads the ndarray's pointer from the launch context after every
 store (LLVM cannot prove the store leaves it unchanged), so the loop is not vectorised; a loop
-that stores nothing is. So the per-vortex maps run on the scalar divider, ~4x slower per
-division than the vector one that numpy and the pair loop use.
+that stores nothing, or stores only into a local array on the stack, is. A map written as a
+local block then computes on the vector units and pays the scalar stores apart.
 
-    python benchmarks/vector_loops.py [--n 1000000] [--rounds 15] [--ir] [--json]
+    python benchmarks/vector_loops.py [--n 1000000] [--rounds 15] [--ir] [--json [PATH]] [--key KEY]
 """
 
 import argparse
@@ -44,6 +51,7 @@ from _results import cpu_model  # noqa: E402
 
 F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 BLOCK = 16
+LOCAL = 32  # the production maps' block (kernels.wake.GEOMETRY_BLOCK, kernels.load_row.BLOCK)
 
 
 @ti.kernel
@@ -76,8 +84,45 @@ def map_div_blocks(x: F1, y: F1, n: ti.i32):
             y[b * BLOCK + i] = tmp[i]
 
 
+@ti.func
+def _local_block(x: ti.template(), y: ti.template(), n: ti.i32, root: ti.template()):
+    ti.loop_config(serialize=True)
+    for b in range((n + LOCAL - 1) // LOCAL):
+        j0 = b * LOCAL
+        nb = ti.min(LOCAL, n - j0)  # a run-time trip count: tmp stays an array on the stack
+        tmp = ti.Vector.zero(ti.f64, LOCAL)
+        for i in range(nb):
+            if ti.static(root):
+                tmp[i] = 1.0 / ti.sqrt(x[j0 + i])
+            else:
+                tmp[i] = 1.0 / x[j0 + i]
+        for i in range(nb):
+            y[j0 + i] = tmp[i]
+
+
+@ti.kernel
+def map_div_local(x: F1, y: F1, n: ti.i32):
+    """y_i = 1/x_i, each block of LOCAL into a local array, then stored in a loop of its own."""
+    _local_block(x, y, n, False)
+
+
+@ti.kernel
+def map_rsqrt(x: F1, y: F1, n: ti.i32):
+    """y_i = 1/sqrt(x_i): a store per element."""
+    ti.loop_config(serialize=True)
+    for i in range(n):
+        y[i] = 1.0 / ti.sqrt(x[i])
+
+
+@ti.kernel
+def map_rsqrt_local(x: F1, y: F1, n: ti.i32):
+    """y_i = 1/sqrt(x_i) as :func:`map_div_local`."""
+    _local_block(x, y, n, True)
+
+
 LOOPS = {"Taichi sum of 1/x": reduce_div, "Taichi map 1/x": map_div,
-         "Taichi map, blocks of 16": map_div_blocks}
+         "Taichi map, blocks of 16": map_div_blocks, "Taichi map, local block": map_div_local,
+         "Taichi map 1/sqrt(x)": map_rsqrt, "Taichi map 1/sqrt(x), local block": map_rsqrt_local}
 
 
 def _ir_counts() -> dict[str, dict[str, int]]:
@@ -98,10 +143,12 @@ def _compile_only() -> None:
     # a Taichi of its own (not base.backend's): the IR printing is an option of ti.init only
     ti.init(arch=ti.cpu, default_fp=ti.f64, offline_cache=False, log_level=ti.WARN,
             print_kernel_llvm_ir_optimized=True)
-    x, y = np.ones(BLOCK), np.zeros(BLOCK)
-    reduce_div(x, BLOCK)
-    map_div(x, y, BLOCK)
-    map_div_blocks(x, y, BLOCK)
+    x, y = np.ones(LOCAL), np.zeros(LOCAL)
+    for loop in LOOPS.values():  # in LOOPS' order: one IR file each
+        if loop is reduce_div:
+            loop(x, LOCAL)
+        else:
+            loop(x, y, LOCAL)
 
 
 def _version() -> str:
@@ -126,17 +173,18 @@ def _geometry_case(n: int):
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--n", type=int, default=1_000_000, help="elements (a multiple of 16)")
+    ap.add_argument("--n", type=int, default=1_000_000, help=f"elements (a multiple of {LOCAL})")
     ap.add_argument("--rounds", type=int, default=15, help="alternated calls of each case")
     ap.add_argument("--ir", action="store_true", help="also count vector divisions in the LLVM IR")
     ap.add_argument("--json", nargs="?", const=str(HERE / "results.json"), default=None, metavar="PATH")
+    ap.add_argument("--key", default="vector_loops", help="the results' key in the JSON file")
     ap.add_argument("--compile-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.compile_only:
         _compile_only()
         return 0
-    if args.n < BLOCK or args.n % BLOCK or args.rounds < 1:
-        ap.error(f"--n must be a positive multiple of {BLOCK}, --rounds >= 1")
+    if args.n < LOCAL or args.n % LOCAL or args.rounds < 1:
+        ap.error(f"--n must be a positive multiple of {LOCAL}, --rounds >= 1")
 
     from taichi_fish.base import backend
 
@@ -149,12 +197,19 @@ def main(argv: list[str] | None = None) -> int:
              "Taichi sum of 1/x": (lambda: reduce_div(x, n), n),
              "Taichi map 1/x": (lambda: map_div(x, y, n), n),
              "Taichi map, blocks of 16": (lambda: map_div_blocks(x, y, n), n),
+             "Taichi map, local block": (lambda: map_div_local(x, y, n), n),
+             "Taichi map 1/sqrt(x)": (lambda: map_rsqrt(x, y, n), n),
+             "Taichi map 1/sqrt(x), local block": (lambda: map_rsqrt_local(x, y, n), n),
              "wake_geometry per vortex": (_geometry_case(n_geo), n_geo)}
     for f, _ in cases.values():
         f()  # compile
-    map_div(x, y, n)
-    if not np.array_equal(y, 1.0 / x):
-        raise SystemExit("Taichi map 1/x differs from numpy's")
+    for name, loop, want in (("Taichi map 1/x", map_div, 1.0 / x),
+                             ("Taichi map, local block", map_div_local, 1.0 / x),
+                             ("Taichi map 1/sqrt(x), local block", map_rsqrt_local, 1.0 / np.sqrt(x))):
+        y[:] = 0.0
+        loop(x, y, n)
+        if not np.array_equal(y, want):
+            raise SystemExit(f"{name} differs from numpy's")
     times: dict[str, list[float]] = {k: [] for k in cases}
     for _ in range(args.rounds):
         for name, (f, m) in cases.items():
@@ -166,17 +221,17 @@ def main(argv: list[str] | None = None) -> int:
     ir = _ir_counts() if args.ir else {}
     print(f"ns per element, best / median of {args.rounds} alternated rounds, serial "
           f"({cpu_model()}, {os.cpu_count()} CPUs, Taichi {_version()})")
-    print(f"{'case':<28} {'best ns':>8} {'median ns':>10}  vector divisions in the IR")
+    print(f"{'case':<34} {'best ns':>8} {'median ns':>10}  vector divisions in the IR")
     res = {}
     for name, t in times.items():
         best, med = 1e9 * min(t), 1e9 * statistics.median(t)
         res[name] = {"best_ns": best, "median_ns": med, **({"ir": ir[name]} if name in ir else {})}
         note = f"{ir[name]['vector_fdiv']} of {ir[name]['fdiv']}" if name in ir else ""
-        print(f"{name:<28} {best:>8.2f} {med:>10.2f}  {note}")
+        print(f"{name:<34} {best:>8.2f} {med:>10.2f}  {note}")
     if args.json:
         from _results import merge
 
-        merge("vector_loops", {"n": n, "rounds": args.rounds, "taichi": _version(), "cases": res},
+        merge(args.key, {"n": n, "rounds": args.rounds, "taichi": _version(), "cases": res},
               args.json)
     return 0
 
