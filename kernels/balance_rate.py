@@ -5,7 +5,8 @@ path of the loads uses (``taichi_fish.model.loads.body_acceleration``), so that 
 recorded row (``kernels.load_row.circle_loads``) needs no host algebra between its inputs and the
 nodes (MODEL.md section 4, docs/forces.md section 2):
 
-- :func:`coefficient_rates`: d/dzeta_y of the basis coefficients (``model.basis.coefficient_rates``);
+- :func:`coefficient_rates`: d/dzeta_y of the basis coefficients (``model.basis.coefficient_rates``;
+  :func:`log_rate` its log term's alone);
 - :func:`shape_rate_product`: dT/dzeta_y q, fluid and body (``model.basis.added_mass_rate`` as the
   Gram form Re(C' G C^H + C G' C^H + C G C'^H), and the body's impulse rows differentiated);
 - :func:`solve3`: the factored 3x3 solve of ``model.momentum.MomentumSystem.solve``.
@@ -29,7 +30,6 @@ def coefficient_rates(r2: ti.f64, al: ti.f64, zc: vec2, mu: ti.f64, dzc: vec2, d
     izc = cinv1(zc)
     izc2 = _c(izc, izc)
     izc3 = _c(izc2, izc)
-    izc4 = _c(izc2, izc2)
     zc2 = _c(zc, zc)
     mu2, muzc = mu * mu, mu * zc
     imuzc = izc / mu
@@ -47,9 +47,21 @@ def coefficient_rates(r2: ti.f64, al: ti.f64, zc: vec2, mu: ti.f64, dzc: vec2, d
            + r2 * _c(dzc, da2 * izc2 - 2.0 * a2 * _c(dzc, izc3))
            + d2zc * (vec2(a2, 0.0) - mu2 * zc2) + _c(cconj(dzc), vec2(da2, 0.0) - 2.0 * mu2 * _c(zc, dzc))
            - mu * (d2a2 * zc + da2 * dzc))
-    dA3 = r2 * (d2a2 * izc2 - 2.0 * da2 * _c(dzc, izc3) - 2.0 * _c(da2 * dzc + vec2(a2 * d2zc, 0.0), izc3)
-                + 6.0 * a2 * _c(dzc2, izc4))
-    return da_O, db_O, dconst_O, da2, dA1, dA2, dA3
+    return da_O, db_O, dconst_O, da2, dA1, dA2, log_rate(r2, al, zc, dzc, dal, d2zc, d2al)
+
+
+@ti.func
+def log_rate(r2: ti.f64, al: ti.f64, zc: vec2, dzc: vec2, dal: ti.f64, d2zc: ti.f64, d2al: ti.f64) -> vec2:
+    """w_s's A3', the rate of the coefficient of log(s/zeta) (:func:`coefficient_rates`' last;
+    apart, so that the loads' vortex pass, which needs only it, inlines only it)."""
+    a2, da2, d2a2 = al * al, 2.0 * al * dal, 2.0 * (dal * dal + al * d2al)
+    izc = cinv1(zc)
+    izc2 = _c(izc, izc)
+    izc3 = _c(izc2, izc)
+    izc4 = _c(izc2, izc2)
+    dzc2 = _c(dzc, dzc)
+    return r2 * (d2a2 * izc2 - 2.0 * da2 * _c(dzc, izc3) - 2.0 * _c(da2 * dzc + vec2(a2 * d2zc, 0.0), izc3)
+                 + 6.0 * a2 * _c(dzc2, izc4))
 
 
 @ti.func

@@ -241,7 +241,7 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), lengths: ti.template
     # the second row): log(s/zeta) = log(1 + zeta_c/zeta) = sum_k (-1)^(k+1) (zeta_c/zeta)^k / k on
     # the nodes (|zeta_c| < r_c: zeta_c/zeta = (zeta_c e^{-i phi0}/r_c) e^{-i 2 pi j/n} at wave -k),
     # to terms below 1e-18, times D = Psi' w_s's d + Psi (Psi A3'), the node pass's; no log per node
-    dA3 = br.coefficient_rates(r * r, al, zc, par[P_MU], dzc, dal, par[P_D2ZC], par[P_D2AL])[6]
+    dA3 = br.log_rate(r * r, al, zc, dzc, dal, par[P_D2ZC], par[P_D2AL])
     t_D = par[P_DPSI] * _pc(par, P_WS + 4) + psi * (psi * dA3)
     zr = _c(zc, e1) / r
     pk = zr
