@@ -98,17 +98,18 @@ def cases(n: int) -> dict:
         statements around them, alone."""
         from taichi_fish.model import loads as loads_mod
 
-        kept = (rl._kernel, loads_mod.input_rate)
-        rl._kernel, loads_mod.input_rate = _NoKernel(), _zero
+        kept = (rl._launch, loads_mod.input_rate)
+        rl._launch, loads_mod.input_rate = _nothing, _zero
         try:
             rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev, None, dctrl)
         finally:
-            rl._kernel, loads_mod.input_rate = kept
+            rl._launch, loads_mod.input_rate = kept
 
     n_nodes = int(rl.par[rl.k.P_NODES])
     m, wake, dZ = rl._packed(ev, s.gamma)
     series, _, work_f, unit = rl._buffers(m, n_nodes)
     k = rl.k
+    row_kernel = Launcher(k.row_loads)  # a full call each time (binding checks included)
     passes = {name: Launcher(f) for name, f in
               (("vortex", k.wake_load_sums), ("fft", fft.inverse_dft_from_rows), ("node", k.circle_loads))}
     passes["vortex"](wake, dZ, rl.lengths, rl.par, rl.sums, series, work_f)
@@ -126,7 +127,7 @@ def cases(n: int) -> dict:
             "loads": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev, None, dctrl),
             "loads, Psi' of three gait calls": lambda: rec.loads(sim.gait, pose, s.ctrl, s.gamma, ev),
             "row, no loads": row_no_loads,
-            "row kernel": lambda: rl._kernel(wake, dZ, rl.lengths, rl.par, rl.sums, series, work_f,
+            "row kernel": lambda: row_kernel(wake, dZ, rl.lengths, rl.par, rl.sums, series, work_f,
                                              unit, rl.out),
             "vortex pass": lambda: passes["vortex"](wake, dZ, rl.lengths, rl.par, rl.sums,
                                                     series, work_f),
@@ -138,25 +139,8 @@ def cases(n: int) -> dict:
     }
 
 
-class _TimedLauncher:
-    """A Launcher whose calls and relaunches are both timed as the piece "kernel"."""
-
-    def __init__(self, launcher, piece) -> None:
-        self._call = piece(launcher, "kernel")
-        self.relaunch = piece(launcher.relaunch, "kernel")
-
-    def __call__(self, *args):
-        return self._call(*args)
-
-
-class _NoKernel:
-    """A Launcher that launches nothing (the host's statements alone)."""
-
-    def __call__(self, *args) -> None:
-        pass
-
-    def relaunch(self) -> bool:
-        return True
+def _nothing(*args, **kw) -> None:
+    return None
 
 
 def _zero(*args) -> float:
@@ -212,7 +196,7 @@ def in_run(t_end: float, rounds: int) -> dict:
             return out
 
         sim.loads.loads = timed
-        rl._kernel = _TimedLauncher(rl._kernel, piece)
+        rl._launch = piece(rl._launch, "kernel")
         plain = loads_mod.input_rate
         loads_mod.input_rate = piece(plain, "Psi'")
         try:

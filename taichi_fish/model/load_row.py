@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..base import backend
+from ..base.launch import Launcher
 from . import loads
 from .basis import Laurent
 from .inputs import Gait, Pose
@@ -82,8 +83,6 @@ class RowLoads:
     node arrays per node count)."""
 
     def __init__(self, digits: float, lo: int, hi: int) -> None:
-        from ..base.launch import Launcher
-
         backend.ensure()  # a library call before any run starts Taichi on the CPU
         from ..kernels import load_row as kl
 
@@ -91,7 +90,8 @@ class RowLoads:
         self.rule = (digits, lo, hi)  # loads.NODE_DIGITS, MIN_NODES, MAX_NODES
         self._node_count = _NodeCount(digits, lo, hi)
         self._ref = loads  # Loads, input_rate, the near poles' pieces
-        self._kernel = Launcher(kl.row_loads)
+        # one launcher per node count, each with its own launch context and its n's buffers bound
+        self._kernels: dict[int, Launcher] = {}
         self.par = np.zeros(kl.N_PAR)
         # the row's N_PAR values go into par by one struct call (~1.5 us less than par[:] = ...,
         # and par stays the array the kernels are bound to)
@@ -100,9 +100,9 @@ class RowLoads:
         self.out = np.zeros(kl.N_OUT)
         self.lengths = np.zeros(64)  # each vortex's series length (0: a near vortex)
         self._wake = self._dZ = None  # a packed wake and velocity rows of an evaluation's arrays
-        # the arrays of the last launch that change between rows (series: the node count's
-        # buffers): where they are the same objects, the kernel is relaunched as bound
-        self._bound: tuple[np.ndarray, ...] | None = None
+        # per node count, the arrays of its last launch that may change between rows: where
+        # they are the same objects, its kernel is relaunched as bound
+        self._bound: dict[int, tuple[np.ndarray, ...]] = {}
         self._waves: dict[int, tuple[np.ndarray, ...]] = {}
 
     def _packed(self, ev: Evaluation, gamma: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
@@ -168,12 +168,7 @@ class RowLoads:
             wO.const.real, wO.const.imag, ws.a.real, ws.a.imag, ws.b.real, ws.b.imag, ws.d.real,
             ws.d.imag, rows[0][3], rows[1][3], rows[2][3], *system._factors, dPsi, ext_A,
             ext_P.real, ext_P.imag, m)
-        last = self._bound
-        if not (last is not None and wake is last[0] and dZ is last[1] and self.lengths is last[2]
-                and series is last[3] and self._kernel.relaunch()):
-            # a new wake buffer, node count or capacity: bind the arguments again
-            self._kernel(wake, dZ, self.lengths, par, self.sums, series, work_f, unit, self.out)
-            self._bound = (wake, dZ, self.lengths, series)
+        self._launch(n, wake, dZ, series, work_f, unit)
         f0, f1, torque, power, s0, s1, s_torque, s_power, dO, dU, dV = self.out.tolist()
         force, suction = complex(f0, f1), complex(s0, s1)
         n_poles = 0
@@ -187,6 +182,21 @@ class RowLoads:
         rot = complex(math.cos(pose.theta), math.sin(pose.theta))
         return ref.Loads(rot * (force + suction), torque + s_torque, power + s_power, rot * suction,
                          np.array((dO, dU, dV, dPsi)), n, n_poles)
+
+    def _launch(self, n: int, wake: np.ndarray, dZ: np.ndarray, series: np.ndarray,
+                work_f: np.ndarray, unit: np.ndarray) -> None:
+        """The row's kernel on n nodes: relaunched as bound (``Launcher.relaunch``) where the
+        last launch on n nodes had the same wake, velocity and length arrays (the node count's
+        own buffers stay bound to its launcher), else called, binding them again."""
+        kernel = self._kernels.get(n)
+        if kernel is None:
+            kernel = self._kernels[n] = Launcher(self.k.row_loads)
+        last = self._bound.get(n)
+        if (last is not None and wake is last[0] and dZ is last[1] and self.lengths is last[2]
+                and kernel.relaunch()):
+            return
+        kernel(wake, dZ, self.lengths, self.par, self.sums, series, work_f, unit, self.out)
+        self._bound[n] = (wake, dZ, self.lengths)
 
     def _near_poles(self, sh, theta: float, q: tuple, zeta: np.ndarray, dZ: np.ndarray,
                     gamma: np.ndarray, body: Laurent, wp_far: np.ndarray, n: int, th0: float,
