@@ -48,9 +48,13 @@ def test_relaunch_runs_the_last_call_again_on_its_arrays_as_they_are_now(rng):
     launch(Zv, gamma, geo, out, 23, True)
     geo[0] += 0.25  # the bound arrays changed in place: the relaunch reads them anew
     gamma *= 2.0
-    assert launch.relaunch()
+    assert launch.relaunch(Zv, gamma)
     wake.wake_geometry(Zv, gamma, geo, ref, 23, True)
     assert np.array_equal(ref, out)
+    # another object where the bound one was: nothing runs (the caller must call and rebind)
+    out[:] = 0.0
+    assert not launch.relaunch(Zv, gamma.copy())
+    assert not out.any()
     # a kernel that returns values is synchronised and read by a call, never relaunched
     read = Launcher(buffers.read_results)
     read(np.zeros(buffers.RESULTS_MAX))

@@ -74,16 +74,22 @@ class Launcher:
         self._one_template = self._templates[0] if len(self._templates) == 1 else None
         self._last: _Prepared | None = None  # the instance of the last fast call
 
-    def relaunch(self) -> bool:
+    def relaunch(self, *first: Any) -> bool:
         """Run the kernel again with the last call's arguments, as they are bound (the same
         array objects, in place; scalars as last set): one C++ call, none of the per-argument
-        checks of a call (~2-4 us of a launch with ten arguments). For a caller that knows its
-        arguments are the same objects. Only a kernel that returns nothing, with numpy arrays
-        bound (a Taichi ndarray must be bound again at every launch); returns False, having
-        launched nothing, where that does not hold or there was no call yet."""
+        checks of a call (~2-4 us of a launch with ten arguments, more inside a run). ``first``:
+        objects that must be the very ones bound to the first non-template arguments at the
+        last call (the arrays a caller may have replaced since). Only a kernel that returns
+        nothing, with numpy arrays bound (a Taichi ndarray must be bound again at every launch).
+        Returns False, having launched nothing, where any of that does not hold or there was no
+        call yet."""
         inst = self._last
         if inst is None or inst.ret is not None or any(inst.device):
             return False
+        bound = inst.bound
+        for j, v in enumerate(first):
+            if v is not bound[j]:
+                return False
         inst.prog.launch_kernel(inst.data, inst.ctx)
         return True
 

@@ -100,9 +100,6 @@ class RowLoads:
         self.out = np.zeros(kl.N_OUT)
         self.lengths = np.zeros(64)  # each vortex's series length (0: a near vortex)
         self._wake = self._dZ = None  # a packed wake and velocity rows of an evaluation's arrays
-        # per node count, the arrays of its last launch that may change between rows: where
-        # they are the same objects, its kernel is relaunched as bound
-        self._bound: dict[int, tuple[np.ndarray, ...]] = {}
         self._waves: dict[int, tuple[np.ndarray, ...]] = {}
 
     def _packed(self, ev: Evaluation, gamma: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
@@ -191,12 +188,8 @@ class RowLoads:
         kernel = self._kernels.get(n)
         if kernel is None:
             kernel = self._kernels[n] = Launcher(self.k.row_loads)
-        last = self._bound.get(n)
-        if (last is not None and wake is last[0] and dZ is last[1] and self.lengths is last[2]
-                and kernel.relaunch()):
-            return
-        kernel(wake, dZ, self.lengths, self.par, self.sums, series, work_f, unit, self.out)
-        self._bound[n] = (wake, dZ, self.lengths)
+        if not kernel.relaunch(wake, dZ, self.lengths):
+            kernel(wake, dZ, self.lengths, self.par, self.sums, series, work_f, unit, self.out)
 
     def _near_poles(self, sh, theta: float, q: tuple, zeta: np.ndarray, dZ: np.ndarray,
                     gamma: np.ndarray, body: Laurent, wp_far: np.ndarray, n: int, th0: float,
