@@ -258,6 +258,9 @@ def run(name: str, t_end: float | None, rate: PairRate, every_s: float) -> dict:
             "kernels_only_s": kernels_only, "compile_launches_s": compiled[0],
             "kernels_only_over_bound": kernels_only / b if b else float("nan"),
             "rest_s": rest, "fast_stages_s": stages,
+            # the wall time outside the direct kernels: steadier from run to run than the bound,
+            # whose pair-rate samples move with the machine
+            "besides_pair_terms_s": wall - direct,
             "kernels_by_name": {k: {"s": v[0], "launches": v[1]}
                                 for k, v in sorted(by_kernel.items(), key=lambda kv: -kv[1][0])},
             "fast_parts_s": parts,
@@ -310,6 +313,8 @@ def main(argv: list[str] | None = None) -> int:
               f"sums' far field and evaluation; no host work between them, without the "
               f"{r['compile_launches_s']:.2f} s of the launches that compiled) {r['kernels_only_s']:.2f} s: "
               f"{r['kernels_only_over_bound']:.2f}x the bound")
+        print(f"  besides the pair terms (the wall time outside the direct kernels) "
+              f"{r['besides_pair_terms_s']:.2f} s")
         top = list(r["kernels_by_name"].items())[:6]
         print("  kernels by time (outside the loads and fast sums): " + ", ".join(
             f"{k} {v['s']:.2f} s / {v['launches']} ({1e3 * v['s'] / v['launches']:.3f} ms)" for k, v in top))
