@@ -83,6 +83,65 @@ def _wave(work: ti.template(), base: ti.i32, n: ti.i32, row: ti.i32, i: ti.i32, 
     work[e], work[e + 1] = v[0], v[1]
 
 
+@ti.func
+def circle_rate(zeta: vec2, dZ: vec2, rot: vec2, uv: vec2, om: ti.f64, psi: ti.f64, zc: vec2, dzc: vec2,
+                al: ti.f64, dal: ti.f64):
+    """A vortex's circle-plane velocity from its world one ``dZ`` (MODEL.md 5): z' = e^{-i theta}
+    dZ - (U + iV) - i Omega z, zeta' = (z' - dF/dzeta_y Psi)/F' (``rot`` = e^{-i theta}). Returns
+    1/s (s = zeta + zeta_c), z, z' and zeta'."""
+    inv = cinv1(zeta + zc)
+    a2inv = al * al * inv
+    dF = vec2(1.0, 0.0) - _c(a2inv, inv)
+    z = zeta + zc + a2inv
+    dFy = _c(dF, dzc) + 2.0 * al * dal * inv
+    z_dot = _c(rot, dZ) - uv - om * vec2(-z[1], z[0])
+    zd = _c(z_dot - psi * dFy, cinv1(dF))
+    return inv, z, z_dot, zd
+
+
+@ti.func
+def body_potential(par: ti.template()):
+    """The body potential sum_j q_j w_j of the row's velocities as a Laurent triple (a, b, d)
+    (w_U = (-r_c^2, alpha^2, 0), w_V = -i w_U; ``MomentumSystem.body_potential``)."""
+    uv = vec2(par[P_U], par[P_V])
+    om, psi = par[P_OMEGA], par[P_PSI]
+    r2, a2 = par[P_RC] * par[P_RC], par[P_ALPHA] * par[P_ALPHA]
+    wO_a, wO_b = _pc(par, P_WO), _pc(par, P_WO + 2)
+    ws_a, ws_b, ws_d = _pc(par, P_WS), _pc(par, P_WS + 2), _pc(par, P_WS + 4)
+    ba = om * wO_a + vec2(-uv[0] * r2, -uv[1] * r2) + psi * ws_a
+    bb = om * wO_b + vec2(uv[0] * a2, -uv[1] * a2) + psi * ws_b
+    bd = psi * ws_d
+    return ba, bb, bd
+
+
+@ti.func
+def node_values(zeta: vec2, work: ti.template(), v0: ti.i32, j: ti.i32, par: ti.template(), ba: vec2,
+                bb: vec2, bd: vec2):
+    """At node j, zeta on the circle: 1/s, 1/s^2, 1/zeta (= conj(zeta)/r_c^2), z, w' (the vortices'
+    node value in ``work`` at v0 plus the body's ``ba``, ``bb``, ``bd``), the surface velocity
+    u_s = U + iV + i Omega z + Psi dF/dzeta_y, C = 1/|F'|^2, A = u_s/F' and dz/dtheta = i zeta F'."""
+    uv = vec2(par[P_U], par[P_V])
+    om, psi = par[P_OMEGA], par[P_PSI]
+    zc = vec2(par[P_ZCX], par[P_ZCY])
+    dzc = vec2(par[P_DZCX], par[P_DZCY])
+    al, dal, r = par[P_ALPHA], par[P_DALPHA], par[P_RC]
+    r2, a2 = r * r, al * al
+    s = zeta + zc
+    inv = cinv1(s)
+    iz = vec2(zeta[0], -zeta[1]) / r2
+    a2inv = a2 * inv
+    dF = vec2(1.0, 0.0) - _c(a2inv, inv)
+    z = s + a2inv
+    dFy = _c(dF, dzc) + 2.0 * al * dal * inv
+    inv2, iz2 = _c(inv, inv), _c(iz, iz)
+    wp = vec2(work[v0 + 2 * j], work[v0 + 2 * j + 1]) + _c(bd, inv - iz) - _c(ba, iz2) - _c(bb, inv2)
+    u_s = uv + om * vec2(-z[1], z[0]) + psi * dFy
+    C = 1.0 / (dF[0] * dF[0] + dF[1] * dF[1])
+    A = C * _c(u_s, vec2(dF[0], -dF[1]))  # u_s / F'
+    dz = _c(vec2(-zeta[1], zeta[0]), dF)  # i zeta F'
+    return inv, inv2, iz, z, wp, u_s, C, A, dz
+
+
 @ti.kernel
 def wake_load_sums(wake: F2, dZ: F2, lengths: F1, par: F1, sums: F1, series: F2, work: F1):
     """Per vortex j < m = P_COUNT of the packed ``wake`` (``kernels.wake`` rows: zeta at rows ZETA_RE, ZETA_IM
@@ -147,13 +206,8 @@ def _wake_load_sums(wake: ti.template(), dZ: ti.template(), lengths: ti.template
             j = j0 + i
             zeta = vec2(wake[ZETA_RE, j], wake[ZETA_IM, j])
             g = wake[GAMMA, j]
-            inv = cinv1(zeta + zc)
-            a2inv = al * al * inv
-            dF = vec2(1.0, 0.0) - _c(a2inv, inv)
-            z = zeta + zc + a2inv
-            dFy = _c(dF, dzc) + 2.0 * al * dal * inv
-            z_dot = _c(rot, vec2(dZ[j, 0], dZ[j, 1])) - uv - om * vec2(-z[1], z[0])
-            zd = _c(z_dot - psi * dFy, cinv1(dF))
+            inv, z, z_dot, zd = circle_rate(zeta, vec2(dZ[j, 0], dZ[j, 1]), rot, uv, om, psi, zc, dzc, al,
+                                            dal)
             iz = cinv1(zeta)
             gzd = g * zd
             inv2 = _c(inv, inv)
@@ -308,11 +362,8 @@ def _circle_loads(work: ti.template(), unit: ti.template(), par: ti.template(), 
     r2, a2 = r * r, al * al
     z_cm, dz_cm = _pc(par, P_ZCM), _pc(par, P_DZCM)
     wO_a, wO_b, wO_k = _pc(par, P_WO), _pc(par, P_WO + 2), _pc(par, P_WO + 4)
-    ws_a, ws_b, ws_d = _pc(par, P_WS), _pc(par, P_WS + 2), _pc(par, P_WS + 4)
-    # the body potential sum_j q_j w_j (w_U = (-r2, a2, 0), w_V = -i w_U; MomentumSystem)
-    ba = om * wO_a + vec2(-uv[0] * r2, -uv[1] * r2) + psi * ws_a
-    bb = om * wO_b + vec2(uv[0] * a2, -uv[1] * a2) + psi * ws_b
-    bd = psi * ws_d
+    ws_a, ws_b = _pc(par, P_WS), _pc(par, P_WS + 2)
+    ba, bb, bd = body_potential(par)
     # the coefficients' rates and their sums over q (dv, dk), then the body potential's rate
     da_O, db_O, dk_O, da2, dA1, dA2, dA3 = br.coefficient_rates(r2, al, zc, mu, dzc, dal, d2zc,
                                                                 par[P_D2AL])
@@ -347,21 +398,9 @@ def _circle_loads(work: ti.template(), unit: ti.template(), par: ti.template(), 
     f_x, f_y, tq, pw = 0.0, 0.0, 0.0, 0.0
     for j in range(n):
         zeta = _c(rot0, vec2(unit[j, 0], unit[j, 1]))
-        s = zeta + zc
-        inv = cinv1(s)
-        iz = vec2(zeta[0], -zeta[1]) / r2
-        a2inv = a2 * inv
-        dF = vec2(1.0, 0.0) - _c(a2inv, inv)
-        z = s + a2inv
-        dFy = _c(dF, dzc) + 2.0 * al * dal * inv
-        inv2, iz2 = _c(inv, inv), _c(iz, iz)
-        wp = vec2(work[v0 + 2 * j], work[v0 + 2 * j + 1]) + _c(bd, inv - iz) - _c(ba, iz2) - _c(bb, inv2)
+        inv, inv2, iz, z, wp, u_s, C, A, dz = node_values(zeta, work, v0, j, par, ba, bb, bd)
         # only Re(dw/dt) enters the pressure; its D log(s/zeta) is in the node values' second row
         wt = work[v0 + 2 * (n + j)] + re_mul(tA, iz) + re_mul(tB, inv) + re_mul(tE, inv2) + tK[0]
-        u_s = uv + om * vec2(-z[1], z[0]) + psi * dFy
-        C = 1.0 / (dF[0] * dF[0] + dF[1] * dF[1])
-        A = C * _c(u_s, vec2(dF[0], -dF[1]))  # u_s / F'
-        dz = _c(vec2(-zeta[1], zeta[0]), dF)  # i zeta F'
         f = -wt + (wp[0] * A[0] - wp[1] * A[1]) - 0.5 * (wp[0] * wp[0] + wp[1] * wp[1]) * C
         zr = z - z_cm
         f_x += -dz[1] * f  # i dz

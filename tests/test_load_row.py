@@ -90,6 +90,22 @@ def test_near_vortices_as_poles_match_the_reference():
     assert worst < 1e-9
 
 
+def test_near_poles_of_a_seeking_run_match_the_reference():
+    """The scenario of Fig. 4 to t = 3 s: its turns bring vortices of the wake back within a few
+    percent of r_c of the body, on rows of their own (not placed by hand). Their poles, taken by
+    ``kernels.near_poles`` on the first kernel's node values, agree with the reference's numpy
+    sums (``loads._near_pole_means``) to rounding, as the rows without near vortices do."""
+    from pathlib import Path
+
+    from taichi_fish.running import config
+
+    cfg = config.load(Path(__file__).resolve().parents[1] / "scenarios" / "source_seeking.toml")
+    rows = recorded_rows(cfg, 3.0)
+    n_near, worst = compare(rows)
+    assert n_near >= 5
+    assert worst < 1e-9
+
+
 def test_kernel_balance_accelerations_match_the_reference():
     """The node pass solves the differentiated balance itself (kernels.balance_rate: the
     coefficient rates, dT/dzeta_y q and the factored solve); its (Omega, U, V)' match the

@@ -19,8 +19,10 @@ velocities); ``kernels.load_row.row_loads`` then runs three serial passes:
 
 So nothing of the balance is computed in Python, and the row is one launch. The vortices too
 close for the nodes (the near poles of docs/forces.md section 4) are left out of the series and
-added as the reference adds them (``loads._near_pole_means``, in numpy). The buffers are kept
-between rows, so each launch re-binds nothing (``base.launch``).
+added as poles by a second kernel, ``kernels.near_poles.near_pole_loads``, launched only for a row
+that has any: the reference's sums (``loads._near_pole_means``) in another order, on the first
+kernel's node values. The buffers are kept between rows, so each launch re-binds nothing
+(``base.launch``).
 """
 
 from __future__ import annotations
@@ -34,7 +36,6 @@ import numpy as np
 from ..base import backend
 from ..base.launch import Launcher
 from . import loads
-from .basis import Laurent
 from .inputs import Gait, Pose
 from .loads import fft_size
 
@@ -85,6 +86,7 @@ class RowLoads:
     def __init__(self, digits: float, lo: int, hi: int) -> None:
         backend.ensure()  # a library call before any run starts Taichi on the CPU
         from ..kernels import load_row as kl
+        from ..kernels import near_poles as kp
 
         self.k = kl
         self.rule = (digits, lo, hi)  # loads.NODE_DIGITS, MIN_NODES, MAX_NODES
@@ -101,6 +103,13 @@ class RowLoads:
         self.lengths = np.zeros(64)  # each vortex's series length (0: a near vortex)
         self._wake = self._dZ = None  # a packed wake and velocity rows of an evaluation's arrays
         self._waves: dict[int, tuple[np.ndarray, ...]] = {}
+        # the near poles' kernel (compiled at the first row that has near vortices), its
+        # scratch rows of the poles, and per node count its waves and FFT work array
+        self.kp = kp
+        self._poles_kernel = Launcher(kp.near_pole_loads)
+        self._poles = np.zeros((0, kp.N_COLS))
+        self._pole_waves: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._pole_out = np.zeros(4)
 
     def _packed(self, ev: Evaluation, gamma: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
         """The evaluation's vortices as the first kernel reads them: a step's k1 buffers in
@@ -171,9 +180,7 @@ class RowLoads:
         n_poles = 0
         near = self.sums.item(k.S_NEAR)
         if near:  # the near vortices and their images as poles, as pressure_loads takes them
-            body = system.body_potential(Om, U, V, Psi)
-            pole = self._near_poles(sh, pose.theta, (Om, U, V, Psi), ev.zeta, ev.dZ, gamma, body, work[1, 0],
-                                    n, th0, z_cm, system.rho)
+            pole = self._near_poles(n, wake, dZ, work_f, unit, int(near))
             force, torque, power = force + pole[0], torque + pole[1], power + pole[2]
             n_poles = 2 * int(near)
         rot = complex(math.cos(pose.theta), math.sin(pose.theta))
@@ -191,25 +198,18 @@ class RowLoads:
         if not kernel.relaunch(wake, dZ, self.lengths):
             kernel(wake, dZ, self.lengths, self.par, self.sums, series, work_f, unit, self.out)
 
-    def _near_poles(self, sh, theta: float, q: tuple, zeta: np.ndarray, dZ: np.ndarray,
-                    gamma: np.ndarray, body: Laurent, wp_far: np.ndarray, n: int, th0: float,
-                    z_cm: complex, rho: float) -> tuple[complex, float, float]:
-        """The near vortices' part of (force, torque, power), body frame: ``loads._near_pole_means``
-        on the nodes with the rest of w' (``wp_far``, the quadrature's vortices, plus the body)
-        and the smooth factors in numpy. The near vortices are those the first kernel left out
-        of the series (no terms)."""
-        ref = self._ref
-        idx = np.flatnonzero(self.lengths[:zeta.size] == 0.0)
-        Om, U, V, Psi = q
-        wake = ref.wake_rates(sh, theta, np.array(q), zeta[idx], gamma[idx], dZ[idx])
-        sources, wa, wb = ref.wake_sources(wake.zeta, wake.gamma, wake.zeta_dot, sh.r_c)
-        nodes = ref.circle_nodes(n, th0, sh.r_c)
-        z, dF, dF_dzeta_y = sh.map_and_rates(nodes)
-        wp = wp_far + body.derivative(nodes)
-        A = (complex(U, V) + 1j * Om * z + dF_dzeta_y * Psi) / dF
-        C = 1.0 / np.abs(dF) ** 2
-        dz = 1j * nodes * dF
-        K = np.array([1j * dz, np.real(np.conj(z - z_cm) * dz), np.imag(np.conj(A * dF) * dz)])
-        means = ref._near_pole_means(sources, wa, wb, wp, A, C, K, nodes, sh.zeta_te, th0, sh.r_c)
-        total = 2.0 * math.pi * rho * means
-        return complex(total[0]), float(total[1].real), float(total[2].real)
+    def _near_poles(self, n: int, wake: np.ndarray, dZ: np.ndarray, work_f: np.ndarray,
+                    unit: np.ndarray, near: int) -> tuple[complex, float, float]:
+        """The near vortices' part of (force, torque, power), body frame: ``kernels.near_poles``
+        on the arrays the row's kernel just ran on (its node values in ``work_f``), for the
+        ``near`` vortices it left out of the series (length zero)."""
+        kp = self.kp
+        if self._poles.shape[0] < 2 * near:
+            self._poles = np.zeros((max(2 * near, 2 * self._poles.shape[0]), kp.N_COLS))
+        scratch = self._pole_waves.get(n)
+        if scratch is None:  # the waves of the weight groups, and an FFT work array (two halves)
+            scratch = self._pole_waves[n] = (np.zeros(2 * kp.GROUPS * n), np.zeros(4 * kp.ROWS * n))
+        self._poles_kernel(wake, dZ, self.lengths, self.par, self.sums, work_f, unit, self._poles,
+                           *scratch, self._pole_out)
+        f0, f1, torque, power = self._pole_out.tolist()
+        return complex(f0, f1), torque, power

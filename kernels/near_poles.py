@@ -1,0 +1,222 @@
+"""The near vortices' part of a recorded row's loads, exactly, as poles (docs/forces.md section 4).
+
+The kernel form of ``taichi_fish.model.loads._near_pole_means`` (the reference): after
+``kernels.load_row.row_loads`` has left the vortices the nodes cannot resolve out of its series
+(length 0 in ``lengths``, counted in ``sums[S_NEAR]``) and the other vortices' w' on the nodes
+in the second half of its ``work``, :func:`near_pole_loads` adds the near ones' (force, torque,
+power). Per near vortex and its image (the poles a_i: the k vortices, then their k images in the
+same order) it forms the reference's coefficients and six weight groups; the reference then
+takes the Fourier coefficients c_j of six smooth rows G_g on the nodes (numpy's FFT) and sums
+weights times powers of the poles against them. Here the order of the two sums is swapped, which
+needs one transform per weight group instead of one per group and output row:
+
+    sum_i w_i/a_i sum_{l<h} x_i^l c_{-l} = (1/n) sum_q G(zeta_q) X(q),  X(q) = sum_j W_j e^{2 pi i j q/n},
+
+with the waves W_l = -sum_i w_i x_i^l / a_i (l < h = n/2, poles outside the circle, x = r_c
+e^{i phi0}/a) and W_{n-m} = sum_i w_i y_i^m / a_i (m = 1 .. h, the images inside, y = conj(x)),
+and likewise the second moments (weights (l + 1) and (m - 1), over a_i^2) on the group they
+multiply. The same finite sums as the reference (its truncation at h terms included), so the
+loads agree to rounding. Serial, one task: every sum in one order, the same bits at every call.
+"""
+
+import taichi as ti
+
+from . import load_row as lr
+from .complex_ops import cconj, cinv1, mul_i, vec2
+from .complex_ops import cmul as _c
+from .fft import ROWS, input_offset, inverse_dft_from
+
+F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+
+#: Columns of ``poles`` (complex values as re, im), one row per pole: its position a, its
+#: coefficients in w' and dw/dt at fixed zeta (pw, pt) and their reflections (pwr, ptr: the
+#: partner's terms of conj(P) on the circle), d = 1/(a - zeta_te), qt = pwr d, the weight of the
+#: fifth group and of the second moments
+C_A, C_PW, C_PT, C_PWR, C_PTR, C_D, C_QT, C_G5, C_W2 = 0, 2, 4, 6, 8, 10, 12, 14, 16
+N_COLS = 18
+#: the weight groups, one transform row each (the reference's G rows: K, A K/2, conj(A) K/2,
+#: H_w G^, H_r G^, -G^/2)
+GROUPS = 6
+#: ``out``: force (re, im), torque, power of the near poles, body frame
+N_OUT = 4
+
+
+@ti.func
+def _get(a: ti.template(), i: ti.i32, c: ti.i32) -> vec2:
+    return vec2(a[i, c], a[i, c + 1])
+
+
+@ti.func
+def _set(a: ti.template(), i: ti.i32, c: ti.i32, v: vec2):
+    a[i, c], a[i, c + 1] = v[0], v[1]
+
+
+@ti.func
+def _add_wave(waves: ti.template(), n: ti.i32, g: ti.i32, j: ti.i32, v: vec2):
+    e = 2 * (g * n + j)
+    waves[e], waves[e + 1] = waves[e] + v[0], waves[e + 1] + v[1]
+
+
+@ti.func
+def _reflect(poles: ti.template(), k: ti.i32, src: ti.i32, dst: ti.i32) -> vec2:
+    """The reflection of the pole sum with coefficients in column ``src``: conj(p/(zeta - a)) =
+    -conj(p/a) - conj(p) a*/conj(a) / (zeta - a*) on the circle, a* = r_c^2/conj(a) the partner;
+    the partners' coefficients into column ``dst``, the constant -sum conj(p/a) returned."""
+    c0 = vec2(0.0, 0.0)
+    for i in range(2 * k):
+        partner = ti.select(i < k, i + k, i - k)
+        a, p = _get(poles, i, C_A), _get(poles, i, src)
+        ca = cconj(a)
+        _set(poles, partner, dst, -_c(_c(cconj(p), _get(poles, partner, C_A)), cinv1(ca)))
+        c0 -= cconj(_c(p, cinv1(a)))
+    return c0
+
+
+@ti.kernel
+def near_pole_loads(wake: F2, dZ: F2, lengths: F1, par: F1, sums: F1, work: F1, unit: F2,
+                    poles: F2, waves: F1, fft: F1, out: F1):
+    """The near vortices' (force, torque, power) of the row whose ``row_loads`` launch just ran on
+    these arrays (``wake``, ``dZ``, ``lengths``, ``par``, ``sums``, ``work``, ``unit``: the
+    same), into ``out`` (N_OUT, body frame). ``poles``: (>= 2 k, N_COLS) scratch for the k =
+    sums[S_NEAR] near vortices and their images; ``waves``: GROUPS rows of n complex (flat);
+    ``fft``: ``kernels.fft``'s work array for n nodes (2 halves of ROWS rows)."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):  # one serial task: the loops inside run in order
+        _near_pole_loads(wake, dZ, lengths, par, sums, work, unit, poles, waves, fft, out)
+
+
+@ti.func
+def _near_pole_loads(wake: ti.template(), dZ: ti.template(), lengths: ti.template(),
+                     par: ti.template(), sums: ti.template(), work: ti.template(),
+                     unit: ti.template(), poles: ti.template(), waves: ti.template(),
+                     fft: ti.template(), out: ti.template()):
+    m = ti.cast(par[lr.P_COUNT], ti.i32)
+    k = ti.cast(sums[lr.S_NEAR], ti.i32)
+    n = ti.cast(par[lr.P_NODES], ti.i32)
+    h = n // 2
+    th = par[lr.P_THETA]
+    rot = vec2(ti.cos(th), -ti.sin(th))
+    uv = vec2(par[lr.P_U], par[lr.P_V])
+    om, psi = par[lr.P_OMEGA], par[lr.P_PSI]
+    zc = vec2(par[lr.P_ZCX], par[lr.P_ZCY])
+    dzc = vec2(par[lr.P_DZCX], par[lr.P_DZCY])
+    al, dal, r = par[lr.P_ALPHA], par[lr.P_DALPHA], par[lr.P_RC]
+    r2 = r * r
+    te = vec2(al - zc[0], -zc[1])  # zeta_te
+    # 1. the near vortices (length 0) and their images as sources of w' and dw/dt at fixed zeta
+    # (``loads.wake_sources``): i gamma at zeta, -i gamma at its image r_c^2/conj(zeta), which
+    # moves with -r_c^2 conj(zeta')/conj(zeta)^2
+    count = 0
+    for j in range(m):
+        if lengths[j] == 0.0:
+            i = count
+            zeta = vec2(wake[lr.ZETA_RE, j], wake[lr.ZETA_IM, j])
+            g = wake[lr.GAMMA, j]
+            _, _, _, zd = lr.circle_rate(zeta, vec2(dZ[j, 0], dZ[j, 1]), rot, uv, om, psi, zc, dzc, al, dal)
+            cz = cconj(zeta)
+            image = r2 * cinv1(cz)
+            image_dot = -r2 * _c(cconj(zd), cinv1(_c(cz, cz)))
+            ig = vec2(0.0, g)
+            _set(poles, i, C_A, zeta)
+            _set(poles, k + i, C_A, image)
+            _set(poles, i, C_PW, ig)
+            _set(poles, k + i, C_PW, -ig)
+            _set(poles, i, C_PT, -_c(ig, zd))
+            _set(poles, k + i, C_PT, _c(ig, image_dot))
+            count += 1
+    c0w = _reflect(poles, k, C_PW, C_PWR)
+    c0t = _reflect(poles, k, C_PT, C_PTR)
+    # 2. the trailing edge's principal values P(t), Q(t) and the weights of the partial fractions
+    p_te, q_te = vec2(0.0, 0.0), vec2(0.0, 0.0)
+    for i in range(2 * k):
+        d = cinv1(_get(poles, i, C_A) - te)
+        pwr = _get(poles, i, C_PWR)
+        _set(poles, i, C_D, d)
+        _set(poles, i, C_QT, _c(pwr, d))
+        p_te -= _c(_get(poles, i, C_PW), d)
+        q_te -= _c(pwr, d)
+    for i in range(2 * k):
+        a, pw, qt = _get(poles, i, C_A), _get(poles, i, C_PW), _get(poles, i, C_QT)
+        dq, dp = vec2(0.0, 0.0), vec2(0.0, 0.0)  # the sums over the other poles, 1/(a_i - a_j)
+        for j in range(2 * k):
+            if j != i:
+                inv = cinv1(a - _get(poles, j, C_A))
+                dq += _c(_get(poles, j, C_QT), inv)
+                dp += _c(_get(poles, j, C_PW), inv)
+        _set(poles, i, C_G5, _c(pw, dq) + _c(qt, dp) + _c(q_te, _c(pw, _get(poles, i, C_D))))
+        _set(poles, i, C_W2, _c(pw, qt))
+    # 3. the waves of the six groups (module docstring), the second moments on the sixth
+    for e in range(2 * GROUPS * n):
+        waves[e] = 0.0
+    rho_c = r * vec2(ti.cos(par[lr.P_PHI0]), ti.sin(par[lr.P_PHI0]))
+    for i in range(2 * k):
+        outside = i < k
+        a = _get(poles, i, C_A)
+        ia = cinv1(a)
+        x = _c(rho_c, cinv1(_get(poles, ti.select(outside, i, i - k), C_A)))
+        step = ti.select(outside, x, cconj(x))
+        sign = ti.select(outside, -1.0, 1.0)
+        pw, qt, d = _get(poles, i, C_PW), _get(poles, i, C_QT), _get(poles, i, C_D)
+        pt, ptr = _get(poles, i, C_PT), _get(poles, i, C_PTR)
+        w0 = -0.5 * (pt + ptr)
+        c0 = sign * _c(w0, ia)
+        c1 = sign * _c(pw, ia)
+        c2 = sign * _c(_get(poles, i, C_PWR), ia)
+        c3 = sign * _c(_c(pw, d), ia)
+        c4 = sign * _c(qt, ia)
+        c5 = sign * _c(_get(poles, i, C_G5), ia)
+        c2nd = _c(_get(poles, i, C_W2), _c(ia, ia))
+        p = ti.select(outside, vec2(1.0, 0.0), step)
+        for l in range(h):
+            # outside: power l at wave l, second-moment weight l + 1; inside: power l + 1 at
+            # wave n - (l + 1), weight l
+            j = ti.select(outside, l, n - 1 - l)
+            wt = ti.cast(ti.select(outside, l + 1, l), ti.f64)
+            _add_wave(waves, n, 0, j, _c(c0, p))
+            _add_wave(waves, n, 1, j, _c(c1, p))
+            _add_wave(waves, n, 2, j, _c(c2, p))
+            _add_wave(waves, n, 3, j, _c(c3, p))
+            _add_wave(waves, n, 4, j, _c(c4, p))
+            _add_wave(waves, n, 5, j, _c(c5, p) + wt * _c(c2nd, p))
+            p = _c(p, step)
+    # 4. the groups' transforms onto the nodes, ROWS rows at a time (X in place of the waves)
+    half = 2 * ROWS * n
+    base = input_offset(n)
+    for pair in range(GROUPS // ROWS):
+        row0 = half * pair
+        for e in range(half):
+            fft[base + e] = waves[row0 + e]
+        inverse_dft_from(fft, unit, n)
+        for e in range(half):
+            waves[row0 + e] = fft[half + e]
+    # 5. over the nodes: the pole sums against the smooth rows, the constants c0 and the trailing
+    # edge's principal values, times the three output kernels (force i dz, torque
+    # Re(conj(z - z_cm) dz), power Im(conj(u_s) dz))
+    ba, bb, bd = lr.body_potential(par)
+    z_cm = vec2(par[lr.P_ZCM], par[lr.P_ZCM + 1])
+    v0 = 2 * ROWS * n  # the row's node values: the second half of work
+    pq = _c(p_te, q_te)
+    f = vec2(0.0, 0.0)
+    tq, pwr_sum = 0.0, 0.0
+    for q in range(n):
+        zeta = _c(rho_c, vec2(unit[q, 0], unit[q, 1]))
+        _, _, _, z, B, u_s, C, A, dz = lr.node_values(zeta, work, v0, q, par, ba, bb, bd)
+        X0, X1, X2 = vec2(waves[2 * q], waves[2 * q + 1]), vec2(waves[2 * (n + q)], waves[2 * (n + q) + 1]), \
+            vec2(waves[2 * (2 * n + q)], waves[2 * (2 * n + q) + 1])
+        X3 = vec2(waves[2 * (3 * n + q)], waves[2 * (3 * n + q) + 1])
+        X4 = vec2(waves[2 * (4 * n + q)], waves[2 * (4 * n + q) + 1])
+        X5 = vec2(waves[2 * (5 * n + q)], waves[2 * (5 * n + q) + 1])
+        H_w, H_r = -0.5 * (cconj(B) + c0w), -0.5 * B
+        cA = cconj(A)
+        phi = (X0 + 0.5 * (_c(A, X1) + _c(cA, X2))
+               + C * _c(zeta - te, _c(H_w, X3) + _c(H_r, X4) - 0.5 * X5)
+               - 0.5 * c0t + 0.5 * _c(c0w, cA) - 0.5 * C * _c(c0w, B)
+               + C * (_c(p_te, H_w) + _c(q_te, H_r) - 0.5 * pq))
+        zr = z - z_cm
+        f += _c(mul_i(dz), phi)
+        tq += (zr[0] * dz[0] + zr[1] * dz[1]) * phi[0]
+        pwr_sum += (u_s[0] * dz[1] - u_s[1] * dz[0]) * phi[0]
+    scale = 2.0 * 3.141592653589793 * par[lr.P_RHO] / n
+    out[0], out[1] = f[0] * scale, f[1] * scale
+    out[2], out[3] = tq * scale, pwr_sum * scale
