@@ -3,9 +3,12 @@
 The kernel form of ``taichi_fish.model.loads._near_pole_means`` (the reference): after
 ``kernels.load_row.row_loads`` has left the vortices the nodes cannot resolve out of its series
 (length 0 in ``lengths``, counted in ``sums[S_NEAR]``) and the other vortices' w' on the nodes
-in the second half of its ``work``, :func:`near_pole_loads` adds the near ones' (force, torque,
-power). Per near vortex and its image (the poles a_i: the k vortices, then their k images in the
-same order) it forms the reference's coefficients and six weight groups; the reference then
+in the second half of its ``work``, two kernels add the near ones' (force, torque, power):
+:func:`pole_waves`, then the host's inverse DFT of its waves (numpy's; a transform inlined here
+would add ~0.6 s to the front-end that every process runs, ``benchmarks/startup.py``), then
+:func:`pole_loads` on the nodes. Per near vortex and its image (the poles a_i: the k vortices,
+then their k images in the same order) it forms the reference's coefficients and six weight
+groups; the reference then
 takes the Fourier coefficients c_j of six smooth rows G_g on the nodes (numpy's FFT) and sums
 weights times powers of the poles against them. Here the order of the two sums is swapped, which
 needs one transform per weight group instead of one per group and output row:
@@ -16,7 +19,8 @@ with the waves W_l = -sum_i w_i x_i^l / a_i (l < h = n/2, poles outside the circ
 e^{i phi0}/a) and W_{n-m} = sum_i w_i y_i^m / a_i (m = 1 .. h, the images inside, y = conj(x)),
 and likewise the second moments (weights (l + 1) and (m - 1), over a_i^2) on the group they
 multiply. The same finite sums as the reference (its truncation at h terms included), so the
-loads agree to rounding. Serial, one task: every sum in one order, the same bits at every call.
+loads agree to rounding. Serial, one task each: every sum in one order, the same bits at every
+call.
 """
 
 import taichi as ti
@@ -24,7 +28,7 @@ import taichi as ti
 from . import load_row as lr
 from .complex_ops import cconj, cinv1, mul_i, vec2
 from .complex_ops import cmul as _c
-from .fft import ROWS, input_offset, inverse_dft_from
+from .fft import ROWS
 
 F1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 F2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
@@ -38,6 +42,10 @@ N_COLS = 18
 #: the weight groups, one transform row each (the reference's G rows: K, A K/2, conj(A) K/2,
 #: H_w G^, H_r G^, -G^/2)
 GROUPS = 6
+#: ``consts`` (complex as re, im): the constants c0 of the reflected pole sums of w' and dw/dt
+#: and the pole sums P(t), Q(t) at the trailing edge t
+K_C0W, K_C0T, K_PTE, K_QTE = 0, 2, 4, 6
+N_CONSTS = 8
 #: ``out``: force (re, im), torque, power of the near poles, body frame
 N_OUT = 4
 
@@ -74,23 +82,23 @@ def _reflect(poles: ti.template(), k: ti.i32, src: ti.i32, dst: ti.i32) -> vec2:
 
 
 @ti.kernel
-def near_pole_loads(wake: F2, dZ: F2, lengths: F1, par: F1, sums: F1, work: F1, unit: F2,
-                    poles: F2, waves: F1, fft: F1, out: F1):
-    """The near vortices' (force, torque, power) of the row whose ``row_loads`` launch just ran on
-    these arrays (``wake``, ``dZ``, ``lengths``, ``par``, ``sums``, ``work``, ``unit``: the
-    same), into ``out`` (N_OUT, body frame). ``poles``: (>= 2 k, N_COLS) scratch for the k =
-    sums[S_NEAR] near vortices and their images; ``waves``: GROUPS rows of n complex (flat);
-    ``fft``: ``kernels.fft``'s work array for n nodes (2 halves of ROWS rows)."""
+def pole_waves(wake: F2, dZ: F2, lengths: F1, par: F1, sums: F1, poles: F2, waves: F1,
+               consts: F1):
+    """First half: the near vortices of the row whose ``row_loads`` launch just ran on these
+    arrays (``wake``, ``dZ``, ``lengths``, ``par``, ``sums``: the same), k = sums[S_NEAR] of
+    them, and their images as poles (``poles``: (>= 2 k, N_COLS) scratch), the waves of the
+    GROUPS weight groups into ``waves`` (GROUPS rows of n complex, flat: the float view of a
+    complex (GROUPS, n) array, whose inverse DFT the host takes) and the constants the node pass
+    needs into ``consts`` (N_CONSTS)."""
     ti.loop_config(serialize=True)
     for _ in range(1):  # one serial task: the loops inside run in order
-        _near_pole_loads(wake, dZ, lengths, par, sums, work, unit, poles, waves, fft, out)
+        _pole_waves(wake, dZ, lengths, par, sums, poles, waves, consts)
 
 
 @ti.func
-def _near_pole_loads(wake: ti.template(), dZ: ti.template(), lengths: ti.template(),
-                     par: ti.template(), sums: ti.template(), work: ti.template(),
-                     unit: ti.template(), poles: ti.template(), waves: ti.template(),
-                     fft: ti.template(), out: ti.template()):
+def _pole_waves(wake: ti.template(), dZ: ti.template(), lengths: ti.template(), par: ti.template(),
+                sums: ti.template(), poles: ti.template(), waves: ti.template(),
+                consts: ti.template()):
     m = ti.cast(par[lr.P_COUNT], ti.i32)
     k = ti.cast(sums[lr.S_NEAR], ti.i32)
     n = ti.cast(par[lr.P_NODES], ti.i32)
@@ -180,19 +188,33 @@ def _near_pole_loads(wake: ti.template(), dZ: ti.template(), lengths: ti.templat
             _add_wave(waves, n, 4, j, _c(c4, p))
             _add_wave(waves, n, 5, j, _c(c5, p) + wt * _c(c2nd, p))
             p = _c(p, step)
-    # 4. the groups' transforms onto the nodes, ROWS rows at a time (X in place of the waves)
-    half = 2 * ROWS * n
-    base = input_offset(n)
-    for pair in range(GROUPS // ROWS):
-        row0 = half * pair
-        for e in range(half):
-            fft[base + e] = waves[row0 + e]
-        inverse_dft_from(fft, unit, n)
-        for e in range(half):
-            waves[row0 + e] = fft[half + e]
-    # 5. over the nodes: the pole sums against the smooth rows, the constants c0 and the trailing
-    # edge's principal values, times the three output kernels (force i dz, torque
-    # Re(conj(z - z_cm) dz), power Im(conj(u_s) dz))
+    for c in ti.static(range(2)):
+        consts[K_C0W + c], consts[K_C0T + c] = c0w[c], c0t[c]
+        consts[K_PTE + c], consts[K_QTE + c] = p_te[c], q_te[c]
+
+
+@ti.kernel
+def pole_loads(work: F1, unit: F2, par: F1, waves: F1, consts: F1, out: F1):
+    """Second half: over the n nodes of the row (``work``, ``unit``, ``par``: the row kernel's),
+    the pole sums against the smooth rows (``waves``: now the groups' inverse DFTs X_g on the
+    nodes, GROUPS rows of n complex, flat), the constants c0 and the trailing edge's principal
+    values (``consts``), times the three output kernels (force i dz, torque
+    Re(conj(z - z_cm) dz), power Im(conj(u_s) dz)): the near poles' (force, torque, power),
+    body frame, into ``out`` (N_OUT)."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):  # one serial task: the sums in node order
+        _pole_loads(work, unit, par, waves, consts, out)
+
+
+@ti.func
+def _pole_loads(work: ti.template(), unit: ti.template(), par: ti.template(), waves: ti.template(),
+                consts: ti.template(), out: ti.template()):
+    n = ti.cast(par[lr.P_NODES], ti.i32)
+    r = par[lr.P_RC]
+    te = vec2(par[lr.P_ALPHA] - par[lr.P_ZCX], -par[lr.P_ZCY])  # zeta_te
+    rho_c = r * vec2(ti.cos(par[lr.P_PHI0]), ti.sin(par[lr.P_PHI0]))
+    c0w, c0t = vec2(consts[K_C0W], consts[K_C0W + 1]), vec2(consts[K_C0T], consts[K_C0T + 1])
+    p_te, q_te = vec2(consts[K_PTE], consts[K_PTE + 1]), vec2(consts[K_QTE], consts[K_QTE + 1])
     ba, bb, bd = lr.body_potential(par)
     z_cm = vec2(par[lr.P_ZCM], par[lr.P_ZCM + 1])
     v0 = 2 * ROWS * n  # the row's node values: the second half of work

@@ -19,9 +19,9 @@ velocities); ``kernels.load_row.row_loads`` then runs three serial passes:
 
 So nothing of the balance is computed in Python, and the row is one launch. The vortices too
 close for the nodes (the near poles of docs/forces.md section 4) are left out of the series and
-added as poles by a second kernel, ``kernels.near_poles.near_pole_loads``, launched only for a row
-that has any: the reference's sums (``loads._near_pole_means``) in another order, on the first
-kernel's node values. The buffers are kept between rows, so each launch re-binds nothing
+added as poles by the two kernels of ``kernels.near_poles``, launched only for a row that has
+any: the reference's sums (``loads._near_pole_means``) in another order, on the first kernel's
+node values. The buffers are kept between rows, so each launch re-binds nothing
 (``base.launch``).
 """
 
@@ -103,13 +103,13 @@ class RowLoads:
         self.lengths = np.zeros(64)  # each vortex's series length (0: a near vortex)
         self._wake = self._dZ = None  # a packed wake and velocity rows of an evaluation's arrays
         self._waves: dict[int, tuple[np.ndarray, ...]] = {}
-        # the near poles' kernel (compiled at the first row that has near vortices), its
-        # scratch rows of the poles, and per node count its waves and FFT work array
+        # the near poles' two kernels (compiled at the first row that has near vortices), their
+        # scratch rows of the poles, constants and output, and per node count the waves
         self.kp = kp
-        self._poles_kernel = Launcher(kp.near_pole_loads)
+        self._waves_kernel, self._loads_kernel = Launcher(kp.pole_waves), Launcher(kp.pole_loads)
         self._poles = np.zeros((0, kp.N_COLS))
         self._pole_waves: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._pole_out = np.zeros(4)
+        self._pole_consts, self._pole_out = np.zeros(kp.N_CONSTS), np.zeros(kp.N_OUT)
 
     def _packed(self, ev: Evaluation, gamma: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
         """The evaluation's vortices as the first kernel reads them: a step's k1 buffers in
@@ -202,14 +202,20 @@ class RowLoads:
                     unit: np.ndarray, near: int) -> tuple[complex, float, float]:
         """The near vortices' part of (force, torque, power), body frame: ``kernels.near_poles``
         on the arrays the row's kernel just ran on (its node values in ``work_f``), for the
-        ``near`` vortices it left out of the series (length zero)."""
+        ``near`` vortices it left out of the series (length zero), numpy's inverse DFT of the
+        waves between its two kernels."""
         kp = self.kp
         if self._poles.shape[0] < 2 * near:
             self._poles = np.zeros((max(2 * near, 2 * self._poles.shape[0]), kp.N_COLS))
-        scratch = self._pole_waves.get(n)
-        if scratch is None:  # the waves of the weight groups, and an FFT work array (two halves)
-            scratch = self._pole_waves[n] = (np.zeros(2 * kp.GROUPS * n), np.zeros(4 * kp.ROWS * n))
-        self._poles_kernel(wake, dZ, self.lengths, self.par, self.sums, work_f, unit, self._poles,
-                           *scratch, self._pole_out)
+        pair = self._pole_waves.get(n)
+        if pair is None:  # the weight groups' waves (complex rows), then their node values, and
+            # the flat float view the kernels take (kept: a launch re-binds a new array object)
+            waves = np.zeros((kp.GROUPS, n), dtype=np.complex128)
+            pair = self._pole_waves[n] = (waves, waves.view(np.float64).reshape(-1))
+        waves, flat = pair
+        self._waves_kernel(wake, dZ, self.lengths, self.par, self.sums, self._poles, flat,
+                           self._pole_consts)
+        np.fft.ifft(waves, axis=1, norm="forward", out=waves)  # sum_j W_j e^{2 pi i j q / n}
+        self._loads_kernel(work_f, unit, self.par, flat, self._pole_consts, self._pole_out)
         f0, f1, torque, power = self._pole_out.tolist()
         return complex(f0, f1), torque, power
