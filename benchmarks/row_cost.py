@@ -52,13 +52,13 @@ from _results import cpu_model  # noqa: E402 (benchmarks/ on the path first)
 SHED_INTERVAL = 5e-3  # the scenario's: one vortex per 5 ms
 
 
-def seeking_run():
-    """A new Simulation of the Fig. 4 scenario at dt = 1e-3, a row every step, the loads on."""
+def seeking_run(dt: float = 1e-3):
+    """A new Simulation of the Fig. 4 scenario at ``dt``, a row every step, the loads on."""
     from taichi_fish.running import config
     from taichi_fish.running.runner import build
 
     cfg = config.load(ROOT / "scenarios" / "source_seeking.toml")
-    cfg["integrator"]["dt"] = 1e-3
+    cfg["integrator"]["dt"] = dt
     cfg["output"]["every"] = 0.0
     return build(config.resolve(cfg))
 
@@ -152,24 +152,34 @@ WARM_T = 0.011
 
 
 #: the pieces of a row's loads that ``--in-run`` times apart (the rest is the host's Python
-#: around them, and the near poles' numpy where a row has any)
-PIECES = ("kernel", "Psi'")
+#: around them): the row's kernel, Psi', and the near poles' kernels where a row has any
+PIECES = ("kernel", "Psi'", "near poles")
+#: ``--in-run``'s bins of N (lo < N <= hi)
+BINS = ((0, 100), (100, 400), (400, 500), (500, 10**9))
 
 
-def in_run(t_end: float, rounds: int) -> dict:
-    """Each recorded row's loads inside the seeking run from WARM_T to ``t_end`` (process CPU
-    time of every ``LoadRecorder.loads`` call, as a step makes it), in ``rounds`` runs: per run
-    the median over the rows at N <= 100, 100 < N <= 400 and N > 400 (the mean takes in the
-    rare row that a collection or the OS stretches), and the best run's. Inside each call the
-    PIECES are timed too (the kernel launch of ``model.load_row``, ``loads.input_rate``), and
-    the best run's medians of each piece and of the rest are kept."""
+def _bin(n: int, parts: dict[str, float]) -> str:
+    """The bin (BINS) of a row of N = n with the pieces ``parts``: its N range, and whether it
+    had near vortices (their poles)."""
+    lo, hi = next((lo, hi) for lo, hi in BINS if n <= hi)
+    name = f"N {lo}-{hi}" if hi < 10**9 else f"N > {lo}"
+    return name + (", near vortices" if parts["near poles"] > 0 else "")
+
+
+def in_run(t_end: float, rounds: int, dt: float = 1e-3) -> dict:
+    """Each recorded row's loads inside the seeking run at ``dt`` from WARM_T to ``t_end``
+    (process CPU time of every ``LoadRecorder.loads`` call, as a step makes it), in ``rounds``
+    runs: per run the median over the rows of each bin of N (BINS; the mean takes in the rare
+    row that a collection or the OS stretches), the rows with near vortices (their poles) apart
+    from the others, and the best run's. Inside each call the PIECES are timed too (the kernel
+    launch of ``model.load_row``, ``loads.input_rate``, the near poles' kernels), and the best
+    run's medians of each piece and of the rest are kept."""
     from taichi_fish.model import loads as loads_mod
 
-    bins = ((0, 100), (100, 400), (400, 10**9))
     per_run: list[dict[str, float]] = []
     pieces_per_run: list[dict[str, dict[str, float]]] = []
     for _ in range(rounds):
-        sim = seeking_run()
+        sim = seeking_run(dt)
         sim.run(WARM_T)
         inner, spent = sim.loads.loads, []
         rl = sim.loads._row
@@ -197,6 +207,7 @@ def in_run(t_end: float, rounds: int) -> dict:
 
         sim.loads.loads = timed
         rl._launch = piece(rl._launch, "kernel")
+        rl._near_poles = piece(rl._near_poles, "near poles")
         plain = loads_mod.input_rate
         loads_mod.input_rate = piece(plain, "Psi'")
         try:
@@ -204,18 +215,19 @@ def in_run(t_end: float, rounds: int) -> dict:
         finally:
             loads_mod.input_rate = plain
         row, split = {}, {}
-        for lo, hi in bins:
-            sel = [(dt, p) for n, dt, p in spent if lo < n <= hi or (lo == 0 and n == 0)]
-            if sel:
-                key = f"N {lo}-{hi}" if hi < 10**9 else f"N > {lo}"
-                row[key] = 1e6 * statistics.median(dt for dt, _ in sel)
-                split[key] = {k: 1e6 * statistics.median(p[k] for _, p in sel) for k in PIECES}
-                split[key]["rest"] = 1e6 * statistics.median(dt - sum(p.values()) for dt, p in sel)
+        by_bin: dict[str, list] = {}
+        for n, c, p in spent:
+            by_bin.setdefault(_bin(n, p), []).append((c, p))
+        for key, sel in sorted(by_bin.items()):
+            row[key] = 1e6 * statistics.median(c for c, _ in sel)
+            split[key] = {k: 1e6 * statistics.median(p[k] for _, p in sel) for k in PIECES}
+            split[key]["rest"] = 1e6 * statistics.median(c - sum(p.values()) for c, p in sel)
         per_run.append(row)
         pieces_per_run.append(split)
-    keys = list(per_run[0])
+    keys = [k for k in per_run[0] if all(k in r for r in per_run)]
     best = {k: min(range(rounds), key=lambda i, k=k: per_run[i][k]) for k in keys}
-    return {"t_end": t_end, "rows": len(spent), "N_end": int(sim.state.Z.size),
+    return {"t_end": t_end, "dt": dt, "rows": len(spent), "N_end": int(sim.state.Z.size),
+            "rows_by_bin": {k: len(v) for k, v in by_bin.items()},
             "median_us_per_row": {k: [r[k] for r in per_run] for k in keys},
             "best_us_per_row": {k: per_run[best[k]][k] for k in keys},
             "best_run_pieces_us": {k: pieces_per_run[best[k]][k] for k in keys}}
@@ -242,25 +254,32 @@ def main(argv: list[str] | None = None) -> int:
                    help="merge results into this JSON file")
     p.add_argument("--in-run", type=float, default=None, metavar="T",
                    help="instead: the loads' cost per row inside the seeking run to t = T (> 0.011)")
+    p.add_argument("--dt", type=float, default=1e-3,
+                   help="--in-run's time step (default 1e-3; the scenario's own 5e-3 turns vortices "
+                        "back to the body, whose rows have near poles)")
     args = p.parse_args(argv)
     if min(args.n) < 0 or args.calls < 1 or args.rounds < 1:
         p.error("--n must be >= 0, --calls and --rounds >= 1")
     if args.in_run is not None:
         if not args.in_run > WARM_T:
             p.error(f"--in-run must be > {WARM_T}")
-        r = in_run(args.in_run, args.rounds)
-        print(f"the loads of each recorded row inside the seeking run (dt = 1e-3, a row every step, "
+        if not 0 < args.dt <= 0.01:
+            p.error("--dt must be in (0, 0.01]")
+        r = in_run(args.in_run, args.rounds, args.dt)
+        print(f"the loads of each recorded row inside the seeking run (dt = {args.dt:g}, a row every step, "
               f"t = {WARM_T} to {r['t_end']}: {r['rows']} rows, N = {r['N_end']} at the end), process "
               f"CPU per call, median over the rows; {args.rounds} runs ({cpu_model()}, "
               f"{os.cpu_count()} CPUs)")
         for k, v in r["median_us_per_row"].items():
-            print(f"  {k:<12} best run {min(v):7.1f} us   runs {', '.join(f'{x:.0f}' for x in v)}")
-            print(f"  {'':<12} the best run's median pieces: " + ", ".join(
+            print(f"  {k:<28} ({r['rows_by_bin'][k]:5d} rows) best run {min(v):7.1f} us   runs "
+                  f"{', '.join(f'{x:.0f}' for x in v)}")
+            print(f"  {'':<28} the best run's median pieces: " + ", ".join(
                 f"{name} {us:.1f} us" for name, us in r["best_run_pieces_us"][k].items()))
         if args.json:
             from _results import merge
 
-            merge(f"row_cost_in_run_t{args.in_run:g}", r, args.json)
+            dt_key = "" if args.dt == 1e-3 else f"_dt{args.dt:g}"
+            merge(f"row_cost_in_run_t{args.in_run:g}{dt_key}", r, args.json)
         return 0
     print(f"one recorded row of the Fig. 4 run, dt = 1e-3, process CPU time per call, best / median "
           f"of {args.rounds} x {args.calls} ({cpu_model()}, {os.cpu_count()} CPUs)")
