@@ -50,6 +50,17 @@ N_CONSTS = 8
 N_OUT = 4
 
 
+#: Poles per block of the waves' loop (its vectorised loop: four lanes times four)
+POLE_BLOCK = 16
+POLE_LOCAL = ti.types.vector(POLE_BLOCK, ti.f64)
+
+
+@ti.func
+def _pole_local() -> POLE_LOCAL:
+    """A block's local array (indexed at run time: Taichi keeps it on the stack)."""
+    return POLE_LOCAL(0.0)
+
+
 @ti.func
 def _get(a: ti.template(), i: ti.i32, c: ti.i32) -> vec2:
     return vec2(a[i, c], a[i, c + 1])
@@ -158,36 +169,49 @@ def _pole_waves(wake: ti.template(), dZ: ti.template(), lengths: ti.template(), 
     for e in range(2 * GROUPS * n):
         waves[e] = 0.0
     rho_c = r * vec2(ti.cos(par[lr.P_PHI0]), ti.sin(par[lr.P_PHI0]))
-    for i in range(2 * k):
-        outside = i < k
-        a = _get(poles, i, C_A)
-        ia = cinv1(a)
-        x = _c(rho_c, cinv1(_get(poles, ti.select(outside, i, i - k), C_A)))
-        step = ti.select(outside, x, cconj(x))
+    for side in range(2):  # the k poles outside the circle, then their k images inside
+        outside = side == 0
         sign = ti.select(outside, -1.0, 1.0)
-        pw, qt, d = _get(poles, i, C_PW), _get(poles, i, C_QT), _get(poles, i, C_D)
-        pt, ptr = _get(poles, i, C_PT), _get(poles, i, C_PTR)
-        w0 = -0.5 * (pt + ptr)
-        c0 = sign * _c(w0, ia)
-        c1 = sign * _c(pw, ia)
-        c2 = sign * _c(_get(poles, i, C_PWR), ia)
-        c3 = sign * _c(_c(pw, d), ia)
-        c4 = sign * _c(qt, ia)
-        c5 = sign * _c(_get(poles, i, C_G5), ia)
-        c2nd = _c(_get(poles, i, C_W2), _c(ia, ia))
-        p = ti.select(outside, vec2(1.0, 0.0), step)
-        for l in range(h):
-            # outside: power l at wave l, second-moment weight l + 1; inside: power l + 1 at
-            # wave n - (l + 1), weight l
-            j = ti.select(outside, l, n - 1 - l)
-            wt = ti.cast(ti.select(outside, l + 1, l), ti.f64)
-            _add_wave(waves, n, 0, j, _c(c0, p))
-            _add_wave(waves, n, 1, j, _c(c1, p))
-            _add_wave(waves, n, 2, j, _c(c2, p))
-            _add_wave(waves, n, 3, j, _c(c3, p))
-            _add_wave(waves, n, 4, j, _c(c4, p))
-            _add_wave(waves, n, 5, j, _c(c5, p) + wt * _c(c2nd, p))
-            p = _c(p, step)
+        for blk in range((k + POLE_BLOCK - 1) // POLE_BLOCK):
+            b0 = POLE_BLOCK * blk
+            nb = ti.min(POLE_BLOCK, k - b0)
+            # the block's coefficients (seven complex rows), powers and ratios in local arrays:
+            # the loop over the block below stores only there, so it is vectorised
+            # (benchmarks/vector_loops.py)
+            cf = ti.Matrix.zero(ti.f64, 2 * (GROUPS + 1), POLE_BLOCK)
+            pr, pi_, sr, si = _pole_local(), _pole_local(), _pole_local(), _pole_local()
+            for u in range(nb):
+                i = side * k + b0 + u
+                ia = cinv1(_get(poles, i, C_A))
+                x = _c(rho_c, cinv1(_get(poles, b0 + u, C_A)))  # r_c e^{i phi0} / a (outside)
+                step = ti.select(outside, x, cconj(x))
+                pw, d = _get(poles, i, C_PW), _get(poles, i, C_D)
+                c = ti.Matrix.cols([
+                    sign * _c(-0.5 * (_get(poles, i, C_PT) + _get(poles, i, C_PTR)), ia),
+                    sign * _c(pw, ia), sign * _c(_get(poles, i, C_PWR), ia), sign * _c(_c(pw, d), ia),
+                    sign * _c(_get(poles, i, C_QT), ia), sign * _c(_get(poles, i, C_G5), ia),
+                    _c(_get(poles, i, C_W2), _c(ia, ia))])
+                for g in ti.static(range(GROUPS + 1)):
+                    cf[2 * g, u], cf[2 * g + 1, u] = c[0, g], c[1, g]
+                p0 = ti.select(outside, vec2(1.0, 0.0), step)
+                pr[u], pi_[u], sr[u], si[u] = p0[0], p0[1], step[0], step[1]
+            for l in range(h):
+                acc = ti.Vector.zero(ti.f64, 2 * (GROUPS + 1))
+                for u in range(nb):
+                    qr, qi = pr[u], pi_[u]
+                    for g in ti.static(range(GROUPS + 1)):
+                        acc[2 * g] += cf[2 * g, u] * qr - cf[2 * g + 1, u] * qi
+                        acc[2 * g + 1] += cf[2 * g, u] * qi + cf[2 * g + 1, u] * qr
+                    pr[u], pi_[u] = qr * sr[u] - qi * si[u], qr * si[u] + qi * sr[u]
+                # outside: power l at wave l, second-moment weight l + 1; inside: power l + 1 at
+                # wave n - (l + 1), weight l
+                j = ti.select(outside, l, n - 1 - l)
+                wt = ti.cast(ti.select(outside, l + 1, l), ti.f64)
+                for g in ti.static(range(GROUPS)):
+                    v = vec2(acc[2 * g], acc[2 * g + 1])
+                    if ti.static(g == GROUPS - 1):
+                        v += wt * vec2(acc[2 * GROUPS], acc[2 * GROUPS + 1])
+                    _add_wave(waves, n, g, j, v)
     for c in ti.static(range(2)):
         consts[K_C0W + c], consts[K_C0T + c] = c0w[c], c0t[c]
         consts[K_PTE + c], consts[K_QTE + c] = p_te[c], q_te[c]
