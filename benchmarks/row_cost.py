@@ -173,11 +173,13 @@ def in_run(t_end: float, rounds: int, dt: float = 1e-3) -> dict:
     row that a collection or the OS stretches), the rows with near vortices (their poles) apart
     from the others, and the best run's. Inside each call the PIECES are timed too (the kernel
     launch of ``model.load_row``, ``loads.input_rate``, the near poles' kernels), and the best
-    run's medians of each piece and of the rest are kept."""
+    run's medians of each piece and of the rest are kept, and each run's first row with near
+    vortices."""
     from taichi_fish.model import loads as loads_mod
 
     per_run: list[dict[str, float]] = []
     pieces_per_run: list[dict[str, dict[str, float]]] = []
+    first_near: list[float | None] = []
     for _ in range(rounds):
         sim = seeking_run(dt)
         sim.run(WARM_T)
@@ -224,13 +226,17 @@ def in_run(t_end: float, rounds: int, dt: float = 1e-3) -> dict:
             split[key]["rest"] = 1e6 * statistics.median(c - sum(p.values()) for c, p in sel)
         per_run.append(row)
         pieces_per_run.append(split)
+        # the first row with near vortices of each run (in the first run of the process its
+        # kernels' front-end too, which Taichi runs before its offline cache is read)
+        first_near.append(next((c for _, c, p in spent if p["near poles"] > 0), None))
     keys = [k for k in per_run[0] if all(k in r for r in per_run)]
     best = {k: min(range(rounds), key=lambda i, k=k: per_run[i][k]) for k in keys}
     return {"t_end": t_end, "dt": dt, "rows": len(spent), "N_end": int(sim.state.Z.size),
             "rows_by_bin": {k: len(v) for k, v in by_bin.items()},
             "median_us_per_row": {k: [r[k] for r in per_run] for k in keys},
             "best_us_per_row": {k: per_run[best[k]][k] for k in keys},
-            "best_run_pieces_us": {k: pieces_per_run[best[k]][k] for k in keys}}
+            "best_run_pieces_us": {k: pieces_per_run[best[k]][k] for k in keys},
+            "first_near_row_s": first_near}
 
 
 def measure(calls: dict, n_calls: int, rounds: int) -> dict[str, dict[str, float]]:
@@ -275,6 +281,10 @@ def main(argv: list[str] | None = None) -> int:
                   f"{', '.join(f'{x:.0f}' for x in v)}")
             print(f"  {'':<28} the best run's median pieces: " + ", ".join(
                 f"{name} {us:.1f} us" for name, us in r["best_run_pieces_us"][k].items()))
+        if any(x is not None for x in r["first_near_row_s"]):
+            firsts = ", ".join("-" if x is None else f"{x:.3f} s" for x in r["first_near_row_s"])
+            print(f"  the first row with near vortices, per run (the first run's with its kernels' "
+                  f"front-end): {firsts}")
         if args.json:
             from _results import merge
 
