@@ -91,7 +91,7 @@ class RowLoads:
         self.k = kl
         self.rule = (digits, lo, hi)  # loads.NODE_DIGITS, MIN_NODES, MAX_NODES
         self._node_count = _NodeCount(digits, lo, hi)
-        self._ref = loads  # Loads, input_rate, the near poles' pieces
+        self._ref = loads  # Loads, input_rate
         # one launcher per node count, each with its own launch context and its n's buffers bound
         self._kernels: dict[int, Launcher] = {}
         self.par = np.zeros(kl.N_PAR)
@@ -158,7 +158,7 @@ class RowLoads:
         Om, U, V = ev.q.tolist()
         Psi = float(ev.Psi)
         m, wake, dZ = self._packed(ev, gamma)
-        series, work, work_f, unit = self._buffers(m, n)
+        series, _, work_f, unit = self._buffers(m, n)
         zeta_te = sh.zeta_te
         th0 = math.atan2(zeta_te.imag, zeta_te.real)
         phi0 = th0 + math.pi / n  # the first node's angle: the nodes are symmetric about th0
