@@ -72,6 +72,12 @@ def _set(a: ti.template(), i: ti.i32, c: ti.i32, v: vec2):
 
 
 @ti.func
+def _wave(waves: ti.template(), n: ti.i32, g: ti.i32, j: ti.i32) -> vec2:
+    """Value j of group g's row (n complex) in the flat ``waves``."""
+    return lr._pc(waves, 2 * (g * n + j))
+
+
+@ti.func
 def _add_wave(waves: ti.template(), n: ti.i32, g: ti.i32, j: ti.i32, v: vec2):
     e = 2 * (g * n + j)
     waves[e], waves[e + 1] = waves[e] + v[0], waves[e + 1] + v[1]
@@ -237,10 +243,10 @@ def _pole_loads(work: ti.template(), unit: ti.template(), par: ti.template(), wa
     r = par[lr.P_RC]
     te = vec2(par[lr.P_ALPHA] - par[lr.P_ZCX], -par[lr.P_ZCY])  # zeta_te
     rho_c = r * vec2(ti.cos(par[lr.P_PHI0]), ti.sin(par[lr.P_PHI0]))
-    c0w, c0t = vec2(consts[K_C0W], consts[K_C0W + 1]), vec2(consts[K_C0T], consts[K_C0T + 1])
-    p_te, q_te = vec2(consts[K_PTE], consts[K_PTE + 1]), vec2(consts[K_QTE], consts[K_QTE + 1])
+    c0w, c0t = lr._pc(consts, K_C0W), lr._pc(consts, K_C0T)
+    p_te, q_te = lr._pc(consts, K_PTE), lr._pc(consts, K_QTE)
     ba, bb, bd = lr.body_potential(par)
-    z_cm = vec2(par[lr.P_ZCM], par[lr.P_ZCM + 1])
+    z_cm = lr._pc(par, lr.P_ZCM)
     v0 = 2 * ROWS * n  # the row's node values: the second half of work
     pq = _c(p_te, q_te)
     f = vec2(0.0, 0.0)
@@ -248,11 +254,8 @@ def _pole_loads(work: ti.template(), unit: ti.template(), par: ti.template(), wa
     for q in range(n):
         zeta = _c(rho_c, vec2(unit[q, 0], unit[q, 1]))
         _, _, _, z, B, u_s, C, A, dz = lr.node_values(zeta, work, v0, q, par, ba, bb, bd)
-        X0, X1, X2 = vec2(waves[2 * q], waves[2 * q + 1]), vec2(waves[2 * (n + q)], waves[2 * (n + q) + 1]), \
-            vec2(waves[2 * (2 * n + q)], waves[2 * (2 * n + q) + 1])
-        X3 = vec2(waves[2 * (3 * n + q)], waves[2 * (3 * n + q) + 1])
-        X4 = vec2(waves[2 * (4 * n + q)], waves[2 * (4 * n + q) + 1])
-        X5 = vec2(waves[2 * (5 * n + q)], waves[2 * (5 * n + q) + 1])
+        X0, X1, X2 = _wave(waves, n, 0, q), _wave(waves, n, 1, q), _wave(waves, n, 2, q)
+        X3, X4, X5 = _wave(waves, n, 3, q), _wave(waves, n, 4, q), _wave(waves, n, 5, q)
         H_w, H_r = -0.5 * (cconj(B) + c0w), -0.5 * B
         cA = cconj(A)
         phi = (X0 + 0.5 * (_c(A, X1) + _c(cA, X2))
