@@ -25,14 +25,15 @@ row at N <= 500, a row without loads at most 30 us.
 
 The same evaluation recorded over and over runs hot in the caches; ``--in-run T`` measures what
 the loads cost inside a run instead: every ``LoadRecorder.loads`` call of the seeking run above
-(a row every step) from t = 0.011 (every kernel compiled) to T, timed as the step makes it, in
-``--rounds`` runs, the median per row over N <= 100, 100 < N <= 400 and N > 400 (at dt = 1e-3,
-T = 2 ends at N = 400). A step's k1 leaves its vortices in kernel buffers, which the loads read in
-place there (the evaluation above is a host one). Inside each call the kernel and Psi' are timed
-apart as well; the rest is the host's Python around them (and the near poles' numpy in a row
-that has near vortices).
+(a row every step; ``--dt`` sets its step) from t = 0.011 (every kernel compiled) to T, timed as
+the step makes it, in ``--rounds`` runs, the median per row over N <= 100, 100 < N <= 400,
+400 < N <= 500 and N > 500 (at dt = 1e-3, T = 2 ends at N = 400), the rows with vortices near the
+body apart (none at dt = 1e-3; at the scenario's own 5e-3 most past N = 500). A step's k1 leaves
+its vortices in kernel buffers, which the loads read in place there (the evaluation above is a
+host one). Inside each call the kernel, Psi' and the near poles' kernels are timed apart as well;
+the rest is the host's Python around them.
 
-    python benchmarks/row_cost.py [--n 100 400] [--calls 200] [--rounds 7] [--in-run T] [--json]
+    python benchmarks/row_cost.py [--n 100 400] [--calls 200] [--rounds 7] [--in-run T [--dt DT]] [--json]
 """
 
 from __future__ import annotations
