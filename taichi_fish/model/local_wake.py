@@ -114,9 +114,13 @@ class LocalWake:
 
     def near(self, ZC: np.ndarray) -> None:
         """Near positions ``ZC`` (complex, C's order) into P."""
-        if self.mC:
+        if not self.mC:
+            return
+        if self.owned:
             buffers.load(self.ZC, ZC, self.mC)
             self._scatter(self.ZC, self._C, self.mC, self.P)
+        else:  # numpy's buffer: one indexed copy costs less than a launch (the same values)
+            buffers.complex_view(self.P)[self.C] = ZC
 
     def near_rates(self) -> np.ndarray:
         """The near rates an evaluation wrote into VC, as a new complex array (m rows read)."""
