@@ -90,6 +90,25 @@ def test_near_vortices_as_poles_match_the_reference():
     assert worst < 1e-9
 
 
+def test_many_near_vortices_close_to_the_body_match_the_reference():
+    """Thirty near vortices at gaps of 2e-5 - 0.3 r_c all round the body: two blocks of the
+    near poles' waves loop (16 poles each) and a remainder, and poles almost on the circle;
+    the kernels agree with the reference's numpy sums to rounding."""
+    from dataclasses import replace
+
+    cfg = {"gait": {"a": 0.2}, "output": {"forces": True, "every": 0.0}}
+    rows = recorded_rows(cfg, 0.1)
+    gait, pose, ctrl, gamma, ev, _, _ = rows[-1]
+    gaps = np.array([0.3, 0.2, 0.1, 0.05, 0.02, 1e-3, 3e-4, 1e-4, 5e-5, 2e-5] * 3)
+    ang = np.linspace(-2.5, 2.8, gaps.size)
+    near = (1 + gaps) * ev.system.shape.r_c * np.exp(1j * ang)
+    ev2 = replace(ev, zeta=np.append(ev.zeta, near), dZ=np.append(ev.dZ, 0.1 * np.exp(1j * ang)))
+    row = (gait, pose, ctrl, np.append(gamma, 0.01 * np.cos(3 * ang)), ev2)
+    n_near, worst = compare([rows[-1], row])
+    assert n_near == 1 and LoadRecorder().loads(*row).n_poles == 60
+    assert worst < 1e-9
+
+
 def test_near_poles_of_a_seeking_run_match_the_reference():
     """The scenario of Fig. 4 to t = 3 s: its turns bring vortices of the wake back within a few
     percent of r_c of the body, on rows of their own (not placed by hand). Their poles, taken by
