@@ -52,9 +52,11 @@ class LocalWake:
             cap = max(n, 2 * self.capacity, 64)
             self.capacity = cap
             # Z0, V0: start positions and k1 rates (all vortices); P: an evaluation's
-            # positions; ZC: near positions to scatter; VC, VR: near and far rates; acc: the
-            # far RK4 sum; Z1, V1: the far set's end positions and rates; r0: its start radii
-            for name in ("Z0", "V0", "P", "ZC", "VC", "VR", "acc", "Z1", "V1"):
+            # positions; ZC: near positions to scatter (Taichi-owned buffers only: numpy's P
+            # takes them directly); VC, VR: near and far rates; acc: the far RK4 sum; Z1, V1:
+            # the far set's end positions and rates; r0: its start radii
+            names = ("Z0", "V0", "P", "VC", "VR", "acc", "Z1", "V1") + (("ZC",) if self.owned else ())
+            for name in names:
                 setattr(self, name, buffers.empty_vec2(cap, self.owned))
             self.r0 = buffers.empty((cap,), self.owned)
             self._C = buffers.empty_index(cap, self.owned)
